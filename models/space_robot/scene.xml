@@ -1,0 +1,20 @@
+<!-- Insertion scene: the robot in zero gravity. Integrator and contact settings: see README.md. -->
+<mujoco model="space_robot_scene">
+  <include file="space_robot.xml"/>
+
+  <option timestep="0.001" integrator="RK4" cone="elliptic" impratio="100" gravity="0 0 0">
+    <flag gravity="disable"/>
+  </option>
+
+  <visual>
+    <global offwidth="1280" offheight="960" azimuth="-90" elevation="-89"/>
+    <quality offsamples="0"/>
+    <headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/>
+  </visual>
+
+  <worldbody>
+    <light name="sun" pos="0 0 6" dir="0 0 -1" directional="true"/>
+    <camera name="tracking" mode="trackcom" pos="0.9 1.0 4.5" xyaxes="1 0 0 0 1 0"/>
+    <camera name="hole_closeup" mode="fixed" pos="1.178 0.55 0.6" xyaxes="1 0 0 0 1 0"/>
+  </worldbody>
+</mujoco>

@@ -1,0 +1,160 @@
+<!--
+  Planar free-floating space robot of Liu & Chen 2023 (Aerospace 10, 466), Table 1.
+
+  Frames (see README.md): every hinge turns about -z, so a positive joint angle turns clockwise
+  and a link that lies along its body's +y at zero angle points along (sin(theta), cos(theta)):
+  MuJoCo qpos equals the paper's theta_i with no sign change or offset.
+  The carrier frame origin is its centre of mass O0; O1 (joint 1) sits L0 = 0.5 m along carrier +y.
+  The hole is on the carrier's top face at x = 1.178 m from O1, axis along -y, depth h = 0.1 m.
+-->
+<mujoco model="space_robot">
+  <compiler angle="radian" autolimits="true"/>
+
+  <default>
+    <default class="space_robot">
+      <joint damping="0" armature="0" frictionloss="0"/>
+      <default class="visual">
+        <geom group="2" contype="0" conaffinity="0" density="0"/>
+      </default>
+      <!-- Only the plug and the hole fixture collide: contype 2 (plug) meets conaffinity 2 (hole). -->
+      <default class="plug_collision">
+        <geom group="3" contype="2" conaffinity="0" condim="3" friction="0.5 0.005 0.0001"
+              solref="0.02 1" solimp="0.95 0.99 0.001 0.5 2" density="0"/>
+      </default>
+      <default class="hole_collision">
+        <geom group="3" contype="0" conaffinity="2" condim="3" friction="0.5 0.005 0.0001"
+              solref="0.02 1" solimp="0.95 0.99 0.001 0.5 2" density="0"/>
+        <!-- Pads carry the friction: priority 1 makes their mu win the pair's friction mixing. -->
+        <default class="pad">
+          <geom priority="1" rgba="0.85 0.35 0.2 1"/>
+        </default>
+      </default>
+      <default class="pad_slide">
+        <joint type="slide" axis="1 0 0" damping="2"/>
+      </default>
+      <motor ctrllimited="true"/>
+    </default>
+  </default>
+
+  <asset>
+    <material name="carrier" rgba="0.75 0.77 0.8 1"/>
+    <material name="panel" rgba="0.15 0.25 0.55 1"/>
+    <material name="link" rgba="0.9 0.9 0.92 1"/>
+    <material name="joint" rgba="0.2 0.2 0.22 1"/>
+    <material name="plug" rgba="0.95 0.7 0.1 1"/>
+    <material name="hole" rgba="0.35 0.35 0.38 1"/>
+  </asset>
+
+  <worldbody>
+    <!-- Carrier: 20 kg, I0 = 12.8 kg m^2 (Table 1). A uniform 2.585 m x 1 m plate has that I_zz. -->
+    <body name="carrier" childclass="space_robot">
+      <inertial pos="0 0 0" mass="20" diaginertia="6.4 6.4 12.8"/>
+      <joint name="carrier_x" type="slide" axis="1 0 0"/>
+      <joint name="carrier_y" type="slide" axis="0 1 0"/>
+      <joint name="theta0" type="hinge" axis="0 0 -1"/>
+      <geom name="carrier_body" class="visual" type="box" size="1.2925 0.5 0.3" material="carrier"/>
+      <geom name="panel_left" class="visual" type="box" size="0.6 0.02 0.25" pos="-1.9 0 0" material="panel"/>
+      <geom name="panel_right" class="visual" type="box" size="0.6 0.02 0.25" pos="1.9 0 0" material="panel"/>
+      <site name="carrier_com" pos="0 0 0" size="0.02"/>
+      <site name="o1" pos="0 0.5 0" size="0.015"/>
+      <!-- Link 1: 3 kg, 1 kg m^2, L1 = 1 m, d1 = 0.5 m (Table 1). Joint O1 on the carrier top face. -->
+      <body name="link1" pos="0 0.5 0">
+        <inertial pos="0 0.5 0" mass="3" diaginertia="0.5 0.5 1"/>
+        <joint name="theta1" type="hinge" axis="0 0 -1"/>
+        <geom class="visual" type="cylinder" size="0.04 0.03" material="joint"/>
+        <geom class="visual" type="capsule" size="0.025" fromto="0 0 0 0 1 0" material="link"/>
+        <!-- Link 2: 3 kg, 1 kg m^2, L2 = 1 m, d2 = 0.5 m. -->
+        <body name="link2" pos="0 1 0">
+          <inertial pos="0 0.5 0" mass="3" diaginertia="0.5 0.5 1"/>
+          <joint name="theta2" type="hinge" axis="0 0 -1"/>
+          <geom class="visual" type="cylinder" size="0.04 0.03" material="joint"/>
+          <geom class="visual" type="capsule" size="0.025" fromto="0 0 0 0 1 0" material="link"/>
+          <!-- Link 3: 1 kg, 0.01 kg m^2, L3 = 0.3 m, d3 = 0.15 m. Its end is the gripper. -->
+          <body name="link3" pos="0 1 0">
+            <inertial pos="0 0.15 0" mass="1" diaginertia="0.005 0.005 0.01"/>
+            <joint name="theta3" type="hinge" axis="0 0 -1"/>
+            <geom class="visual" type="cylinder" size="0.035 0.03" material="joint"/>
+            <geom class="visual" type="capsule" size="0.02" fromto="0 0 0 0 0.27 0" material="link"/>
+            <geom class="visual" type="box" size="0.03 0.01 0.02" pos="0 0.29 0" material="joint"/>
+            <site name="gripper" pos="0 0.3 0" size="0.01"/>
+            <!-- Plug: 1 kg, 0.001 kg m^2, Lt = 0.1 m, uniform (CoM at Lt/2). Its frame origin is the
+                 grasp point; B_t, the end the paper tracks, is the capsule tip at +Lt. -->
+            <body name="plug" pos="0 0.3 0">
+              <inertial pos="0 0.05 0" mass="1" diaginertia="0.0005 0.0005 0.001"/>
+              <site name="wrist" pos="0 0 0" size="0.008"/>
+              <site name="plug_tip" pos="0 0.1 0" size="0.004"/>
+              <geom name="plug" class="plug_collision" type="capsule" size="0.01" fromto="0 0.01 0 0 0.09 0"
+                    material="plug"/>
+            </body>
+          </body>
+        </body>
+      </body>
+
+      <!-- Hole frame: origin at the mouth centre, 1.178 m from O1 along carrier x; depth along -y. -->
+      <body name="hole" pos="1.178 0.5 0">
+        <site name="hole_mouth" pos="0 0 0" size="0.005"/>
+        <site name="hole_bottom" pos="0 -0.1 0" size="0.005"/>
+        <geom name="hole_wall_left" class="hole_collision" type="box" size="0.005 0.05 0.04"
+              pos="-0.021 -0.05 0" material="hole"/>
+        <geom name="hole_wall_right" class="hole_collision" type="box" size="0.005 0.05 0.04"
+              pos="0.021 -0.05 0" material="hole"/>
+        <geom name="hole_floor" class="hole_collision" type="box" size="0.026 0.005 0.04"
+              pos="0 -0.105 0" material="hole"/>
+        <!-- Friction pads: 50 g capsules on slides, clamped onto the plug by the clamp actuators
+             below (the fixture's mechanism, not the robot's). q = 0: pad surface at the plug's
+             radius. No joint limits: limit constraints break momentum conservation under RK4. -->
+        <body name="pad_left" pos="-0.015 0 0">
+          <inertial pos="0 -0.05 0" mass="0.05" diaginertia="5e-5 5e-5 5e-5"/>
+          <joint name="pad_left" class="pad_slide"/>
+          <geom name="pad_left" class="pad" type="capsule" size="0.005" fromto="0 -0.006 0 0 -0.095 0"/>
+        </body>
+        <body name="pad_right" pos="0.015 0 0">
+          <inertial pos="0 -0.05 0" mass="0.05" diaginertia="5e-5 5e-5 5e-5"/>
+          <joint name="pad_right" class="pad_slide" axis="-1 0 0"/>
+          <geom name="pad_right" class="pad" type="capsule" size="0.005" fromto="0 -0.006 0 0 -0.095 0"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+
+  <actuator>
+    <!-- Robot torque motors: carrier attitude and the three arm joints (carrier x, y unactuated).
+         Limits: see README.md (sized from the paper's Figures 5, 8, 11 with margin). -->
+    <motor name="tau0" joint="theta0" ctrlrange="-100 100"/>
+    <motor name="tau1" joint="theta1" ctrlrange="-100 100"/>
+    <motor name="tau2" joint="theta2" ctrlrange="-100 100"/>
+    <motor name="tau3" joint="theta3" ctrlrange="-50 50"/>
+    <!-- Hole fixture clamps: a stiff servo toward ctrl = 0.5 mm past the plug surface (a soft
+         stop, 0.5 mm lead-in per side), its push limited to N. With the plug between the pads
+         the servo saturates, so each pad presses with exactly N; sliding friction = 2 mu N.
+         N (forcerange) is set at run time by the scenario's friction profile. -->
+    <general name="clamp_left" joint="pad_left" gainprm="100000" biastype="affine" biasprm="0 -100000 -20"
+             ctrlrange="0 0.001" forcerange="-50 9.5"/>
+    <general name="clamp_right" joint="pad_right" gainprm="100000" biastype="affine" biasprm="0 -100000 -20"
+             ctrlrange="0 0.001" forcerange="-50 9.5"/>
+  </actuator>
+
+  <sensor>
+    <jointpos name="theta0_pos" joint="theta0"/>
+    <jointpos name="theta1_pos" joint="theta1"/>
+    <jointpos name="theta2_pos" joint="theta2"/>
+    <jointpos name="theta3_pos" joint="theta3"/>
+    <jointvel name="theta0_vel" joint="theta0"/>
+    <jointvel name="theta1_vel" joint="theta1"/>
+    <jointvel name="theta2_vel" joint="theta2"/>
+    <jointvel name="theta3_vel" joint="theta3"/>
+    <!-- Wrist force/torque at the gripper-plug junction, in the wrist (plug) frame. -->
+    <force name="wrist_force" site="wrist"/>
+    <torque name="wrist_torque" site="wrist"/>
+    <!-- Ground truth only (never given to a controller). -->
+    <framepos name="plug_tip_in_carrier" objtype="site" objname="plug_tip" reftype="site" refname="o1"/>
+    <contact name="plug_contact" geom2="plug" data="found force" reduce="netforce"/>
+    <subtreelinvel name="system_com_vel" body="carrier"/>
+  </sensor>
+
+  <keyframe>
+    <!-- Paper's initial pose: theta = [0, pi/6, pi/3, pi/3] puts B_t at (1.700, 0.5196) from O1. -->
+    <key name="initial" qpos="0 0 0 0.5235987755982988 1.0471975511965976 1.0471975511965976 0 0"
+         ctrl="0 0 0 0 0.0005 0.0005"/>
+  </keyframe>
+</mujoco>

@@ -1,0 +1,30 @@
+"""The controller's own model of the robot: parameters, kinematics, dynamics. No MuJoCo here."""
+
+from .dynamics import (
+    ReducedDynamics,
+    base_velocity,
+    bias,
+    coriolis_matrix,
+    mass_matrix,
+    mass_matrix_derivative,
+    reduced_dynamics,
+)
+from .kinematics import plug_jacobian, plug_jacobian_dot, plug_pose, task_space
+from .params import TABLE1, BodyParams, RobotParams
+
+__all__ = [
+    "TABLE1",
+    "BodyParams",
+    "RobotParams",
+    "ReducedDynamics",
+    "base_velocity",
+    "bias",
+    "coriolis_matrix",
+    "mass_matrix",
+    "mass_matrix_derivative",
+    "plug_jacobian",
+    "plug_jacobian_dot",
+    "plug_pose",
+    "reduced_dynamics",
+    "task_space",
+]

@@ -1,0 +1,247 @@
+"""Analytic dynamics of the planar free-floating space robot (Liu & Chen 2023, eq. 1-3, 8-9).
+
+Notation (Liu & Chen 2023, section 2):
+
+=============  ==================================================================  =========
+symbol         meaning                                                             unit
+=============  ==================================================================  =========
+q              [x0, y0, theta0, theta1, theta2, theta3]: carrier origin O0 in the   m, rad
+               inertial frame, carrier attitude, joint angles
+q_theta        [theta0, theta1, theta2, theta3]                                    rad
+M(q)           6x6 inertia matrix of eq. 1, blocks M11 (2x2), M12, M21, M22          kg, kg·m, kg·m²
+c(q, qd)       H(q, qd) qd of eq. 1, Coriolis and centrifugal forces               N, N·m
+M_theta        M22 - M21 M11^-1 M12, eq. 3                                         kg·m²
+c_theta        exact reduced bias c2 - M21 M11^-1 c1, base velocity from momentum  N·m
+H_theta        the paper's literal H22 - M21 M11^-1 H12 (eq. 3), for comparison    kg·m²/s
+=============  ==================================================================  =========
+
+Angles follow the paper: measured from the body's +y axis, positive clockwise (eq. 4); a segment
+r of a body at absolute angle phi has velocity phi_dot * perp(r), perp(r) = (r_y, -r_x).
+
+Only the carrier's attitude is actuated; x0, y0 are free, so with no external force the total
+linear momentum M11 xb_dot + M12 q_theta_dot is conserved (Liu & Chen 2023, section 2.1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import RobotParams
+
+__all__ = [
+    "ChainState",
+    "chain_state",
+    "mass_matrix",
+    "bias",
+    "coriolis_matrix",
+    "mass_matrix_derivative",
+    "ReducedDynamics",
+    "reduced_dynamics",
+    "base_velocity",
+]
+
+
+def _perp(r: np.ndarray) -> np.ndarray:
+    """Velocity direction of a point at offset r under a clockwise unit rotation: (r_y, -r_x)."""
+    out = np.empty_like(r)
+    out[..., 0] = r[..., 1]
+    out[..., 1] = -r[..., 0]
+    return out
+
+
+def _rot(phi: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Paper-convention rotation of body vectors v (..., 2) by clockwise angles phi (...)."""
+    c, s = np.cos(phi), np.sin(phi)
+    return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+
+@dataclass(frozen=True)
+class ChainState:
+    """Positions of the chain at one configuration (carrier origin at the inertial origin).
+
+    Attributes:
+        phi: absolute angle of each body (carrier, links 1-3, payload) [rad].
+        joint_of: index k' of the last hinge that moves body k (payload -> 3).
+        o: rotation centres of the hinges theta0..theta3 (O0, O1, O2, O3), shape (4, 2) [m].
+        p: centre of mass of each body, shape (n, 2) [m].
+        mass, inertia: per body [kg], [kg·m²].
+    """
+
+    phi: np.ndarray
+    joint_of: np.ndarray
+    o: np.ndarray
+    p: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+
+    @property
+    def affects(self) -> np.ndarray:
+        """A[k, j]: hinge j moves body k, shape (n, 4)."""
+        return np.arange(4)[None, :] <= self.joint_of[:, None]
+
+
+def chain_state(params: RobotParams, q_theta: np.ndarray) -> ChainState:
+    """Forward kinematics of joint centres and centres of mass for q_theta [rad]."""
+    bodies = params.bodies()
+    n = len(bodies)
+    th = np.asarray(q_theta, dtype=float)
+    joint_phi = np.cumsum(th)  # absolute angles of carrier, link1..3
+    joint_of = np.minimum(np.arange(n), 3)
+    phi = joint_phi[joint_of]
+    lengths = np.array([b.length for b in bodies[:3]])
+    seg = _rot(joint_phi[:3], np.stack([np.zeros(3), lengths], axis=-1))
+    o = np.zeros((4, 2))
+    o[1:] = np.cumsum(seg, axis=0)
+    com = np.array([b.com for b in bodies], dtype=float)
+    if params.payload is not None:
+        # The payload frame sits at the gripper, L3 along link 3.
+        com[4] = com[4] + np.array([0.0, bodies[3].length])
+    p = o[joint_of] + _rot(phi, com)
+    return ChainState(
+        phi=phi,
+        joint_of=joint_of,
+        o=o,
+        p=p,
+        mass=np.array([b.mass for b in bodies]),
+        inertia=np.array([b.inertia for b in bodies]),
+    )
+
+
+def _com_jacobians(cs: ChainState) -> np.ndarray:
+    """Linear Jacobians of every centre of mass w.r.t. q, shape (n, 2, 6)."""
+    n = cs.p.shape[0]
+    jv = np.zeros((n, 2, 6))
+    jv[:, 0, 0] = 1.0
+    jv[:, 1, 1] = 1.0
+    r = cs.p[:, None, :] - cs.o[None, :, :]  # (n, 4, 2)
+    jv[:, :, 2:] = np.where(cs.affects[:, :, None], _perp(r), 0.0).transpose(0, 2, 1)
+    return jv
+
+
+def mass_matrix(params: RobotParams, q_theta: np.ndarray) -> np.ndarray:
+    """M(q) of Liu & Chen 2023, eq. 1 (6x6; independent of x0, y0) [kg, kg·m, kg·m²]."""
+    cs = chain_state(params, q_theta)
+    jv = _com_jacobians(cs)
+    jw = cs.affects.astype(float)  # (n, 4)
+    M = np.einsum("k,kai,kaj->ij", cs.mass, jv, jv)
+    M[2:, 2:] += np.einsum("k,ki,kj->ij", cs.inertia, jw, jw)
+    return M
+
+
+def _acc_bias(cs: ChainState, q_theta_dot: np.ndarray) -> np.ndarray:
+    """Centripetal acceleration of every CoM at zero q_ddot, shape (n, 2) [m/s²].
+
+    Each rigid segment r of a body turning at absolute rate w contributes -w² r.
+    """
+    w = np.cumsum(np.asarray(q_theta_dot, dtype=float))  # absolute rates of carrier, links
+    seg = cs.o[1:] - cs.o[:-1]  # (3, 2)
+    cum = np.zeros((4, 2))
+    cum[1:] = np.cumsum(-(w[:3, None] ** 2) * seg, axis=0)
+    k = cs.joint_of
+    return cum[k] - (w[k, None] ** 2) * (cs.p - cs.o[k])
+
+
+def bias(params: RobotParams, q_theta: np.ndarray, q_theta_dot: np.ndarray) -> np.ndarray:
+    """c = H(q, qd) qd of Liu & Chen 2023, eq. 1 (6,), zero gravity [N, N·m].
+
+    Planar bodies have no gyroscopic term, so c = sum_k m_k Jv_k^T (Jv_k_dot qd); it does not
+    depend on the carrier's linear velocity.
+    """
+    cs = chain_state(params, q_theta)
+    jv = _com_jacobians(cs)
+    a = _acc_bias(cs, q_theta_dot)
+    return np.einsum("k,kai,ka->i", cs.mass, jv, a)
+
+
+def _djv_dq(cs: ChainState) -> np.ndarray:
+    """d(Jv_k[:, j]) / d theta_l, shape (n, 2, 6, 4): -(p_k - o_max(j,l)) where both move body k."""
+    n = cs.p.shape[0]
+    out = np.zeros((n, 2, 6, 4))
+    jl = np.maximum.outer(np.arange(4), np.arange(4))  # (4, 4)
+    r = cs.p[:, None, None, :] - cs.o[jl][None]  # (n, 4, 4, 2)
+    mask = cs.affects[:, :, None] & cs.affects[:, None, :]
+    out[:, :, 2:, :] = np.where(mask[..., None], -r, 0.0).transpose(0, 3, 1, 2)
+    return out
+
+
+def mass_matrix_derivative(params: RobotParams, q_theta: np.ndarray) -> np.ndarray:
+    """dM/dq_l for l over q (6x6x6, last index l; zero for x0, y0)."""
+    cs = chain_state(params, q_theta)
+    jv = _com_jacobians(cs)
+    djv = _djv_dq(cs)
+    dM = np.zeros((6, 6, 6))
+    t = np.einsum("k,kail,kaj->ijl", cs.mass, djv, jv)
+    dM[:, :, 2:] = t + t.transpose(1, 0, 2)
+    return dM
+
+
+def coriolis_matrix(params: RobotParams, q_theta: np.ndarray, qd: np.ndarray, form: str = "christoffel") -> np.ndarray:
+    """A matrix H(q, qd) with H qd = c (6x6) [kg·m/s, kg·m²/s]; qd is the full 6-vector.
+
+    ``form``: ``"christoffel"`` (Christoffel symbols of the first kind, the textbook H for which
+    M_dot - 2H is skew; it depends on the carrier velocity too) or ``"multibody"``
+    (sum_k m_k Jv_k^T Jv_k_dot, also skew-compatible, independent of the carrier velocity, with
+    H11 = H21 = 0). The factorisation is not unique; the paper's H_theta (eq. 3) depends on it.
+    """
+    qd = np.asarray(qd, dtype=float)
+    q_theta_dot = qd[2:]
+    if form == "christoffel":
+        dM = mass_matrix_derivative(params, q_theta)  # [i, j, l]
+        gamma = 0.5 * (dM + dM.transpose(0, 2, 1) - dM.transpose(2, 0, 1))  # [i, j, l]
+        return gamma @ qd
+    if form == "multibody":
+        cs = chain_state(params, q_theta)
+        jv = _com_jacobians(cs)
+        jv_dot = _djv_dq(cs) @ np.asarray(q_theta_dot, dtype=float)  # (n, 2, 6)
+        return np.einsum("k,kai,kaj->ij", cs.mass, jv, jv_dot)
+    raise ValueError(f"unknown Coriolis form {form!r}; valid: 'christoffel', 'multibody'")
+
+
+def base_velocity(
+    params: RobotParams, q_theta: np.ndarray, q_theta_dot: np.ndarray, momentum: np.ndarray | None = None
+) -> np.ndarray:
+    """Carrier linear velocity [m/s] from linear-momentum conservation (Liu & Chen 2023, sec. 2.1).
+
+    xb_dot = M11^-1 (P - M12 q_theta_dot), P the total linear momentum [kg·m/s] (default 0).
+    """
+    M = mass_matrix(params, q_theta)
+    p = np.zeros(2) if momentum is None else np.asarray(momentum, dtype=float)
+    return np.linalg.solve(M[:2, :2], p - M[:2, 2:] @ q_theta_dot)
+
+
+@dataclass(frozen=True)
+class ReducedDynamics:
+    """The carrier-position-free model M_theta q_theta_ddot + c_theta = tau_theta (eq. 3)."""
+
+    M_theta: np.ndarray
+    c_theta: np.ndarray
+
+
+def reduced_dynamics(
+    params: RobotParams, q_theta: np.ndarray, q_theta_dot: np.ndarray, form: str = "exact"
+) -> ReducedDynamics:
+    """M_theta and the reduced bias of Liu & Chen 2023, eq. 3.
+
+    ``form="exact"``: c_theta = c2 - M21 M11^-1 c1, eliminating the unactuated base rows of eq. 1
+    exactly (no external force on the base). ``form="paper"`` uses the paper's literal
+    H_theta = H22 - M21 M11^-1 H12 with the Christoffel H, i.e. c_theta = H_theta q_theta_dot,
+    which drops the H11, H21 terms that multiply the base velocity (docs/model.md, "eq. 3").
+    ``form="paper-multibody"``: the same with the multibody H, for which H11 = H21 = 0.
+    """
+    M = mass_matrix(params, q_theta)
+    M11, M12, M21, M22 = M[:2, :2], M[:2, 2:], M[2:, :2], M[2:, 2:]
+    K = M21 @ np.linalg.inv(M11)
+    M_theta = M22 - K @ M12
+    if form == "exact":
+        c = bias(params, q_theta, q_theta_dot)
+        c_theta = c[2:] - K @ c[:2]
+    elif form in ("paper", "paper-multibody"):
+        qd = np.concatenate([np.linalg.solve(M11, -M12 @ q_theta_dot), q_theta_dot])
+        H = coriolis_matrix(params, q_theta, qd, "christoffel" if form == "paper" else "multibody")
+        H_theta = H[2:, 2:] - K @ H[:2, 2:]
+        c_theta = H_theta @ np.asarray(q_theta_dot, dtype=float)
+    else:
+        raise ValueError(f"unknown reduced form {form!r}; valid: 'exact', 'paper', 'paper-multibody'")
+    return ReducedDynamics(M_theta=M_theta, c_theta=c_theta)

@@ -1,0 +1,86 @@
+"""Plug kinematics relative to the carrier (Liu & Chen 2023, eq. 4, 5, 8, 9).
+
+X = [theta0, x_Bt, y_Bt, theta_Bt]: carrier attitude, then the tracked point B_t and the plug's
+attitude relative to the carrier, origin O1 (eq. 4). theta_Bt = theta1 + theta2 + theta3.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .params import RobotParams
+
+__all__ = ["plug_pose", "plug_jacobian", "plug_jacobian_dot", "task_space"]
+
+
+def _lengths(params: RobotParams) -> tuple[float, float, float]:
+    return params.links[0].length, params.links[1].length, params.links[2].length + params.tool_length
+
+
+def plug_pose(params: RobotParams, q_theta: np.ndarray) -> np.ndarray:
+    """X of Liu & Chen 2023, eq. 4: [theta0 [rad], x_Bt [m], y_Bt [m], theta_Bt [rad]]."""
+    L1, L2, L3t = _lengths(params)
+    t0, t1, t2, t3 = (float(v) for v in q_theta)
+    a2 = t1 + t2
+    a3 = a2 + t3
+    return np.array(
+        [
+            t0,
+            L1 * math.sin(t1) + L2 * math.sin(a2) + L3t * math.sin(a3),
+            L1 * math.cos(t1) + L2 * math.cos(a2) + L3t * math.cos(a3),
+            a3,
+        ]
+    )
+
+
+def plug_jacobian(params: RobotParams, q_theta: np.ndarray) -> np.ndarray:
+    """Augmented Jacobian J_Bt of Liu & Chen 2023, eq. 5: X_dot = J_Bt q_theta_dot (4x4)."""
+    L1, L2, L3t = _lengths(params)
+    _, t1, t2, t3 = (float(v) for v in q_theta)
+    a2 = t1 + t2
+    a3 = a2 + t3
+    c1, c2, c3 = L1 * math.cos(t1), L2 * math.cos(a2), L3t * math.cos(a3)
+    s1, s2, s3 = L1 * math.sin(t1), L2 * math.sin(a2), L3t * math.sin(a3)
+    return np.array(
+        [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, c1 + c2 + c3, c2 + c3, c3],
+            [0.0, -(s1 + s2 + s3), -(s2 + s3), -s3],
+            [0.0, 1.0, 1.0, 1.0],
+        ]
+    )
+
+
+def plug_jacobian_dot(params: RobotParams, q_theta: np.ndarray, q_theta_dot: np.ndarray) -> np.ndarray:
+    """Time derivative of J_Bt (Liu & Chen 2023, eq. 8) (4x4)."""
+    L1, L2, L3t = _lengths(params)
+    _, t1, t2, t3 = (float(v) for v in q_theta)
+    _, w1, w2, w3 = (float(v) for v in q_theta_dot)
+    a2 = t1 + t2
+    a3 = a2 + t3
+    w12, w123 = w1 + w2, w1 + w2 + w3
+    s1, s2, s3 = L1 * math.sin(t1) * w1, L2 * math.sin(a2) * w12, L3t * math.sin(a3) * w123
+    c1, c2, c3 = L1 * math.cos(t1) * w1, L2 * math.cos(a2) * w12, L3t * math.cos(a3) * w123
+    return np.array(
+        [
+            [0.0, 0.0, 0.0, 0.0],
+            [0.0, -(s1 + s2 + s3), -(s2 + s3), -s3],
+            [0.0, -(c1 + c2 + c3), -(c2 + c3), -c3],
+            [0.0, 0.0, 0.0, 0.0],
+        ]
+    )
+
+
+def task_space(M_theta: np.ndarray, c_theta: np.ndarray, J: np.ndarray, J_dot: np.ndarray, q_theta_dot: np.ndarray):
+    """M_X and the task-space bias c_X of Liu & Chen 2023, eq. 9.
+
+    M_X = J^-T M_theta J^-1 and c_X = H_X X_dot = J^-T c_theta - M_X J_dot q_theta_dot, which is the
+    paper's H_X = J^-T (H_theta - M_theta J^-1 J_dot) J^-1 applied to X_dot.
+    Returns (M_X, c_X).
+    """
+    J_inv = np.linalg.inv(J)
+    M_X = J_inv.T @ M_theta @ J_inv
+    c_X = J_inv.T @ c_theta - M_X @ (J_dot @ q_theta_dot)
+    return M_X, c_X

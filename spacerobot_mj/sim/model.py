@@ -1,0 +1,228 @@
+"""Loading the ground-truth MJCF and resolving its names once (STYLE.md rule 4).
+
+Variants of the one robot file ``models/space_robot/space_robot.xml``:
+
+- ``insertion``: the plug is rigidly held by the gripper (a child of link 3 with no joint);
+- ``extraction``: three planar release joints (x, y, rotation in the gripper frame) let the plug
+  sit in the hole apart from the arm; joint equalities that lock them are the grasp, switched on
+  by the scenario. Added with MjSpec, so the file stays one robot;
+- ``rigid_pads=True`` removes the pads' slide joints (used by tests of the rigid-body dynamics).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ..model.params import BodyParams, RobotParams
+
+__all__ = ["MODELS_DIR", "SCENE_XML", "ModelIndex", "ModelNameError", "load_model", "truth_params"]
+
+MODELS_DIR = Path(os.environ.get("SPACEROBOT_MJ_MODELS", Path(__file__).resolve().parents[2] / "models"))
+SCENE_XML = MODELS_DIR / "space_robot" / "scene.xml"
+
+ROBOT_JOINTS = ("theta0", "theta1", "theta2", "theta3")
+BASE_JOINTS = ("carrier_x", "carrier_y")
+ROBOT_ACTUATORS = ("tau0", "tau1", "tau2", "tau3")
+RELEASE_JOINTS = ("release_x", "release_y", "release_rot")
+GRASP_EQUALITIES = ("grasp_x", "grasp_y", "grasp_rot")
+PAD_JOINTS = ("pad_left", "pad_right")
+CLAMPS = ("clamp_left", "clamp_right")
+VARIANTS = ("insertion", "extraction")
+
+
+class ModelNameError(KeyError):
+    """A name the code needs is missing from the MJCF; the message lists the names that exist."""
+
+
+def _id(model: mujoco.MjModel, objtype: mujoco.mjtObj, name: str, kind: str, count: int) -> int:
+    i = mujoco.mj_name2id(model, objtype, name)
+    if i < 0:
+        names = [mujoco.mj_id2name(model, objtype, k) for k in range(count)]
+        raise ModelNameError(f"no {kind} named {name!r} in the model; it has: {', '.join(n for n in names if n)}")
+    return i
+
+
+@dataclass(frozen=True)
+class ModelIndex:
+    """Every id and address the simulation uses, resolved at build time."""
+
+    variant: str
+    qpos_base: np.ndarray  # carrier x, y
+    dof_base: np.ndarray
+    qpos_theta: np.ndarray  # theta0..theta3
+    dof_theta: np.ndarray
+    act_robot: np.ndarray
+    act_clamp: np.ndarray  # left, right pad clamps
+    dof_pad: np.ndarray
+    qpos_pad: np.ndarray
+    qpos_release: np.ndarray  # empty unless extraction
+    dof_release: np.ndarray
+    eq_grasp: np.ndarray  # empty unless extraction
+    body_carrier: int
+    body_plug: int
+    body_link3: int
+    site_o1: int
+    site_tip: int
+    site_wrist: int
+    site_gripper: int
+    site_mouth: int
+    geom_plug: int
+    geom_pads: np.ndarray
+    sensor_wrist_force: int  # address into sensordata (3 values, wrist frame)
+    sensor_contact: int  # address: found, then net force (3, world frame)
+    sensor_tip_in_carrier: int
+
+    @classmethod
+    def build(cls, model: mujoco.MjModel, variant: str) -> ModelIndex:
+        J, B, S, G, A, E, SN = (
+            mujoco.mjtObj.mjOBJ_JOINT,
+            mujoco.mjtObj.mjOBJ_BODY,
+            mujoco.mjtObj.mjOBJ_SITE,
+            mujoco.mjtObj.mjOBJ_GEOM,
+            mujoco.mjtObj.mjOBJ_ACTUATOR,
+            mujoco.mjtObj.mjOBJ_EQUALITY,
+            mujoco.mjtObj.mjOBJ_SENSOR,
+        )
+
+        def jid(n: str) -> int:
+            return _id(model, J, n, "joint", model.njnt)
+
+        def qadr(names) -> np.ndarray:
+            return np.array([model.jnt_qposadr[jid(n)] for n in names], dtype=int)  # noqa: B023
+
+        def dadr(names) -> np.ndarray:
+            return np.array([model.jnt_dofadr[jid(n)] for n in names], dtype=int)
+
+        def sadr(n: str) -> int:
+            return int(model.sensor_adr[_id(model, SN, n, "sensor", model.nsensor)])
+
+        rel = RELEASE_JOINTS if variant == "extraction" else ()
+        pads = mujoco.mj_name2id(model, J, PAD_JOINTS[0]) >= 0
+        return cls(
+            variant=variant,
+            qpos_base=qadr(BASE_JOINTS),
+            dof_base=dadr(BASE_JOINTS),
+            qpos_theta=qadr(ROBOT_JOINTS),
+            dof_theta=dadr(ROBOT_JOINTS),
+            act_robot=np.array([_id(model, A, n, "actuator", model.nu) for n in ROBOT_ACTUATORS]),
+            act_clamp=np.array(
+                [_id(model, A, n, "actuator", model.nu) for n in (CLAMPS if pads else ())], dtype=int
+            ),
+            dof_pad=dadr(PAD_JOINTS if pads else ()),
+            qpos_pad=qadr(PAD_JOINTS if pads else ()),
+            qpos_release=qadr(rel),
+            dof_release=dadr(rel),
+            eq_grasp=np.array(
+                [_id(model, E, n, "equality", model.neq) for n in (GRASP_EQUALITIES if rel else ())], dtype=int
+            ),
+            body_carrier=_id(model, B, "carrier", "body", model.nbody),
+            body_plug=_id(model, B, "plug", "body", model.nbody),
+            body_link3=_id(model, B, "link3", "body", model.nbody),
+            site_o1=_id(model, S, "o1", "site", model.nsite),
+            site_tip=_id(model, S, "plug_tip", "site", model.nsite),
+            site_wrist=_id(model, S, "wrist", "site", model.nsite),
+            site_gripper=_id(model, S, "gripper", "site", model.nsite),
+            site_mouth=_id(model, S, "hole_mouth", "site", model.nsite),
+            geom_plug=_id(model, G, "plug", "geom", model.ngeom),
+            geom_pads=np.array([_id(model, G, n, "geom", model.ngeom) for n in ("pad_left", "pad_right")]),
+            sensor_wrist_force=sadr("wrist_force"),
+            sensor_contact=sadr("plug_contact"),
+            sensor_tip_in_carrier=sadr("plug_tip_in_carrier"),
+        )
+
+
+def build_spec(variant: str = "insertion", rigid_pads: bool = False, scene: Path | None = None) -> mujoco.MjSpec:
+    """The MjSpec of a scene variant (see the module docstring)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown model variant {variant!r}; valid: {', '.join(VARIANTS)}")
+    spec = mujoco.MjSpec.from_file(str(scene or SCENE_XML))
+    if variant == "extraction":
+        plug = spec.body("plug")
+        axes = ([1, 0, 0], [0, 1, 0], [0, 0, -1])
+        types = (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE)
+        for name, axis, jt in zip(RELEASE_JOINTS, axes, types):
+            plug.add_joint(name=name, type=jt, axis=axis)
+        for name, joint in zip(GRASP_EQUALITIES, RELEASE_JOINTS):
+            # joint1 = polycoef[0] while active: the grasp locks the release joint where it is.
+            spec.add_equality(
+                name=name, type=mujoco.mjtEq.mjEQ_JOINT, name1=joint, active=False,
+                solref=[0.005, 1.0],
+            )
+    if rigid_pads:
+        for joint, clamp in zip(PAD_JOINTS, CLAMPS):
+            spec.delete(spec.actuator(clamp))
+            spec.delete(spec.joint(joint))
+        for key in list(spec.keys):
+            key.qpos = list(key.qpos)[:6] + list(key.qpos)[8:]
+            key.ctrl = list(key.ctrl)[:4]
+    return spec
+
+
+def load_model(variant: str = "insertion", rigid_pads: bool = False) -> tuple[mujoco.MjModel, ModelIndex]:
+    """Compile a scene variant and resolve its ids."""
+    model = build_spec(variant, rigid_pads).compile()
+    return model, ModelIndex.build(model, variant)
+
+
+def _inertia_zz(model: mujoco.MjModel, body: int) -> float:
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, model.body_iquat[body])
+    R = R.reshape(3, 3)
+    return float((R @ np.diag(model.body_inertia[body]) @ R.T)[2, 2])
+
+
+def _subtree_bodies(model: mujoco.MjModel, root: int, stop: set[int]) -> list[int]:
+    out = [root]
+    for b in range(model.nbody):
+        p = b
+        while p not in (0, root) and p not in stop:
+            p = int(model.body_parentid[p])
+        if b != root and p == root and b not in stop:
+            out.append(b)
+    return out
+
+
+def truth_params(model: mujoco.MjModel, with_payload: bool = True) -> RobotParams:
+    """The analytic parameter set of the compiled MJCF: the controller's exact model.
+
+    The carrier body is lumped with the hole fixture (pads at qpos0) into one rigid carrier;
+    positions are read in the parent frames (paper axes coincide with MuJoCo's body x, y).
+    """
+    name = lambda n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n)  # noqa: E731
+    carrier, links, plug = name("carrier"), [name(f"link{i}") for i in (1, 2, 3)], name("plug")
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    fixture = _subtree_bodies(model, carrier, stop={links[0]})
+    # Composite carrier in the carrier frame (carrier starts at the origin with zero attitude).
+    m = sum(float(model.body_mass[b]) for b in fixture)
+    com_w = sum(float(model.body_mass[b]) * data.xipos[b, :2] for b in fixture) / m
+    I = 0.0
+    for b in fixture:
+        r = data.xipos[b, :2] - com_w
+        I += _inertia_zz(model, b) + float(model.body_mass[b]) * float(r @ r)
+    o1 = model.body_pos[links[0], :2]
+    L0 = float(np.hypot(*o1))
+    if abs(o1[0]) > 1e-12:
+        raise ValueError("joint 1 must lie on the carrier's +y axis (paper, eq. 4)")
+    carrier_p = BodyParams(mass=m, inertia=I, com=(float(com_w[0]), float(com_w[1])), length=L0)
+
+    def body(b: int, child_pos: np.ndarray) -> BodyParams:
+        return BodyParams(
+            mass=float(model.body_mass[b]),
+            inertia=_inertia_zz(model, b),
+            com=(float(model.body_ipos[b, 0]), float(model.body_ipos[b, 1])),
+            length=float(child_pos[1]),
+        )
+
+    link_p = tuple(
+        body(links[i], model.body_pos[links[i + 1]] if i < 2 else model.body_pos[plug]) for i in range(3)
+    )
+    tip = model.site_pos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "plug_tip")]
+    payload = body(plug, tip)
+    params = RobotParams(carrier=carrier_p, links=link_p, payload=payload, tool_length=float(tip[1]))
+    return params if with_payload else params.without_payload()

@@ -1,0 +1,188 @@
+"""The analytic model (Liu & Chen 2023, eq. 1-5, 9) against MuJoCo and against physics."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from spacerobot_mj.model import (
+    base_velocity,
+    bias,
+    coriolis_matrix,
+    mass_matrix,
+    plug_jacobian,
+    plug_jacobian_dot,
+    plug_pose,
+    reduced_dynamics,
+)
+from spacerobot_mj.sim import load_model, truth_params
+
+M_REL_TOL = 1e-9  # two exact algorithms (CRB vs closed form) agree to round-off
+BIAS_REL_TOL = 1e-9  # RNE vs closed-form centripetal terms, same
+ACC_REL_TOL = 1e-8  # adds a 6x6 solve and a Schur complement
+POS_TOL = 1e-12  # [m] forward kinematics, two implementations
+FD_REL_TOL = 1e-6  # central differences with h = 1e-6 have O(h^2) + round-off/h error ~1e-9 relative
+SKEW_TOL = 1e-7  # relative; Mdot by central differences (h = 1e-6)
+MOMENTUM_TOL = 1e-9  # [kg m/s] after 10 s; RK4 at dt = 1 ms keeps ~1e-12 at these rates (docs/model.md)
+N_CONFIGS = 100
+
+
+@pytest.fixture(scope="module")
+def rigid():
+    model, ix = load_model(rigid_pads=True)
+    return model, ix, mujoco.MjData(model), truth_params(model)
+
+
+def _configs(n, seed=0):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        yield rng.uniform(-np.pi, np.pi, 4), rng.uniform(-1.5, 1.5, 4), rng.uniform(-0.5, 0.5, 2), rng
+
+
+def _set(model, ix, data, qt, qdt, vb):
+    data.qpos[:] = model.qpos0
+    data.qvel[:] = 0
+    data.qpos[ix.qpos_theta] = qt
+    data.qvel[ix.dof_theta] = qdt
+    data.qvel[ix.dof_base] = vb
+    mujoco.mj_forward(model, data)
+
+
+def test_mass_matrix_matches_mujoco(rigid):
+    model, ix, data, params = rigid
+    worst = 0.0
+    for qt, qdt, vb, _ in _configs(N_CONFIGS):
+        _set(model, ix, data, qt, qdt, vb)
+        M = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, M)
+        worst = max(worst, np.abs(M - mass_matrix(params, qt)).max() / np.abs(M).max())
+    assert worst <= M_REL_TOL
+
+
+def test_bias_matches_mujoco(rigid):
+    model, ix, data, params = rigid
+    for qt, qdt, vb, _ in _configs(N_CONFIGS, seed=1):
+        _set(model, ix, data, qt, qdt, vb)
+        c = bias(params, qt, qdt)
+        assert np.abs(data.qfrc_bias - c).max() <= BIAS_REL_TOL * max(1.0, np.abs(c).max())
+        qd = np.concatenate([vb, qdt])
+        for form in ("christoffel", "multibody"):
+            H = coriolis_matrix(params, qt, qd, form)
+            np.testing.assert_allclose(H @ qd, c, atol=BIAS_REL_TOL * max(1.0, np.abs(c).max()))
+
+
+def test_reduced_dynamics_match_free_floating_mujoco(rigid):
+    """MuJoCo's theta accelerations with a free base vs M_theta^-1 (tau - c_theta) (eq. 3)."""
+    model, ix, data, params = rigid
+    worst = {"exact": 0.0, "paper": 0.0, "paper-multibody": 0.0}
+    for qt, qdt, _, rng in _configs(N_CONFIGS, seed=2):
+        vb = base_velocity(params, qt, qdt)  # zero total momentum, as the paper assumes
+        _set(model, ix, data, qt, qdt, vb)
+        tau = rng.uniform(-5, 5, 4)
+        data.ctrl[ix.act_robot] = tau
+        mujoco.mj_forward(model, data)
+        acc = data.qacc[ix.dof_theta]
+        for form in worst:
+            r = reduced_dynamics(params, qt, qdt, form)
+            a = np.linalg.solve(r.M_theta, tau - r.c_theta)
+            worst[form] = max(worst[form], np.abs(a - acc).max() / np.abs(acc).max())
+    # All three agree with MuJoCo: for this robot H11 = H21 = 0 for either factorisation (M11 is
+    # constant and M12 is the gradient of the mass-weighted CoM), so the paper's literal H_theta
+    # drops nothing (docs/model.md, "eq. 3"). Measured: ~1e-14.
+    assert max(worst.values()) <= ACC_REL_TOL
+
+
+def test_plug_pose_matches_sites(rigid):
+    model, ix, data, params = rigid
+    for qt, qdt, vb, _ in _configs(N_CONFIGS, seed=3):
+        _set(model, ix, data, qt, qdt, vb)
+        X = plug_pose(params, qt)
+        # Relative to O1 in the carrier frame: the framepos sensor with reftype o1.
+        tip = data.sensordata[ix.sensor_tip_in_carrier : ix.sensor_tip_in_carrier + 2]
+        assert np.abs(X[1:3] - tip).max() <= POS_TOL
+        # theta_Bt from the plug body's world rotation (hinges about -z: clockwise angle).
+        R = data.xmat[ix.body_plug].reshape(3, 3)
+        ang = np.arctan2(R[0, 1], R[0, 0])  # clockwise angle of the body frame
+        assert abs(np.angle(np.exp(1j * (X[3] + X[0] - ang)))) <= POS_TOL
+
+
+def test_initial_pose_is_the_papers():
+    model, ix = load_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    X = plug_pose(truth_params(model), data.qpos[ix.qpos_theta])
+    np.testing.assert_allclose(X[1:3], [1.700, 0.5196], atol=1e-4)  # paper rounds to 0.1 mm
+    assert X[3] == pytest.approx(5 * np.pi / 6)
+
+
+def test_jacobian_and_derivative_by_finite_differences(rigid):
+    *_, params = rigid
+    h = 1e-6
+    for qt, qdt, _, _ in _configs(20, seed=4):
+        J = plug_jacobian(params, qt)
+        Jfd = np.column_stack(
+            [(plug_pose(params, qt + h * e) - plug_pose(params, qt - h * e)) / (2 * h) for e in np.eye(4)]
+        )
+        assert np.abs(J - Jfd).max() <= FD_REL_TOL
+        Jd = plug_jacobian_dot(params, qt, qdt)
+        Jdfd = (plug_jacobian(params, qt + h * qdt) - plug_jacobian(params, qt - h * qdt)) / (2 * h)
+        assert np.abs(Jd - Jdfd).max() <= FD_REL_TOL * max(1.0, np.abs(Jd).max())
+
+
+def _task_skew(params, qt, qd, form):
+    """Relative asymmetry of Mdot_X - 2 H_X (Property 1 of Liu & Chen 2023)."""
+    h = 1e-6
+
+    def MX(q):
+        Ji = np.linalg.inv(plug_jacobian(params, q))
+        return Ji.T @ reduced_dynamics(params, q, np.zeros(4)).M_theta @ Ji
+
+    M = mass_matrix(params, qt)
+    K = M[2:, :2] @ np.linalg.inv(M[:2, :2])
+    H = coriolis_matrix(params, qt, np.concatenate([base_velocity(params, qt, qd), qd]), form)
+    H_theta = H[2:, 2:] - K @ H[:2, 2:]
+    Ji = np.linalg.inv(plug_jacobian(params, qt))
+    M_theta = reduced_dynamics(params, qt, qd).M_theta
+    H_X = Ji.T @ (H_theta - M_theta @ Ji @ plug_jacobian_dot(params, qt, qd)) @ Ji
+    MXd = (MX(qt + h * qd) - MX(qt - h * qd)) / (2 * h)
+    A = MXd - 2 * H_X
+    return np.abs(A + A.T).max() / np.abs(MXd).max()
+
+
+def test_property1_skew_symmetry(rigid):
+    """Mdot - 2H is skew for both factorisations, and so is Mdot_X - 2 H_X of the reduced task-space
+    model (eq. 9) built from the paper's H_theta (Property 1 of Liu & Chen 2023)."""
+    *_, params = rigid
+    rng = np.random.default_rng(5)
+    worst = {"christoffel": 0.0, "multibody": 0.0}
+    task = {"christoffel": 0.0, "multibody": 0.0}
+    for _ in range(20):
+        qt = rng.uniform(-1, 1, 4) + np.array([0, 0.5, 1.5, 1.0])  # away from singular J_Bt
+        qd = rng.uniform(-1, 1, 4)
+        h = 1e-6
+        Md = (mass_matrix(params, qt + h * qd) - mass_matrix(params, qt - h * qd)) / (2 * h)
+        qd_full = np.concatenate([base_velocity(params, qt, qd), qd])
+        for form in worst:
+            A = Md - 2 * coriolis_matrix(params, qt, qd_full, form)
+            worst[form] = max(worst[form], np.abs(A + A.T).max() / np.abs(Md).max())
+            task[form] = max(task[form], _task_skew(params, qt, qd, form))
+    assert worst["christoffel"] <= SKEW_TOL and worst["multibody"] <= SKEW_TOL
+    assert max(task.values()) <= SKEW_TOL
+
+
+def test_linear_momentum_conserved_under_random_torques():
+    """Free-floating: zero momentum stays zero for 10 s of random torques (pads free, RK4)."""
+    model, ix = load_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    rng = np.random.default_rng(6)
+    mass = model.body_subtreemass[ix.body_carrier]
+    steps_per_change = round(0.05 / model.opt.timestep)
+    worst = max_rate = 0.0
+    for _ in range(round(10.0 / 0.05)):
+        data.ctrl[ix.act_robot] = rng.uniform(-0.3, 0.3, 4)
+        for _ in range(steps_per_change):
+            mujoco.mj_step(model, data)
+            worst = max(worst, float(np.linalg.norm(mass * data.subtree_linvel[ix.body_carrier, :2])))
+        max_rate = max(max_rate, np.abs(data.qvel[ix.dof_theta]).max())
+    assert 0.5 < max_rate < 2.0  # the paper's regime: joint rates around 1 rad/s
+    assert worst <= MOMENTUM_TOL
