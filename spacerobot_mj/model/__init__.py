@@ -2,6 +2,7 @@
 
 from .dynamics import (
     ReducedDynamics,
+    ReducedModel,
     base_velocity,
     bias,
     coriolis_matrix,
@@ -17,6 +18,7 @@ __all__ = [
     "BodyParams",
     "RobotParams",
     "ReducedDynamics",
+    "ReducedModel",
     "base_velocity",
     "bias",
     "coriolis_matrix",

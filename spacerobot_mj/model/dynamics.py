@@ -38,6 +38,7 @@ __all__ = [
     "coriolis_matrix",
     "mass_matrix_derivative",
     "ReducedDynamics",
+    "ReducedModel",
     "reduced_dynamics",
     "base_velocity",
 ]
@@ -245,3 +246,56 @@ def reduced_dynamics(
     else:
         raise ValueError(f"unknown reduced form {form!r}; valid: 'exact', 'paper', 'paper-multibody'")
     return ReducedDynamics(M_theta=M_theta, c_theta=c_theta)
+
+
+class ReducedModel:
+    """Fast evaluator of M_theta and c_theta (Liu & Chen 2023, eq. 3) for one parameter set.
+
+    Same mathematics as :func:`reduced_dynamics` (``form="exact"``) fused into one pass with the
+    constants precomputed, for use inside control loops: M11 = m_tot I, M12 = sum_k m_k Jv_k,
+    M_theta = M22 - M12^T M12 / m_tot, c_theta = c2 - M12^T c1 / m_tot.
+    """
+
+    def __init__(self, params: RobotParams):
+        bodies = params.bodies()
+        n = len(bodies)
+        self.m = np.array([b.mass for b in bodies])
+        self.m_tot = float(self.m.sum())
+        self.jof = np.minimum(np.arange(n), 3)
+        self.mask = (np.arange(4)[None, :] <= self.jof[:, None]).astype(float)
+        com = np.array([b.com for b in bodies], dtype=float)
+        if params.payload is not None:
+            com[4, 1] += bodies[3].length
+        self.com_a, self.com_b = com[:, 0].copy(), com[:, 1].copy()
+        self.L = np.array([b.length for b in bodies[:3]])
+        inertia = np.array([b.inertia for b in bodies])
+        self.I_term = np.einsum("k,ki,kj->ij", inertia, self.mask, self.mask)
+
+    def __call__(self, q_theta: np.ndarray, q_theta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(M_theta [kg·m²], c_theta [N·m]) at q_theta [rad], q_theta_dot [rad/s]."""
+        phi = np.cumsum(q_theta)
+        c, s = np.cos(phi), np.sin(phi)
+        seg = np.empty((3, 2))
+        seg[:, 0] = self.L * s[:3]
+        seg[:, 1] = self.L * c[:3]
+        O = np.zeros((4, 2))
+        np.cumsum(seg, axis=0, out=O[1:])
+        jof = self.jof
+        cp, sp = c[jof], s[jof]
+        rel = np.empty((jof.size, 2))
+        rel[:, 0] = cp * self.com_a + sp * self.com_b
+        rel[:, 1] = cp * self.com_b - sp * self.com_a
+        P = O[jof] + rel
+        Jx = (P[:, 1:2] - O[None, :, 1]) * self.mask  # perp(p - o) = (r_y, -r_x)
+        Jy = (O[None, :, 0] - P[:, 0:1]) * self.mask
+        mJx = self.m[:, None] * Jx
+        mJy = self.m[:, None] * Jy
+        M12 = np.stack([mJx.sum(axis=0), mJy.sum(axis=0)])
+        M_theta = Jx.T @ mJx + Jy.T @ mJy + self.I_term - (M12.T @ M12) / self.m_tot
+        w2 = np.cumsum(q_theta_dot) ** 2
+        cum = np.zeros((4, 2))
+        np.cumsum(-w2[:3, None] * seg, axis=0, out=cum[1:])
+        a = cum[jof] - w2[jof, None] * rel
+        c1 = self.m @ a
+        c_theta = mJx.T @ a[:, 0] + mJy.T @ a[:, 1] - M12.T @ c1 / self.m_tot
+        return M_theta, c_theta

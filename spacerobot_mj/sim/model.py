@@ -74,6 +74,7 @@ class ModelIndex:
     geom_plug: int
     geom_pads: np.ndarray
     sensor_wrist_force: int  # address into sensordata (3 values, wrist frame)
+    sensor_wrist_torque: int
     sensor_contact: int  # address: found, then net force (3, world frame)
     sensor_tip_in_carrier: int
 
@@ -131,6 +132,7 @@ class ModelIndex:
             geom_plug=_id(model, G, "plug", "geom", model.ngeom),
             geom_pads=np.array([_id(model, G, n, "geom", model.ngeom) for n in ("pad_left", "pad_right")]),
             sensor_wrist_force=sadr("wrist_force"),
+            sensor_wrist_torque=sadr("wrist_torque"),
             sensor_contact=sadr("plug_contact"),
             sensor_tip_in_carrier=sadr("plug_tip_in_carrier"),
         )

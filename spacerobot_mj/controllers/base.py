@@ -1,0 +1,215 @@
+"""The controller interface and the impedance outer loop shared by every controller.
+
+A controller sees only what a real robot senses (:class:`Observation`) and what the mission
+asks (:class:`Reference`); it returns the four actuator torques tau = [tau0, tau1, tau2, tau3]
+[N·m]. It never sees MuJoCo, contacts, true parameters or the carrier position.
+
+Impedance (Liu & Chen 2023, eq. 6-7) is read as an outer admittance filter along the task axis n
+(docs/controllers.md): M_Bt s_ddot + B_Bt s_dot + K_Bt s = F_yd - F_ref, X_c = X_d + n s, with
+F_ref = 0 ("virtual", the paper's reading, whose offset F_yd / K_Bt is its 8e-4 m) or
+F_ref = F_meas ("measured", the wrist sensor). The inner law tracks X_c.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..model import ReducedModel, plug_jacobian, plug_jacobian_dot, plug_pose
+from ..model.params import RobotParams
+
+__all__ = ["Observation", "Reference", "Kinematics", "Admittance", "Controller", "wrist_force_in_carrier"]
+
+IMPEDANCE_MODES = ("off", "virtual", "measured")
+
+
+@dataclass
+class Observation:
+    """What the robot senses at one control step.
+
+    Attributes:
+        t: time [s].
+        q_theta: [theta0, theta1, theta2, theta3] carrier attitude and joint angles [rad].
+        q_theta_dot: their rates [rad/s].
+        wrist_force: force the gripper exerts on the plug, wrist (plug) frame, (fx, fy) [N];
+            fy is along the plug axis towards its tip.
+        wrist_torque: torque the gripper exerts on the plug about the wrist, counter-clockwise
+            positive (the sensor's z) [N·m].
+    """
+
+    t: float
+    q_theta: np.ndarray
+    q_theta_dot: np.ndarray
+    wrist_force: np.ndarray
+    wrist_torque: float = 0.0
+
+
+@dataclass
+class Reference:
+    """What the scenario asks at one control step.
+
+    Attributes:
+        X_d, X_d_dot, X_d_ddot: desired [theta0, x_Bt, y_Bt, theta_Bt] and derivatives
+            [rad, m, m, rad] (/s, /s²).
+        F_yd: desired output force along the task axis n [N] (Liu & Chen 2023, sec. 5).
+        axis: n, unit task direction in X coordinates (e.g. [0, 0, -1, 0]: into the hole).
+        impedance: "off", "virtual" or "measured".
+        holding: the gripper holds the plug (the controller's model includes it).
+        stage_index: index of the scenario stage [-].
+        tracked: "plug_tip" (B_t, Lt beyond the gripper) or "gripper".
+    """
+
+    X_d: np.ndarray
+    X_d_dot: np.ndarray
+    X_d_ddot: np.ndarray
+    F_yd: float
+    axis: np.ndarray
+    impedance: str
+    holding: bool
+    stage_index: int
+    tracked: str = "plug_tip"
+
+
+@dataclass
+class Kinematics:
+    """The controller's own kinematics at one step (Liu & Chen 2023, eq. 4, 5, 8)."""
+
+    X: np.ndarray
+    X_dot: np.ndarray
+    J: np.ndarray
+    J_dot: np.ndarray
+    params: RobotParams
+    dynamics: ReducedModel
+
+
+def wrist_wrench_in_X(obs: Observation, theta_Bt: float, tool_length: float) -> np.ndarray:
+    """The wrist wrench as a generalized force in X = [theta0, x_Bt, y_Bt, theta_Bt] coordinates.
+
+    Force (carrier frame) at B_t, and the moment about B_t conjugate to the clockwise theta_Bt:
+    -(m_z + ((r_wrist - r_Bt) x f)_z), r_wrist - r_Bt = -Lt u with u the plug axis [N, N·m].
+    """
+    f = wrist_force_in_carrier(obs.wrist_force, theta_Bt)
+    ux, uy = math.sin(theta_Bt), math.cos(theta_Bt)
+    # r = -Lt u; MuJoCo z (counter-clockwise) moment; carrier-frame x, y match the world's.
+    m_B = obs.wrist_torque + (-tool_length * ux) * f[1] - (-tool_length * uy) * f[0]
+    return np.array([0.0, f[0], f[1], -m_B])
+
+
+def wrist_force_in_carrier(wrist_force: np.ndarray, theta_Bt: float) -> np.ndarray:
+    """Rotate a wrist-frame force (fx, fy) into the carrier frame [N] (paper angle convention)."""
+    c, s = math.cos(theta_Bt), math.sin(theta_Bt)
+    fx, fy = float(wrist_force[0]), float(wrist_force[1])
+    return np.array([c * fx + s * fy, -s * fx + c * fy])
+
+
+@dataclass
+class Admittance:
+    """Outer impedance filter along n (Liu & Chen 2023, eq. 6, read as an admittance).
+
+    Attributes:
+        M_Bt, B_Bt, K_Bt: impedance inertia [kg], damping [N·s/m], stiffness [N/m] (Table 2).
+    """
+
+    M_Bt: float = 5.0
+    B_Bt: float = 300.0
+    K_Bt: float = 12000.0
+    s: float = 0.0
+    s_dot: float = 0.0
+    s_ddot: float = 0.0
+
+    def reset(self) -> None:
+        self.s = self.s_dot = self.s_ddot = 0.0
+
+    def step(self, dt: float, force_error: float) -> None:
+        """Advance s by dt [s] under F_yd - F_ref [N] (semi-implicit Euler, stable for these gains)."""
+        # Implicit in the stiffness and damping terms: unconditionally stable at any dt.
+        a = self.M_Bt / dt**2 + self.B_Bt / dt + self.K_Bt
+        s_new = (force_error + self.M_Bt / dt**2 * (self.s + dt * self.s_dot) + self.B_Bt / dt * self.s) / a
+        s_dot_new = (s_new - self.s) / dt
+        self.s_ddot = (s_dot_new - self.s_dot) / dt
+        self.s, self.s_dot = s_new, s_dot_new
+
+
+@dataclass
+class Controller:
+    """Base class: kinematics, the impedance outer loop, then the inner law of a subclass.
+
+    Attributes:
+        params: the controller's belief of the robot with the plug held (may differ from truth).
+        dt: control period [s].
+        admittance: the impedance outer loop.
+        force_feedforward: add J_Bt^T n F_yd to the torque (a reading of eq. 28).
+    """
+
+    params: RobotParams
+    dt: float
+    admittance: Admittance = field(default_factory=Admittance)
+    force_feedforward: bool = False
+    name: str = "base"
+
+    def __post_init__(self) -> None:
+        free = self.params.without_payload()
+        self._param_sets = {
+            (True, "plug_tip"): self.params,
+            (True, "gripper"): replace(self.params, tool_length=0.0),
+            (False, "gripper"): free,
+            (False, "plug_tip"): replace(free, tool_length=self.params.tool_length),
+        }
+        self._models = {key: ReducedModel(p) for key, p in self._param_sets.items()}
+        self._mode = "off"
+        self.X_c = np.zeros(4)
+        self.X_c_dot = np.zeros(4)
+        self.X_c_ddot = np.zeros(4)
+        self.F_meas = 0.0
+
+    # -- interface -------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget all internal state (filters, adaptive weights)."""
+        self.admittance.reset()
+        self._mode = "off"
+
+    def compute(self, obs: Observation, ref: Reference) -> np.ndarray:
+        """Torques tau = [tau0..tau3] [N·m] for this control step."""
+        key = (ref.holding, ref.tracked)
+        params = self._param_sets[key]
+        q, qd = obs.q_theta, obs.q_theta_dot
+        J = plug_jacobian(params, q)
+        kin = Kinematics(
+            X=plug_pose(params, q), X_dot=J @ qd, J=J, J_dot=plug_jacobian_dot(params, q, qd),
+            params=params, dynamics=self._models[key],
+        )  # fmt: skip
+        f = wrist_force_in_carrier(obs.wrist_force, kin.X[3])
+        self.F_meas = float(f @ ref.axis[1:3])
+        self._outer(ref)
+        tau_X = self.law(obs, ref, kin)
+        if self.force_feedforward and ref.impedance != "off":
+            tau_X = tau_X + ref.axis * ref.F_yd
+        return J.T @ tau_X
+
+    def state(self) -> dict[str, float | np.ndarray]:
+        """Internal state for logging."""
+        return {"s": self.admittance.s, "F_meas": self.F_meas}
+
+    # -- pieces ----------------------------------------------------------------------------
+    def _outer(self, ref: Reference) -> None:
+        if ref.impedance not in IMPEDANCE_MODES:
+            raise ValueError(f"unknown impedance mode {ref.impedance!r}; valid: {', '.join(IMPEDANCE_MODES)}")
+        if ref.impedance != self._mode:
+            self.admittance.reset()
+            self._mode = ref.impedance
+        if ref.impedance == "off":
+            s = sd = sdd = 0.0
+        else:
+            f_ref = self.F_meas if ref.impedance == "measured" else 0.0
+            self.admittance.step(self.dt, ref.F_yd - f_ref)
+            a = self.admittance
+            s, sd, sdd = a.s, a.s_dot, a.s_ddot
+        self.X_c = ref.X_d + ref.axis * s
+        self.X_c_dot = ref.X_d_dot + ref.axis * sd
+        self.X_c_ddot = ref.X_d_ddot + ref.axis * sdd
+
+    def law(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
+        """Inner law: the task-space force tau_X [N, N·m] tracking X_c."""
+        raise NotImplementedError

@@ -1,0 +1,158 @@
+"""Metrics of a run: the contract of metrics.json (docs/metrics.md).
+
+Two kinds of force error, never mixed:
+- ``force_n``: the measured e_F = F_yd - F_meas along the task axis, F_meas from the wrist force
+  sensor (ground truth), over the windows where the plug is engaged in the hole; with ``floor_n``,
+  the physical floor |F_yd - F_friction| while the plug slides (Liu & Chen 2023 cannot beat it:
+  at constant speed the gripper transmits exactly the friction).
+- ``force_virtual_n``: the paper's virtual force of eq. 6 along the axis,
+  F_Bt = M_Bt(X_ddot - X_d_ddot) + B_Bt(X_dot - X_d_dot) + K_Bt(X - X_d), as e_F = F_yd - F_Bt:
+  paper-comparable, not a measured force.
+Position errors: against X_d (paper-comparable) and against the compliant reference X_c
+(inner-loop accuracy). Spec (Liu & Chen 2023, sec. 1): 1e-3 rad, 1e-3 m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .runner import RunResult
+
+__all__ = ["compute_metrics", "SPEC_ANGLE_RAD", "SPEC_POSITION_M", "SLIDING_SPEED_M_S"]
+
+SPEC_ANGLE_RAD = 1e-3  # Liu & Chen 2023, sec. 1 and abstract
+SPEC_POSITION_M = 1e-3
+SLIDING_SPEED_M_S = 1e-3  # |plug speed| above this while engaged counts as sliding [m/s]
+FLOOR_TOL_N = 0.1  # [controllers] bar: within 0.1 N of the floor / setpoint
+
+
+def _stat(x: np.ndarray, with_mean: bool = False) -> dict:
+    if x.size == 0:
+        out = {"rms": None, "max": None}
+        if with_mean:
+            out["mean"] = None
+        return out
+    out = {"rms": float(np.sqrt(np.mean(x**2))), "max": float(np.max(np.abs(x)))}
+    if with_mean:
+        out["mean"] = float(np.mean(x))
+    return out
+
+
+def _errors(T: dict, w: np.ndarray) -> dict:
+    e = T["X_d"][w] - T["X"][w]
+    ec = T["X_c"][w] - T["X"][w]
+    eF = T["F_yd"][w] - T["F_meas"][w]
+    eFv = T["F_yd"][w] - T["F_virtual"][w]
+    engaged = T["engaged"][w] > 0.5
+    sliding = engaged & (np.abs(T["plug_speed"][w]) > SLIDING_SPEED_M_S)
+    static = engaged & ~sliding & (T["F_yd"][w] > 0)
+    floor = T["F_yd"][w][sliding] - T["F_friction_target"][w][sliding]
+    force = _stat(eF[engaged], True)
+    sl = _stat(eF[sliding], True)
+    force["sliding"] = sl | {
+        "floor_n": float(np.mean(floor)) if floor.size else None,
+        "excess_over_floor_n": float(np.mean(eF[sliding]) - np.mean(floor)) if floor.size else None,
+        "samples": int(sliding.sum()),
+    }
+    force["static"] = _stat(eF[static], True) | {"samples": int(static.sum())}
+    force["floor_n"] = force["sliding"]["floor_n"]
+    return {
+        "theta0_rad": _stat(e[:, 0]),
+        "x_m": _stat(e[:, 1]),
+        "y_m": _stat(e[:, 2]),
+        "theta_t_rad": _stat(e[:, 3]),
+        "x_c_m": _stat(ec[:, 1]),
+        "y_c_m": _stat(ec[:, 2]),
+        "force_n": force,
+        "force_virtual_n": _stat(eFv[engaged], True),
+        "samples": int(w.sum()),
+    }
+
+
+def compute_metrics(result: RunResult) -> dict:
+    """The metrics.json dictionary of a run (docs/metrics.md)."""
+    sc = result.scenario
+    T = result.traj.trimmed()
+    t = T["t"]
+    if t.size == 0:
+        t = np.zeros(0)
+    stages = []
+    spec_mask = np.zeros(t.size, dtype=bool)
+    contact_mask = np.zeros(t.size, dtype=bool)
+    for i, s in enumerate(sc.stages):
+        in_stage = T["stage"] == i
+        settled = in_stage & (t >= s.t_start + s.settle_s)
+        spec_mask |= settled
+        if s.contact:
+            contact_mask |= settled
+        stages.append(
+            {
+                "name": s.name,
+                "t_start": s.t_start,
+                "t_end": s.t_end,
+                "settle_s": s.settle_s,
+                "impedance": s.impedance,
+                "errors": _errors(T, settled),
+            }
+        )
+    # Spec check: X_c in impedance stages (X_c = X_d where impedance is off), outside settle windows.
+    ec = (T["X_c"] - T["X"])[spec_mask]
+    max_abs = np.abs(ec).max(axis=0) if ec.size else np.full(4, np.nan)
+    spec = {
+        "against": "X_c in impedance stages, X_d elsewhere; outside settle windows",
+        "angle_tolerance_rad": SPEC_ANGLE_RAD,
+        "position_tolerance_m": SPEC_POSITION_M,
+        "max_abs": {
+            "theta0_rad": float(max_abs[0]),
+            "x_m": float(max_abs[1]),
+            "y_m": float(max_abs[2]),
+            "theta_t_rad": float(max_abs[3]),
+        },
+    }
+    spec["met"] = bool(
+        ec.size
+        and max_abs[0] < SPEC_ANGLE_RAD
+        and max_abs[3] < SPEC_ANGLE_RAD
+        and max_abs[1] < SPEC_POSITION_M
+        and max_abs[2] < SPEC_POSITION_M
+    )
+    errors = _errors(T, contact_mask)
+    fs = errors["force_n"]
+    force_ok = None
+    if fs["sliding"]["samples"]:
+        force_ok = abs(fs["sliding"]["excess_over_floor_n"]) <= FLOOR_TOL_N
+    if fs["static"]["samples"]:
+        force_ok = (force_ok is not False) and abs(fs["static"]["mean"]) <= FLOOR_TOL_N
+    spec["force_within_0p1_of_floor"] = force_ok
+
+    peak = float(np.nanmax(T["contact_norm"])) if t.size else 0.0
+    depth = T["plug_depth"]
+    if sc.variant == "extraction":
+        reached = bool(t.size and depth[-1] < 0.0)
+        target = "the plug left the hole"
+    else:
+        final_target = -float(result.scenario.stages[-1].X_d.points[-1][3]) if result.scenario.stages[-1].X_d.kind == "points" else 0.0
+        reached = bool(t.size and depth[-1] >= final_target - SPEC_POSITION_M)
+        target = f"tip depth >= {final_target - SPEC_POSITION_M:.4f} m"
+    success = result.status == "ok" and reached and peak <= sc.force_limit_n
+    mom = np.linalg.norm(T["momentum"], axis=1) if t.size else np.zeros(1)
+    return {
+        "scenario": sc.name,
+        "controller": result.controller,
+        "seed": result.seed,
+        "status": result.status,
+        "message": result.message,
+        "complete": result.status == "ok",
+        "success": bool(success),
+        "success_criterion": f"{target}, peak contact force <= {sc.force_limit_n} N, no divergence",
+        "final_depth_m": float(depth[-1]) if t.size else None,
+        "errors": errors,
+        "stages": stages,
+        "spec": spec,
+        "peak_contact_force_n": peak,
+        "max_abs_torque_nm": float(np.nanmax(np.abs(T["tau"]))) if t.size else 0.0,
+        "max_abs_torque_per_joint_nm": np.nanmax(np.abs(T["tau"]), axis=0).tolist() if t.size else [],
+        "linear_momentum_drift": float(np.nanmax(mom)),
+        "wall_time_s": result.wall_time_s,
+        "events": [{"t": t_, "level": lv, "text": tx} for t_, lv, tx in result.events],
+    }

@@ -1,0 +1,362 @@
+"""Scenario files: strict TOML into frozen dataclasses (STYLE.md rule 9).
+
+A scenario holds the experiment (stages with X_d(t) and F_yd(t), impedance, friction profile),
+the controller and its belief (uncertainty), and the rates. Physical truth stays in the MJCF.
+Every problem raises :class:`ScenarioError` naming the file, the key and the problem.
+See docs/scenarios.md for the format.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ScenarioError", "Stage", "Scenario", "load_scenario", "SCENARIOS_DIR", "bundled_scenarios"]
+
+SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+IMPEDANCE = ("off", "virtual", "measured")
+TRACKED = ("plug_tip", "gripper")
+VARIANTS = ("insertion", "extraction")
+FRICTION_KINDS = ("none", "constant", "jam", "extraction")
+
+
+class ScenarioError(ValueError):
+    """A scenario file is malformed; the message is one line: file, key, problem."""
+
+
+def _err(src: str, key: str, problem: str) -> ScenarioError:
+    return ScenarioError(f"{src}: {key}: {problem}")
+
+
+def _check_keys(src: str, where: str, table: dict, valid: tuple[str, ...], required: tuple[str, ...] = ()) -> None:
+    if not isinstance(table, dict):
+        raise _err(src, where or "(top level)", f"expected a table, got {type(table).__name__}")
+    for k in table:
+        if k not in valid:
+            near = difflib.get_close_matches(k, valid, n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            raise _err(src, f"{where}.{k}" if where else k, f"unknown key{hint}; valid keys: {', '.join(valid)}")
+    for k in required:
+        if k not in table:
+            raise _err(src, f"{where}.{k}" if where else k, "missing required key")
+
+
+def _num(src: str, key: str, v, lo: float | None = None, hi: float | None = None, strict_lo: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise _err(src, key, f"expected a number, got {type(v).__name__} {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise _err(src, key, f"must be finite, got {v}")
+    if lo is not None and (v <= lo if strict_lo else v < lo):
+        raise _err(src, key, f"must be {'>' if strict_lo else '>='} {lo}, got {v}")
+    if hi is not None and v > hi:
+        raise _err(src, key, f"must be <= {hi}, got {v}")
+    return v
+
+
+def _vec4(src: str, key: str, v) -> tuple[float, float, float, float]:
+    if not isinstance(v, list) or len(v) != 4:
+        raise _err(src, key, f"expected a list of 4 numbers [theta0, x, y, theta_t], got {v!r}")
+    return tuple(_num(src, f"{key}[{i}]", x) for i, x in enumerate(v))  # type: ignore[return-value]
+
+
+def _choice(src: str, key: str, v, valid: tuple[str, ...]) -> str:
+    if v not in valid:
+        raise _err(src, key, f"must be one of {', '.join(valid)}; got {v!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """X_d(t) over a stage: a quintic from the stage's start pose to ``to`` over the stage, or
+    piecewise-linear ``points`` [[t, theta0, x, y, theta_t], ...] [s, rad, m, m, rad]."""
+
+    kind: str
+    to: tuple[float, ...] = ()
+    points: tuple[tuple[float, ...], ...] = ()
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage of a scenario (Liu & Chen 2023, section 5).
+
+    Attributes:
+        name: label used in metrics and logs.
+        t_start, t_end: stage interval [s].
+        X_d: desired trajectory.
+        F_yd: piecewise-linear desired force points ((t [s], F [N]), ...); constant if one point.
+        impedance: "off", "virtual" (paper) or "measured".
+        axis: task direction n in X coordinates (insertion [0, 0, -1, 0]).
+        tracked: the tracked point: "plug_tip" (B_t) or "gripper".
+        holding: the gripper holds the plug (the controller's model includes it).
+        grasp: the ground truth closes the grasp at t_start (extraction).
+        settle_s: errors in [t_start, t_start + settle_s) are excluded from the spec check [s].
+        contact: this stage is in the paper's comparison window (its contact stage).
+    """
+
+    name: str
+    t_start: float
+    t_end: float
+    X_d: Trajectory
+    F_yd: tuple[tuple[float, float], ...]
+    impedance: str
+    axis: tuple[float, float, float, float]
+    tracked: str
+    holding: bool
+    grasp: bool
+    settle_s: float
+    contact: bool
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole experiment, loaded and validated.
+
+    Attributes:
+        name, description, paper_section: labels.
+        duration_s: simulated time [s].
+        seed: seed of the sensor-noise generator.
+        variant: ground-truth model variant ("insertion" or "extraction").
+        initial_q_theta: [theta0..theta3] at t = 0 [rad].
+        physics_dt_s, control_dt_s: rates [s]; control is an integer multiple of physics.
+        controller: controller name; controller_options: its constructor overrides.
+        uncertainty: carrier_mass_scale, payload_mass_scale, link3_com_shift_m of the belief.
+        friction: the ground-truth friction profile (spacerobot_mj.sim.friction).
+        force_limit_n: contact force above which the run counts as failed [N].
+        wrist_noise_n: std of the wrist force sensor noise [N].
+        stages: the stages, contiguous from 0 to duration_s.
+        source: the file it came from.
+    """
+
+    name: str
+    description: str
+    paper_section: str
+    duration_s: float
+    seed: int
+    variant: str
+    initial_q_theta: tuple[float, float, float, float]
+    physics_dt_s: float
+    control_dt_s: float
+    controller: str
+    controller_options: dict
+    uncertainty: dict
+    friction: dict
+    force_limit_n: float
+    wrist_noise_n: float
+    stages: tuple[Stage, ...]
+    source: str = ""
+    raw: dict = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def substeps(self) -> int:
+        return round(self.control_dt_s / self.physics_dt_s)
+
+    def stage_at(self, t: float) -> int:
+        for i, s in enumerate(self.stages):
+            if t < s.t_end:
+                return i
+        return len(self.stages) - 1
+
+
+TOP = (
+    "name", "description", "paper_section", "duration_s", "seed", "variant", "initial_q_theta",
+    "physics", "control", "uncertainty", "friction", "stages", "force_limit_n", "sensors",
+)  # fmt: skip
+STAGE_KEYS = (
+    "name", "t_start", "t_end", "X_d", "F_yd", "impedance", "axis", "tracked", "holding", "grasp",
+    "settle_s", "contact",
+)  # fmt: skip
+UNCERTAINTY_KEYS = ("carrier_mass_scale", "payload_mass_scale", "link3_com_shift_m")
+FRICTION_KEYS = ("kind", "kinetic_n", "jam_depth_m", "jam_n", "static_n", "slope_n_per_m")
+
+
+def _trajectory(src: str, key: str, v, t0: float, t1: float) -> Trajectory:
+    if not isinstance(v, dict):
+        raise _err(src, key, "expected a table {quintic_to = [...]} or {points = [[t, th0, x, y, tht], ...]}")
+    _check_keys(src, key, v, ("quintic_to", "points"))
+    if ("quintic_to" in v) == ("points" in v):
+        raise _err(src, key, "give exactly one of quintic_to, points")
+    if "quintic_to" in v:
+        return Trajectory(kind="quintic", to=_vec4(src, f"{key}.quintic_to", v["quintic_to"]))
+    pts = v["points"]
+    if not isinstance(pts, list) or not pts:
+        raise _err(src, f"{key}.points", "expected a non-empty list of [t, theta0, x, y, theta_t]")
+    out = []
+    for i, p in enumerate(pts):
+        if not isinstance(p, list) or len(p) != 5:
+            raise _err(src, f"{key}.points[{i}]", f"expected [t, theta0, x, y, theta_t], got {p!r}")
+        out.append(tuple(_num(src, f"{key}.points[{i}]", x) for x in p))
+    ts = [p[0] for p in out]
+    if any(b <= a for a, b in zip(ts, ts[1:])):
+        raise _err(src, f"{key}.points", "times must increase")
+    if ts[0] > t0 + 1e-12 or ts[-1] < t1 - 1e-12:
+        raise _err(src, f"{key}.points", f"must cover the stage [{t0}, {t1}], covers [{ts[0]}, {ts[-1]}]")
+    return Trajectory(kind="points", points=tuple(out))
+
+
+def _force(src: str, key: str, v) -> tuple[tuple[float, float], ...]:
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        return ((0.0, _num(src, key, v)),)
+    if not isinstance(v, list) or not v:
+        raise _err(src, key, "expected a number [N] or a list of [t, F] points")
+    out = []
+    for i, p in enumerate(v):
+        if not isinstance(p, list) or len(p) != 2:
+            raise _err(src, f"{key}[{i}]", f"expected [t, F], got {p!r}")
+        out.append((_num(src, f"{key}[{i}]", p[0]), _num(src, f"{key}[{i}]", p[1])))
+    if any(b[0] <= a[0] for a, b in zip(out, out[1:])):
+        raise _err(src, key, "times must increase")
+    return tuple(out)
+
+
+def _bool(src: str, key: str, v) -> bool:
+    if not isinstance(v, bool):
+        raise _err(src, key, f"expected true or false, got {v!r}")
+    return v
+
+
+def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
+    """Validate a parsed TOML table (see docs/scenarios.md)."""
+    _check_keys(src, "", raw, TOP, required=("name", "duration_s", "stages", "control", "physics"))
+    name = raw["name"]
+    if not isinstance(name, str) or not name:
+        raise _err(src, "name", "expected a non-empty string")
+    duration = _num(src, "duration_s", raw["duration_s"], 0.0, 3600.0, strict_lo=True)
+    seed = raw.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise _err(src, "seed", f"expected a non-negative integer, got {seed!r}")
+    physics, control = raw["physics"], raw["control"]
+    _check_keys(src, "physics", physics, ("dt_s",), required=("dt_s",))
+    _check_keys(src, "control", control, ("dt_s", "controller", "options"), required=("dt_s", "controller"))
+    pdt = _num(src, "physics.dt_s", physics["dt_s"], 1e-5, 0.01)
+    cdt = _num(src, "control.dt_s", control["dt_s"], 1e-5, 0.1)
+    ratio = cdt / pdt
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise _err(src, "control.dt_s", f"must be an integer multiple of physics.dt_s = {pdt}, got {cdt}")
+    controller = control["controller"]
+    if not isinstance(controller, str):
+        raise _err(src, "control.controller", f"expected a controller name, got {controller!r}")
+    options = control.get("options", {})
+    if not isinstance(options, dict):
+        raise _err(src, "control.options", "expected a table of constructor overrides")
+    unc = raw.get("uncertainty", {})
+    _check_keys(src, "uncertainty", unc, UNCERTAINTY_KEYS)
+    uncertainty = {
+        "carrier_mass_scale": _num(src, "uncertainty.carrier_mass_scale", unc.get("carrier_mass_scale", 1.0), 0.1, 10),
+        "payload_mass_scale": _num(src, "uncertainty.payload_mass_scale", unc.get("payload_mass_scale", 1.0), 0.1, 10),
+        "link3_com_shift_m": _num(src, "uncertainty.link3_com_shift_m", unc.get("link3_com_shift_m", 0.0), -0.3, 0.3),
+    }
+    fr = raw.get("friction", {"kind": "none"})
+    _check_keys(src, "friction", fr, FRICTION_KEYS, required=("kind",))
+    _choice(src, "friction.kind", fr["kind"], FRICTION_KINDS)
+    for k in FRICTION_KEYS[1:]:
+        if k in fr:
+            _num(src, f"friction.{k}", fr[k], 0.0, 1e4)
+    variant = _choice(src, "variant", raw.get("variant", "insertion"), VARIANTS)
+    q0 = _vec4(src, "initial_q_theta", raw.get("initial_q_theta", [0.0, math.pi / 6, math.pi / 3, math.pi / 3]))
+    sensors = raw.get("sensors", {})
+    _check_keys(src, "sensors", sensors, ("wrist_noise_n",))
+    noise = _num(src, "sensors.wrist_noise_n", sensors.get("wrist_noise_n", 0.0), 0.0, 100.0)
+    flim = _num(src, "force_limit_n", raw.get("force_limit_n", 50.0), 0.0, 1e5, strict_lo=True)
+
+    stages_raw = raw["stages"]
+    if not isinstance(stages_raw, list) or not stages_raw:
+        raise _err(src, "stages", "expected at least one [[stages]] table")
+    stages = []
+    t_prev = 0.0
+    for i, s in enumerate(stages_raw):
+        key = f"stages[{i}]"
+        _check_keys(src, key, s, STAGE_KEYS, required=("name", "t_start", "t_end", "X_d"))
+        t0 = _num(src, f"{key}.t_start", s["t_start"], 0.0)
+        t1 = _num(src, f"{key}.t_end", s["t_end"], 0.0)
+        if abs(t0 - t_prev) > 1e-9:
+            what = "overlaps the previous stage" if t0 < t_prev else "leaves a gap after the previous stage"
+            raise _err(src, f"{key}.t_start", f"{what}: starts at {t0}, previous ends at {t_prev}")
+        if t1 <= t0:
+            raise _err(src, f"{key}.t_end", f"must be after t_start = {t0}, got {t1}")
+        axis = _vec4(src, f"{key}.axis", s.get("axis", [0, 0, -1, 0]))
+        if abs(np.linalg.norm(axis) - 1.0) > 1e-9:
+            raise _err(src, f"{key}.axis", f"must be a unit vector, got {axis}")
+        settle = _num(src, f"{key}.settle_s", s.get("settle_s", 0.0), 0.0, t1 - t0)
+        stages.append(
+            Stage(
+                name=str(s["name"]),
+                t_start=t0,
+                t_end=t1,
+                X_d=_trajectory(src, f"{key}.X_d", s["X_d"], t0, t1),
+                F_yd=_force(src, f"{key}.F_yd", s.get("F_yd", 0.0)),
+                impedance=_choice(src, f"{key}.impedance", s.get("impedance", "off"), IMPEDANCE),
+                axis=axis,
+                tracked=_choice(src, f"{key}.tracked", s.get("tracked", "plug_tip"), TRACKED),
+                holding=_bool(src, f"{key}.holding", s.get("holding", True)),
+                grasp=_bool(src, f"{key}.grasp", s.get("grasp", False)),
+                settle_s=settle,
+                contact=_bool(src, f"{key}.contact", s.get("contact", False)),
+            )
+        )
+        t_prev = t1
+    if abs(t_prev - duration) > 1e-9:
+        raise _err(src, "duration_s", f"stages end at {t_prev} but duration_s is {duration}")
+    if variant == "insertion" and any(not s.holding or s.grasp for s in stages):
+        raise _err(src, "variant", "an insertion scenario holds the plug in every stage and never grasps")
+    return Scenario(
+        name=name,
+        description=str(raw.get("description", "")),
+        paper_section=str(raw.get("paper_section", "")),
+        duration_s=duration,
+        seed=seed,
+        variant=variant,
+        initial_q_theta=q0,
+        physics_dt_s=pdt,
+        control_dt_s=cdt,
+        controller=controller,
+        controller_options=dict(options),
+        uncertainty=uncertainty,
+        friction=dict(fr),
+        force_limit_n=flim,
+        wrist_noise_n=noise,
+        stages=tuple(stages),
+        source=src,
+        raw=raw,
+    )
+
+
+def bundled_scenarios() -> list[str]:
+    """Names of the scenario files shipped in scenarios/."""
+    return sorted(p.stem for p in SCENARIOS_DIR.glob("*.toml"))
+
+
+def resolve_path(name_or_path: str) -> Path:
+    """A path, or a bundled scenario name without .toml."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    return SCENARIOS_DIR / f"{name_or_path}.toml"
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load and validate a scenario file; raises ScenarioError (one line) on any problem."""
+    path = resolve_path(str(name_or_path))
+    src = str(path)
+    if not path.exists():
+        raise ScenarioError(
+            f"{src}: file not found; bundled scenarios: {', '.join(bundled_scenarios()) or '(none)'}"
+        )
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{src}: cannot read: {exc}") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{src}: TOML syntax error: {exc}") from None
+    return parse_scenario(raw, src)
+
+
+def dataclass_keys(cls) -> tuple[str, ...]:
+    return tuple(f.name for f in fields(cls))
