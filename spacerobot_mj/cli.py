@@ -1,12 +1,178 @@
-"""Command-line entry point: wires stages together, holds no physics (STYLE.md rule 12)."""
+"""spacerobot-mj: run the paper's scenarios on MuJoCo ground truth.
+
+The CLI only wires stages together (scenario -> run -> metrics, plots, logs) and holds no physics.
+Exit codes: 0 done, 1 run finished but failed its success criterion (``compare``: never),
+2 bad input, 3 the simulation diverged, 130 interrupted.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import signal
 import sys
+import tomllib
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+EXIT_DIVERGED = 3
+EXIT_INTERRUPTED = 130
 
 
-def _smoke(args: argparse.Namespace) -> int:
+class _Progress:
+    """A one-line progress bar on stderr, only when it is a terminal."""
+
+    def __init__(self, label: str):
+        self.label = label
+        self.on = sys.stderr.isatty()
+        self.last = -1
+
+    def start(self, sim) -> None:
+        self.n = sim.n_steps
+
+    def step(self, sim, k: int) -> None:
+        if not self.on:
+            return
+        pct = (100 * (k + 1)) // self.n
+        if pct != self.last:
+            self.last = pct
+            bar = "#" * (pct // 4)
+            print(f"\r{self.label} [{bar:<25}] {pct:3d}%", end="", file=sys.stderr, flush=True)
+
+    def close(self, sim, status: str) -> None:
+        if self.on:
+            print(file=sys.stderr)
+
+
+def _term_handler(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _summary(metrics: dict) -> str:
+    rows = [f"{'stage':<10} {'|e|th0':>9} {'|e|x':>9} {'|e|y':>9} {'|e|tht':>9} {'|ec|y':>9} {'eF meas':>8} {'eF virt':>8}"]
+    for s in metrics["stages"]:
+        e = s["errors"]
+
+        def g(k, sub="max"):
+            v = e[k][sub]
+            return f"{v:9.2e}" if v is not None else f"{'-':>9}"
+
+        def f(v):
+            return f"{v:8.3f}" if v is not None else f"{'-':>8}"
+
+        rows.append(
+            f"{s['name']:<10} {g('theta0_rad')} {g('x_m')} {g('y_m')} {g('theta_t_rad')} {g('y_c_m')} "
+            f"{f(e['force_n']['mean'])} {f(e['force_virtual_n']['mean'])}"
+        )
+    sp = metrics["spec"]
+    rows.append(
+        f"spec (max |X_c - X| outside settle windows): {'met' if sp['met'] else 'NOT met'}; "
+        f"success: {metrics['success']}; wall {metrics['wall_time_s']:.2f} s"
+    )
+    return "\n".join(rows)
+
+
+def run_one(scenario, controller, seed, out: Path | None, mcap: bool, video: bool, progress: bool = True):
+    """Run a scenario and write its artifacts into ``out`` (if given). Returns (result, metrics)."""
+    from .artifacts import provenance, write_json_atomic
+    from .metrics import compute_metrics
+    from .plots import plot_run
+    from .runner import run
+
+    sinks = []
+    if progress:
+        sinks.append(_Progress(f"{scenario.name}/{controller or scenario.controller}"))
+    if out is not None and (mcap or video):
+        from .logging import make_sinks
+
+        sinks.extend(make_sinks(out, scenario, mcap=mcap, video=video))
+    result = run(scenario, controller, seed, sinks=sinks)
+    metrics = compute_metrics(result)
+    text = Path(scenario.source).read_text(encoding="utf-8") if Path(scenario.source).exists() else ""
+    metrics["provenance"] = provenance(text)
+    if out is not None:
+        (out / "scenario.toml").write_text(text, encoding="utf-8")
+        write_json_atomic(out / "metrics.json", metrics)
+        stage_times = [s.t_start for s in scenario.stages]
+        if result.traj.length > 1:
+            plot_run(result.traj.trimmed(), out / "plots", f"{scenario.name} — {result.controller}", stage_times)
+    return result, metrics
+
+
+def _cmd_run(args) -> int:
+    from .artifacts import prepare_run_dir
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    controller = args.controller or scenario.controller
+    _check_controller(controller)
+    out = None
+    if args.out or not args.no_output:
+        out = prepare_run_dir(Path(args.out or f"runs/{scenario.name}-{controller}"), args.force)
+    result, metrics = run_one(scenario, args.controller, args.seed, out, mcap=not args.no_mcap, video=args.video)
+    print(_summary(metrics))
+    if out is not None:
+        print(f"wrote {out}/metrics.json" + ("" if args.no_mcap else f", {out}/run.mcap") + f", {out}/plots/")
+    if result.status == "diverged":
+        print(f"error: {result.message}", file=sys.stderr)
+        return EXIT_DIVERGED
+    if result.status == "interrupted":
+        print(f"interrupted: {result.message}; partial results kept", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return 0
+
+
+def _check_controller(name: str) -> None:
+    from .controllers import CONTROLLERS
+
+    if name not in CONTROLLERS:
+        raise _BadInput(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
+
+
+class _BadInput(ValueError):
+    pass
+
+
+def _cmd_compare(args) -> int:
+    from .artifacts import prepare_run_dir
+    from .compare import compare
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    for c in names:
+        _check_controller(c)
+    out = prepare_run_dir(Path(args.out or f"runs/compare-{scenario.name}"), args.force)
+    table = compare(scenario, names, out, seed=args.seed, mcap=not args.no_mcap)
+    print(table["markdown"])
+    print(f"wrote {out}/comparison.md, {out}/comparison.json")
+    return EXIT_DIVERGED if any(r["status"] == "diverged" for r in table["runs"].values()) else 0
+
+
+def _cmd_list(args) -> int:
+    from .controllers import CONTROLLERS, DEFAULT_CONTROLLER
+    from .scenario import bundled_scenarios, resolve_path
+
+    print("scenarios:")
+    for name in bundled_scenarios():
+        with open(resolve_path(name), "rb") as f:
+            raw = tomllib.load(f)
+        print(f"  {name:<30} {raw.get('description', '')}")
+    print("controllers:")
+    for name, (_, desc) in CONTROLLERS.items():
+        print(f"  {name:<16} {desc}{'  [default]' if name == DEFAULT_CONTROLLER else ''}")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .report import write_report
+
+    path = write_report(Path(args.out), Path(args.runs), seed=args.seed)
+    print(f"wrote {path}")
+    return 0
+
+
+def _cmd_smoke(args) -> int:
     import mujoco
     import numpy as np
 
@@ -16,27 +182,69 @@ def _smoke(args: argparse.Namespace) -> int:
     model, ix = load_model()
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
-    params = truth_params(model)
     steps = round(args.seconds / model.opt.timestep)
     mujoco.mj_step(model, data, steps)
-    X = plug_pose(params, data.qpos[ix.qpos_theta])
+    X = plug_pose(truth_params(model), data.qpos[ix.qpos_theta])
     p = model.body_subtreemass[ix.body_carrier] * data.subtree_linvel[ix.body_carrier, :2]
     print(f"stepped {steps} steps; X = {np.array2string(X, precision=6)}; |P| = {np.linalg.norm(p):.3e} kg m/s")
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="spacerobot-mj", description=__doc__)
+    parser = argparse.ArgumentParser(prog="spacerobot-mj", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="run a scenario; writes metrics.json, run.mcap, plots/ and scenario.toml")
+    p.add_argument("scenario", help="a scenario file, or a bundled name without .toml (see 'list')")
+    p.add_argument("--controller", help="override the scenario's controller (see 'list')")
+    p.add_argument("--out", help="output directory (default runs/<scenario>-<controller>)")
+    p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument("--video", action="store_true", help="render video.mp4 and a camera topic (MUJOCO_GL=egl)")
+    p.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
+    p.add_argument("--no-output", action="store_true", help="write nothing, print the summary only")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("compare", help="run several controllers; writes comparison.md/json like Tables 3-5")
+    p.add_argument("scenario")
+    p.add_argument("--controllers", default="nominal_rbf,rbf,pd,ppc,computed_torque", help="comma-separated names")
+    p.add_argument("--out", help="output directory (default runs/compare-<scenario>)")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--no-mcap", action="store_true")
+    p.add_argument("--force", action="store_true")
+    p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("list", help="bundled scenarios and controllers")
+    p.set_defaults(func=_cmd_list)
+
+    p = sub.add_parser("report", help="regenerate docs/reproduction.md (Tables 3-5 beside the paper's)")
+    p.add_argument("--out", default="docs/reproduction.md")
+    p.add_argument("--runs", default="runs/report", help="where the comparison runs are kept")
+    p.add_argument("--seed", type=int)
+    p.set_defaults(func=_cmd_report)
+
     p = sub.add_parser("smoke", help="step the ground-truth model with zero torques")
     p.add_argument("--seconds", type=float, default=1.0, help="simulated time [s]")
-    p.set_defaults(func=_smoke)
+    p.set_defaults(func=_cmd_smoke)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .artifacts import OutputExistsError
+    from .scenario import ScenarioError
+
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    old = signal.signal(signal.SIGTERM, _term_handler)
+    try:
+        return args.func(args)
+    except (ScenarioError, OutputExistsError, _BadInput) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 if __name__ == "__main__":

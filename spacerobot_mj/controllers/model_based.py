@@ -43,13 +43,14 @@ class ModelBasedController(Controller):
     wrist_feedforward: bool = True
     network: RBFNetwork | None = None
     lam: float = 10.0
-    input_scale: tuple[float, ...] = (1e-3, 1e-2, 2.0, 0.1, 0.1)
+    input_scale: tuple[float, ...] = (1e-2, 1e-1, 2.0, 0.1, 0.1)
     name: str = "computed_torque"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.S = np.zeros(4)
         self.f_hat = np.zeros(4)
+        self.V = 0.0
         self._scale = np.asarray(self.input_scale, dtype=float)
 
     def reset(self) -> None:
@@ -73,6 +74,7 @@ class ModelBasedController(Controller):
             self.f_hat = self.network.output(y)
             tau_X = tau_X + M_X @ self.f_hat
             self.network.update(self.S, self.dt)
+            self.V = 0.5 * float(self.S @ M_X @ self.S)
         return tau_X
 
     def state(self) -> dict[str, float | np.ndarray]:
@@ -81,4 +83,5 @@ class ModelBasedController(Controller):
             out["S"] = self.S.copy()
             out["W_norm"] = np.linalg.norm(self.network.W_hat, axis=1)
             out["f_hat"] = self.f_hat.copy()
+            out["V"] = self.V
         return out

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..model import task_space
 from .base import Controller, Kinematics, Observation, Reference
 
 __all__ = ["RBFNetwork", "RBFController"]
@@ -74,13 +75,14 @@ class RBFController(Controller):
     K_P: float = 10.0
     K_v: float = 10.0
     network: RBFNetwork | None = field(default_factory=RBFNetwork)
+    log_lyapunov: bool = True
     name: str = "rbf"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.S = np.zeros(4)
         self.f_hat = np.zeros(4)
-        self._M_X = None
+        self.V = float("nan")
 
     def reset(self) -> None:
         super().reset()
@@ -97,11 +99,17 @@ class RBFController(Controller):
             self.f_hat = self.network.output(y)
             tau_X = tau_X + self.f_hat  # eq. 17
             self.network.update(self.S, self.dt)  # eq. 16
+        if self.log_lyapunov:
+            # First term of eq. 19, V_S = 1/2 S^T M_X K_d^-1 S, with the controller's own M_X (logging only).
+            M_theta, c_theta = kin.dynamics(obs.q_theta, obs.q_theta_dot)
+            M_X, _ = task_space(M_theta, c_theta, kin.J, kin.J_dot, obs.q_theta_dot)
+            self.V = 0.5 * float(self.S @ M_X @ self.S) / self.K_d
         return tau_X
 
     def state(self) -> dict[str, float | np.ndarray]:
         out = super().state()
         out["S"] = self.S.copy()
+        out["V"] = self.V
         if self.network is not None:
             out["W_norm"] = np.linalg.norm(self.network.W_hat, axis=1)
             out["f_hat"] = self.f_hat.copy()

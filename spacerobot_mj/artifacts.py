@@ -1,0 +1,86 @@
+"""Run directories and their files: atomic JSON, the resolved scenario, provenance."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import tempfile
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["OutputExistsError", "prepare_run_dir", "write_json_atomic", "provenance", "to_jsonable"]
+
+
+class OutputExistsError(FileExistsError):
+    """The run directory already holds a run; pass --force to overwrite."""
+
+
+def prepare_run_dir(path: Path, force: bool) -> Path:
+    """Create the run directory; refuse to overwrite an existing run unless ``force``."""
+    path = Path(path)
+    if path.exists() and any(path.iterdir()) and not force:
+        raise OutputExistsError(f"{path}: output directory is not empty; use --force to overwrite it")
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def to_jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): to_jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [to_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return to_jsonable(x.tolist())
+    if isinstance(x, np.floating | float):
+        v = float(x)
+        return v if np.isfinite(v) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    """Write JSON to a temporary file in the same folder, then rename it into place."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(to_jsonable(data), f, indent=2, sort_keys=False, allow_nan=False)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _git_sha() -> str | None:
+    try:
+        r = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True, text=True, timeout=5
+        )
+        return r.stdout.strip() or None if r.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def provenance(scenario_text: str) -> dict:
+    """Versions, git sha and the scenario's hash (what makes a run reproducible)."""
+
+    def ver(p: str) -> str | None:
+        try:
+            return metadata.version(p)
+        except metadata.PackageNotFoundError:
+            return None
+
+    return {
+        "package": "spacerobot-mj",
+        "package_version": ver("spacerobot-mj"),
+        "mujoco_version": ver("mujoco"),
+        "numpy_version": ver("numpy"),
+        "git_sha": _git_sha(),
+        "scenario_sha256": hashlib.sha256(scenario_text.encode()).hexdigest(),
+    }

@@ -1,0 +1,84 @@
+"""Controllers side by side in the layout of Liu & Chen 2023, Tables 3-5."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .artifacts import write_json_atomic
+from .paper import COLUMNS, PAPER_TABLES, percentage
+from .plots import plot_comparison
+from .scenario import Scenario
+
+__all__ = ["compare", "table_row"]
+
+HEAD = ("‖e‖θ0 [rad]", "‖e‖X [m]", "‖e‖Y [m]", "‖e‖θt [rad]", "‖e‖F virtual [N]")
+
+
+def table_row(metrics: dict) -> dict:
+    """Our numbers for one run: max |error| over the contact stage (the paper's window)."""
+    e = metrics["errors"]
+    row = {c: e[c]["max"] for c in COLUMNS[:4]}
+    row["force_virtual_n"] = e["force_virtual_n"]["max"]
+    f = e["force_n"]
+    row["force_measured_mean_n"] = f["mean"]
+    row["force_sliding_floor_n"] = f["sliding"]["floor_n"]
+    row["force_sliding_excess_n"] = f["sliding"]["excess_over_floor_n"]
+    row["spec_max_abs"] = metrics["spec"]["max_abs"]
+    row["spec_met"] = metrics["spec"]["met"]
+    row["success"] = metrics["success"]
+    row["status"] = metrics["status"]
+    return row
+
+
+def _fmt(v) -> str:
+    return "—" if v is None else f"{v:.2e}" if abs(v) < 0.01 or abs(v) >= 1000 else f"{v:.3f}"
+
+
+def markdown(scenario_name: str, rows: dict[str, dict]) -> str:
+    paper = PAPER_TABLES.get(scenario_name)
+    lines = [f"### {scenario_name}" + (f" — cf. {paper['table']}" if paper else ""), ""]
+    lines.append(
+        "| | " + " | ".join(HEAD) + " | e_F measured, mean [N] | floor [N] | spec (X_c) met | success |"
+    )
+    lines.append("|---" * (len(HEAD) + 5) + "|")
+    if paper:
+        for who in ("PPC", "RBF"):
+            lines.append(f"| paper {who} | " + " | ".join(_fmt(v) for v in paper[who]) + " | — | — | — | — |")
+        pct = [percentage(p, r) for p, r in zip(paper["PPC"], paper["RBF"])]
+        lines.append("| paper %, recomputed | " + " | ".join(pct) + " | | | | |")
+        lines.append("| paper %, as printed | " + " | ".join(paper["printed_percentage"]) + " | | | | |")
+    for name, r in rows.items():
+        cells = [_fmt(r[c]) for c in COLUMNS]
+        lines.append(
+            f"| **{name}** | " + " | ".join(cells)
+            + f" | {_fmt(r['force_measured_mean_n'])} | {_fmt(r['force_sliding_floor_n'])}"
+            + f" | {'yes' if r['spec_met'] else 'no'} | {'yes' if r['success'] else 'no'} |"
+        )  # fmt: skip
+    lines.append("")
+    lines.append(
+        "‖e‖ = max |error| over the contact stage(s) after their settle windows; positions against X_d "
+        "(paper-comparable), ‖e‖F against the virtual force of eq. 6; 'e_F measured' is F_yd − F_meas from "
+        "the wrist sensor; 'spec' is max |X_c − X| < 1e-3 over the whole run outside settle windows."
+    )
+    return "\n".join(lines)
+
+
+def compare(scenario: Scenario, controllers: list[str], out: Path, seed: int | None = None, mcap: bool = False) -> dict:
+    """Run each controller on ``scenario`` into out/<controller>/ and tabulate."""
+    from .cli import run_one
+
+    rows, runs, trajs = {}, {}, {}
+    for name in controllers:
+        sub = out / name
+        sub.mkdir(parents=True, exist_ok=True)
+        result, metrics = run_one(scenario, name, seed, sub, mcap=mcap, video=False)
+        rows[name] = table_row(metrics)
+        runs[name] = {"status": metrics["status"], "success": metrics["success"], "metrics": str(sub / "metrics.json")}
+        trajs[name] = result.traj.trimmed()
+    md = markdown(scenario.name, rows)
+    stage_times = [s.t_start for s in scenario.stages]
+    plot_comparison(trajs, out / "plots", scenario.name, stage_times)
+    data = {"scenario": scenario.name, "paper": PAPER_TABLES.get(scenario.name), "rows": rows, "runs": runs}
+    write_json_atomic(out / "comparison.json", data)
+    (out / "comparison.md").write_text(md + "\n", encoding="utf-8")
+    return {"markdown": md, "runs": runs, "rows": rows}

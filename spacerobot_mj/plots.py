@@ -1,0 +1,113 @@
+"""Figures in the style of Liu & Chen 2023, Figures 3-11: pose, output force, torques."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["plot_run", "plot_comparison"]
+
+POSE_LABELS = (r"$\theta_0$ [rad]", r"$x_{Bt}$ [m]", r"$y_{Bt}$ [m]", r"$\theta_{Bt}$ [rad]")
+PANEL = ("(a) carrier attitude", "(b) X-direction position", "(c) Y-direction position", "(d) end attitude")
+
+
+def _stage_lines(ax, stage_times):
+    for t in stage_times[1:]:
+        ax.axvline(t, color="0.8", lw=0.8, zorder=0)
+
+
+def plot_run(T: dict, out_dir: Path, title: str, stage_times: list[float]) -> list[Path]:
+    """pose.png (Fig. 3/6/9), force.png (Fig. 4/7/10), torques.png (Fig. 5/8/11)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t = T["t"]
+    paths = []
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    for i, ax in enumerate(axes.flat):
+        ax.plot(t, T["X_d"][:, i], "k--", lw=1.2, label="desired $X_d$")
+        ax.plot(t, T["X_c"][:, i], color="tab:green", lw=0.8, label="compliant $X_c$")
+        ax.plot(t, T["X"][:, i], color="tab:red", lw=1.0, label="actual $X$")
+        ax.set_ylabel(POSE_LABELS[i])
+        ax.set_title(PANEL[i], fontsize=9)
+        _stage_lines(ax, stage_times)
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    paths.append(out_dir / "pose.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    ax.plot(t, T["F_yd"], "k--", label="desired $F_{yd}$")
+    ax.plot(t, T["F_meas"], color="tab:red", lw=1.0, label="measured (wrist sensor)")
+    ax.plot(t, T["F_virtual"], color="tab:blue", lw=0.8, alpha=0.8, label="virtual, eq. 6 (paper-comparable)")
+    ax.plot(t, T["F_friction_target"], color="tab:gray", lw=0.8, label="friction target (ground truth)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("output force along the hole axis [N]")
+    lo = min(-1.0, float(np.nanmin(T["F_meas"])))
+    hi = max(25.0, float(np.nanmax(T["F_yd"])) * 1.3)
+    ax.set_ylim(lo, hi)
+    _stage_lines(ax, stage_times)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    paths.append(out_dir / "force.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    names = ("(a) the base", "(b) joint 1", "(c) joint 2", "(d) joint 3")
+    for i, ax in enumerate(axes.flat):
+        ax.plot(t, T["tau"][:, i], color="tab:purple", lw=0.9)
+        ax.set_title(names[i], fontsize=9)
+        ax.set_ylabel(r"$\tau$ [N·m]")
+        _stage_lines(ax, stage_times)
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    paths.append(out_dir / "torques.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths
+
+
+def plot_comparison(runs: dict[str, dict], out_dir: Path, title: str, stage_times: list[float]) -> list[Path]:
+    """Controllers overlaid (the RBFNN on/off figure): pose and measured force."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    first = next(iter(runs.values()))
+    for i, ax in enumerate(axes.flat):
+        ax.plot(first["t"], first["X_d"][:, i], "k--", lw=1.2, label="desired $X_d$")
+        for name, T in runs.items():
+            ax.plot(T["t"], T["X"][:, i], lw=1.0, label=name)
+        ax.set_ylabel(POSE_LABELS[i])
+        ax.set_title(PANEL[i], fontsize=9)
+        _stage_lines(ax, stage_times)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    paths.append(out_dir / "compare_pose.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    ax.plot(first["t"], first["F_yd"], "k--", label="desired $F_{yd}$")
+    for name, T in runs.items():
+        ax.plot(T["t"], T["F_meas"], lw=1.0, label=f"{name} (measured)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("measured output force [N]")
+    _stage_lines(ax, stage_times)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    paths.append(out_dir / "compare_force.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths
