@@ -36,6 +36,7 @@ def _pd(belief: RobotParams, truth: RobotParams, dt: float, **kw) -> Controller:
 
 def _computed_torque(belief: RobotParams, truth: RobotParams, dt: float, **kw) -> Controller:
     # The oracle: it is handed the true parameter set on purpose.
+    kw.setdefault("delay_compensation", True)
     return ModelBasedController(params=truth, dt=dt, name="computed_torque", **kw)
 
 

@@ -91,10 +91,16 @@ def wrist_wrench_in_X(obs: Observation, theta_Bt: float, tool_length: float) -> 
     -(m_z + ((r_wrist - r_Bt) x f)_z), r_wrist - r_Bt = -Lt u with u the plug axis [N, N·m].
     """
     f = wrist_force_in_carrier(obs.wrist_force, theta_Bt)
+    return wrench_in_X(f, obs.wrist_torque, theta_Bt, tool_length)
+
+
+def wrench_in_X(f_carrier: np.ndarray, m_wrist: float, theta_Bt: float, tool_length: float) -> np.ndarray:
+    """A wrench on the plug (force in the carrier frame [N], counter-clockwise moment about the
+    wrist [N·m]) as a generalized force in X coordinates (force at B_t, clockwise moment)."""
     ux, uy = math.sin(theta_Bt), math.cos(theta_Bt)
-    # r = -Lt u; MuJoCo z (counter-clockwise) moment; carrier-frame x, y match the world's.
-    m_B = obs.wrist_torque + (-tool_length * ux) * f[1] - (-tool_length * uy) * f[0]
-    return np.array([0.0, f[0], f[1], -m_B])
+    # r_wrist - r_Bt = -Lt u; z moment is counter-clockwise (MuJoCo's), carrier x, y as the paper's.
+    m_B = m_wrist + (-tool_length * ux) * f_carrier[1] - (-tool_length * uy) * f_carrier[0]
+    return np.array([0.0, f_carrier[0], f_carrier[1], -m_B])
 
 
 def wrist_force_in_carrier(wrist_force: np.ndarray, theta_Bt: float) -> np.ndarray:

@@ -2,9 +2,13 @@
 
 Both invert the reduced dynamics in task space (Liu & Chen 2023, eq. 3, 9):
 tau_X = M_X a + c_X + F_w, a = X_c_ddot + K_D (X_c_dot - X_dot) + K_P (X_c - X), where
-F_w is the wrist wrench the gripper exerts on the plug as a generalized force in X (force in
-the carrier frame at B_t, moment about B_t): the measured-force feedforward reading of eq. 28
-(the environment's wrench on the plug is -F_w up to the plug's inertia). tau_theta = J_Bt^T tau_X.
+F_w is the contact part of the wrist wrench as a generalized force in X (force in the carrier
+frame at B_t, moment about B_t): the measured-force feedforward reading of eq. 28. M_X and c_X
+include the plug: plug-hole contact is internal to the momentum-conserving system, so it enters
+through J_Bt^T alone. (An arm-only model with the raw wrist wrench would be wrong: the arm alone
+is not momentum-conserving under the plug's reaction.) The default feeds the raw reading (its
+plug inertia, ~m_p a, is counted twice; the network absorbs it); the oracle subtracts an estimate
+of the plug's inertial wrench. tau_theta = J_Bt^T tau_X.
 
 - ``computed_torque`` (oracle): the true parameter set, no adaptation: the upper bound.
 - ``nominal_rbf`` (default): the believed (uncertain) parameters plus the paper's adaptive
@@ -17,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model import task_space
-from .base import Controller, Kinematics, Observation, Reference, wrist_wrench_in_X
+from ..model import payload_motion, task_space
+from .base import Controller, Kinematics, Observation, Reference, wrench_in_X, wrist_wrench_in_X
 from .rbf import RBFNetwork
 
 __all__ = ["ModelBasedController"]
@@ -31,7 +35,11 @@ class ModelBasedController(Controller):
     Attributes:
         omega: closed-loop natural frequency of the PD on each channel [rad/s].
         zeta: damping ratio [-].
-        wrist_feedforward: add the measured wrist force (eq. 28 reading).
+        wrist_feedforward: add the measured wrist wrench (eq. 28 reading).
+        delay_compensation: use the full model (with the plug; contact is internal to the
+            momentum-conserving system) and feed forward only the contact part of the wrist wrench:
+            the reading minus the plug's inertial wrench, from its world velocity (carrier
+            velocity by momentum conservation) differenced over the last step (docs/controllers.md).
         network: adaptive residual f_hat (eq. 14-16), or None.
         lam: S = (X_c_dot - X_dot) + lam (X_c - X) drives the network [1/s].
         input_scale: divides the network inputs [X_delta, X_delta_dot, X_r, X_r_dot, X_r_ddot]
@@ -41,6 +49,7 @@ class ModelBasedController(Controller):
     omega: float = 25.0
     zeta: float = 1.0
     wrist_feedforward: bool = True
+    delay_compensation: bool = False
     network: RBFNetwork | None = None
     lam: float = 10.0
     input_scale: tuple[float, ...] = (1e-2, 1e-1, 2.0, 0.1, 0.1)
@@ -51,10 +60,12 @@ class ModelBasedController(Controller):
         self.S = np.zeros(4)
         self.f_hat = np.zeros(4)
         self.V = 0.0
+        self._prev = None
         self._scale = np.asarray(self.input_scale, dtype=float)
 
     def reset(self) -> None:
         super().reset()
+        self._prev = None
         if self.network is not None:
             self.network.reset()
 
@@ -63,11 +74,17 @@ class ModelBasedController(Controller):
         e_dot = self.X_c_dot - kin.X_dot
         K_P, K_D = self.omega**2, 2.0 * self.zeta * self.omega
         a = self.X_c_ddot + K_D * e_dot + K_P * e
-        M_theta, c_theta = kin.dynamics(obs.q_theta, obs.q_theta_dot)
-        M_X, c_X = task_space(M_theta, c_theta, kin.J, kin.J_dot, obs.q_theta_dot)
+        q, qd = obs.q_theta, obs.q_theta_dot
+        use_wrist = self.wrist_feedforward and ref.holding
+        M_X, c_X = task_space(*kin.dynamics(q, qd), kin.J, kin.J_dot, qd)
         tau_X = M_X @ a + c_X
-        if self.wrist_feedforward and ref.holding:
-            tau_X = tau_X + wrist_wrench_in_X(obs, kin.X[3], kin.params.tool_length)
+        if use_wrist:
+            W = wrist_wrench_in_X(obs, kin.X[3], kin.params.tool_length)
+            if self.delay_compensation:
+                W = W - self._payload_inertia(kin, q, qd)
+            tau_X = tau_X + W
+        else:
+            self._prev = None
         if self.network is not None:
             self.S = e_dot + self.lam * e
             y = np.stack([e, e_dot, self.X_c, self.X_c_dot, self.X_c_ddot], axis=1) / self._scale
@@ -76,6 +93,21 @@ class ModelBasedController(Controller):
             self.network.update(self.S, self.dt)
             self.V = 0.5 * float(self.S @ M_X @ self.S)
         return tau_X
+
+    def _payload_inertia(self, kin: Kinematics, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """The plug's inertial wrench the wrist reading holds, in X coordinates [N, N·m]."""
+        v, w, r = payload_motion(kin.params, q, qd)
+        prev, self._prev = self._prev, (v, w)
+        if prev is None:
+            return np.zeros(4)
+        p = kin.params.payload
+        a = (v - prev[0]) / self.dt
+        alpha_ccw = -(w - prev[1]) / self.dt
+        f_world = p.mass * a
+        m_wrist = p.inertia * alpha_ccw + (r[0] * f_world[1] - r[1] * f_world[0])
+        c0, s0 = np.cos(q[0]), np.sin(q[0])
+        f_carrier = np.array([c0 * f_world[0] - s0 * f_world[1], s0 * f_world[0] + c0 * f_world[1]])
+        return wrench_in_X(f_carrier, m_wrist, kin.X[3], kin.params.tool_length)
 
     def state(self) -> dict[str, float | np.ndarray]:
         out = super().state()

@@ -8,6 +8,7 @@ from .dynamics import (
     coriolis_matrix,
     mass_matrix,
     mass_matrix_derivative,
+    payload_motion,
     reduced_dynamics,
 )
 from .kinematics import plug_jacobian, plug_jacobian_dot, plug_pose, task_space
@@ -24,6 +25,7 @@ __all__ = [
     "coriolis_matrix",
     "mass_matrix",
     "mass_matrix_derivative",
+    "payload_motion",
     "plug_jacobian",
     "plug_jacobian_dot",
     "plug_pose",

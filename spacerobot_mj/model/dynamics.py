@@ -41,6 +41,7 @@ __all__ = [
     "ReducedModel",
     "reduced_dynamics",
     "base_velocity",
+    "payload_motion",
 ]
 
 
@@ -299,3 +300,17 @@ class ReducedModel:
         c1 = self.m @ a
         c_theta = mJx.T @ a[:, 0] + mJy.T @ a[:, 1] - M12.T @ c1 / self.m_tot
         return M_theta, c_theta
+
+
+def payload_motion(params: RobotParams, q_theta: np.ndarray, q_theta_dot: np.ndarray):
+    """World-frame motion of the held payload, carrier velocity from zero momentum (sec. 2.1).
+
+    Returns (v_com [m/s] (2,), omega [rad/s] clockwise, r_com_from_wrist [m] (2,)), world axes.
+    """
+    if params.payload is None:
+        raise ValueError("the parameter set holds no payload")
+    cs = chain_state(params, q_theta)
+    jv = _com_jacobians(cs)[-1]  # payload is the last body
+    qd = np.concatenate([base_velocity(params, q_theta, q_theta_dot), np.asarray(q_theta_dot, dtype=float)])
+    wrist = cs.o[3] + _rot(cs.phi[3:4], np.array([[0.0, params.links[2].length]]))[0]
+    return jv @ qd, float(np.sum(q_theta_dot)), cs.p[-1] - wrist
