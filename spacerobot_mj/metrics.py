@@ -23,6 +23,9 @@ __all__ = ["compute_metrics", "SPEC_ANGLE_RAD", "SPEC_POSITION_M", "SLIDING_SPEE
 SPEC_ANGLE_RAD = 1e-3  # Liu & Chen 2023, sec. 1 and abstract
 SPEC_POSITION_M = 1e-3
 SLIDING_SPEED_M_S = 1e-3  # |plug speed| above this while engaged counts as sliding [m/s]
+# The pads bear on the plug's cylindrical section only once the tip is this deep: the rounded nose
+# meets the pads at 12.2 mm and the resistance ramps up over the next ~4 mm (docs/contact.md).
+FULL_ENGAGEMENT_DEPTH_M = 0.016
 FLOOR_TOL_N = 0.1  # [controllers] bar: within 0.1 N of the floor / setpoint
 
 
@@ -44,8 +47,9 @@ def _errors(T: dict, w: np.ndarray) -> dict:
     eF = T["F_yd"][w] - T["F_meas"][w]
     eFv = T["F_yd"][w] - T["F_virtual"][w]
     engaged = T["engaged"][w] > 0.5
-    sliding = engaged & (np.abs(T["plug_speed"][w]) > SLIDING_SPEED_M_S)
-    static = engaged & ~sliding & (T["F_yd"][w] > 0)
+    full = engaged & (T["plug_depth"][w] >= FULL_ENGAGEMENT_DEPTH_M)
+    sliding = full & (np.abs(T["plug_speed"][w]) > SLIDING_SPEED_M_S)
+    static = full & ~sliding & (T["F_yd"][w] > 0)
     floor = T["F_yd"][w][sliding] - T["F_friction_target"][w][sliding]
     force = _stat(eF[engaged], True)
     sl = _stat(eF[sliding], True)

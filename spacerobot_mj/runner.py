@@ -21,7 +21,7 @@ from .model.params import RobotParams
 from .reference import ReferenceGenerator
 from .scenario import Scenario
 from .sim import load_model, truth_params
-from .sim.friction import FrictionFixture, axial_contact_force
+from .sim.friction import FrictionFixture, FrictionProfile, axial_contact_force
 
 __all__ = ["PhysicsError", "RunInterrupted", "Trajectory", "RunResult", "Simulation", "run"]
 
@@ -33,6 +33,8 @@ class PhysicsError(RuntimeError):
 class RunInterrupted(RuntimeError):
     """The run was stopped by a signal (Ctrl-C, SIGTERM)."""
 
+
+CLAMP_WARN_S = 0.05  # an engaged clamp below its target for longer than this is reported [s]
 
 #: recorded channels: name -> width
 CHANNELS = {
@@ -115,7 +117,7 @@ class Simulation:
             self.controller_name, self.belief, self.truth, scenario.control_dt_s,
             scenario.controller_options if controller in (None, scenario.controller) else {},
         )  # fmt: skip
-        self.fixture = FrictionFixture(m, ix, scenario.friction)
+        self.fixture = FrictionFixture(m, ix, FrictionProfile.from_dict(scenario.friction))
         self._truth_sets = {
             (True, "plug_tip"): self.truth,
             (True, "gripper"): RobotParams(self.truth.carrier, self.truth.links, self.truth.payload, 0.0),
@@ -129,6 +131,8 @@ class Simulation:
         self.k = 0
         self._grasped = False
         self._saturated = 0
+        self._clamp_warned = False
+        self._unsat = 0
         self._reset()
 
     # -- setup -------------------------------------------------------------------------------
@@ -146,6 +150,9 @@ class Simulation:
         X0 = plug_pose(self._truth_sets[(s0.holding, s0.tracked)], d.qpos[ix.qpos_theta])
         self.reference = ReferenceGenerator(self.scenario, X0)
         self._stage = -1
+
+    def _hole_out(self, d) -> np.ndarray:
+        return d.site_xmat[self.ix.site_mouth].reshape(3, 3)[:2, 1]
 
     def _momentum(self) -> np.ndarray:
         ix = self.ix
@@ -186,6 +193,10 @@ class Simulation:
         fr = self.fixture.update(d, t)
         for e in fr.events:
             self.event(t, "INFO", e)
+        self._unsat = self._unsat + 1 if not fr.clamp_saturated else 0
+        if self._unsat * sc.control_dt_s > CLAMP_WARN_S and not self._clamp_warned:
+            self._clamp_warned = True
+            self.event(t, "WARNING", "hole clamp not saturated: friction below its target (docs/contact.md)")
 
         # Record ground truth at this step (before integrating it).
         tp = self._truth_sets[(ref.holding, ref.tracked)]
@@ -210,7 +221,8 @@ class Simulation:
         T["X_c"][k] = self.controller.X_c
         T["F_yd"][k] = ref.F_yd
         T["F_meas"][k] = f_c @ n[1:3]
-        T["F_contact"][k] = axial_contact_force(m, d, ix, axis_world)
+        # Contact force on the plug along the task axis n (the sensor's hole axis is outward = -n for insertion).
+        T["F_contact"][k] = axial_contact_force(m, d, ix) * float(axis_world[:2] @ self._hole_out(d))
         T["contact_norm"][k] = np.linalg.norm(d.sensordata[ix.sensor_contact + 1 : ix.sensor_contact + 4])
         T["F_virtual"][k] = F_virtual
         T["F_friction_target"][k] = fr.target_n
@@ -230,6 +242,9 @@ class Simulation:
         self.k += 1
         if k + 1 < self.n_steps:
             mujoco.mj_step(m, d, sc.substeps)
+            # After an RK4 step, data holds stage quantities; forward once so that sensors, qacc and
+            # momentum describe the new state (sampled with the torque just applied).
+            mujoco.mj_forward(m, d)
             self._check(k, t)
         return k
 

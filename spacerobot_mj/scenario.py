@@ -257,6 +257,12 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
     for k in FRICTION_KEYS[1:]:
         if k in fr:
             _num(src, f"friction.{k}", fr[k], 0.0, 1e4)
+    from .sim.friction import FrictionProfile
+
+    try:
+        FrictionProfile.from_dict(fr)
+    except (TypeError, ValueError) as exc:
+        raise _err(src, "friction", str(exc)) from None
     variant = _choice(src, "variant", raw.get("variant", "insertion"), VARIANTS)
     q0 = _vec4(src, "initial_q_theta", raw.get("initial_q_theta", [0.0, math.pi / 6, math.pi / 3, math.pi / 3]))
     sensors = raw.get("sensors", {})

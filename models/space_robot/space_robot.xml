@@ -24,9 +24,12 @@
       <default class="hole_collision">
         <geom group="3" contype="0" conaffinity="2" condim="3" friction="0.5 0.005 0.0001"
               solref="0.02 1" solimp="0.95 0.99 0.001 0.5 2" density="0"/>
-        <!-- Pads carry the friction: priority 1 makes their mu win the pair's friction mixing. -->
+        <!-- Pads carry the friction: priority 1 makes their mu AND solref/solimp win the pair's mixing.
+             solimp width 0.2 mm (not 1 mm): the contact then settles at 0.17 mm (9.5 N) to 0.27 mm
+             (19.5 N) of penetration, inside the clamps' 0.5 mm soft stop, so the clamps stay saturated
+             and press with exactly N also when the plug is at rest (docs/contact.md). -->
         <default class="pad">
-          <geom priority="1" rgba="0.85 0.35 0.2 1"/>
+          <geom priority="1" solimp="0.95 0.99 0.0002 0.5 2" rgba="0.85 0.35 0.2 1"/>
         </default>
       </default>
       <default class="pad_slide">

@@ -43,7 +43,9 @@ def _computed_torque(belief: RobotParams, truth: RobotParams, dt: float, **kw) -
 def _nominal_rbf(belief: RobotParams, truth: RobotParams, dt: float, **kw) -> Controller:
     # Gamma 500: effective extra P gain Gamma |Phi|^2 stays near K_P (2000+ chatters; docs/controllers.md).
     net = RBFNetwork(**kw.pop("network", {"gamma": 500.0, "sigma": 0.01}))
-    return ModelBasedController(params=belief, dt=dt, network=net, name="nominal_rbf", **kw)
+    ctrl = ModelBasedController(params=belief, dt=dt, network=net, name="nominal_rbf", **kw)
+    ctrl.admittance.force_integral = 200.0  # static-force integral (docs/controllers.md)
+    return ctrl
 
 
 def _ppc(belief: RobotParams, truth: RobotParams, dt: float, **kw) -> Controller:

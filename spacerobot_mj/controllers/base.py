@@ -23,6 +23,8 @@ from ..model.params import RobotParams
 __all__ = ["Observation", "Reference", "Kinematics", "Admittance", "Controller", "wrist_force_in_carrier"]
 
 IMPEDANCE_MODES = ("off", "virtual", "measured")
+STUCK_FORCE_N = 1.0  # wrist force along n above which the plug is taken to be in contact [N]
+STUCK_SPEED_M_S = 5e-4  # plug speed along n below which it is taken to be stuck [m/s]
 
 
 @dataclass
@@ -121,15 +123,30 @@ class Admittance:
     M_Bt: float = 5.0
     B_Bt: float = 300.0
     K_Bt: float = 12000.0
+    force_integral: float = 0.0
+    integral_leak: float = 5.0
     s: float = 0.0
     s_dot: float = 0.0
     s_ddot: float = 0.0
+    F_i: float = 0.0
 
     def reset(self) -> None:
-        self.s = self.s_dot = self.s_ddot = 0.0
+        self.s = self.s_dot = self.s_ddot = self.F_i = 0.0
 
-    def step(self, dt: float, force_error: float) -> None:
-        """Advance s by dt [s] under F_yd - F_ref [N] (semi-implicit Euler, stable for these gains)."""
+    def step(self, dt: float, force_error: float, stuck: bool = False) -> None:
+        """Advance s by dt [s] under F_yd - F_ref [N] (semi-implicit Euler, stable for these gains).
+
+        ``force_integral`` k_i [1/s] (0 = the paper's law): while ``stuck`` (the plug held by
+        static friction, as the controller senses it) F_i += dt k_i (F_yd - F_ref) is added to the
+        force error, so the static output force converges to F_yd whatever the stuck offset; once
+        sliding, F_i decays at ``integral_leak`` [1/s] (a project extension, docs/controllers.md).
+        """
+        if self.force_integral > 0.0:
+            if stuck:
+                self.F_i += dt * self.force_integral * force_error
+            else:
+                self.F_i -= dt * self.integral_leak * self.F_i
+            force_error = force_error + self.F_i
         # Implicit in the stiffness and damping terms: unconditionally stable at any dt.
         a = self.M_Bt / dt**2 + self.B_Bt / dt + self.K_Bt
         s_new = (force_error + self.M_Bt / dt**2 * (self.s + dt * self.s_dot) + self.B_Bt / dt * self.s) / a
@@ -188,7 +205,7 @@ class Controller:
         )  # fmt: skip
         f = wrist_force_in_carrier(obs.wrist_force, kin.X[3])
         self.F_meas = float(f @ ref.axis[1:3])
-        self._outer(ref)
+        self._outer(ref, kin)
         tau_X = self.law(obs, ref, kin)
         if self.force_feedforward and ref.impedance != "off":
             tau_X = tau_X + ref.axis * ref.F_yd
@@ -196,10 +213,10 @@ class Controller:
 
     def state(self) -> dict[str, float | np.ndarray]:
         """Internal state for logging."""
-        return {"s": self.admittance.s, "F_meas": self.F_meas}
+        return {"s": self.admittance.s, "F_i": self.admittance.F_i, "F_meas": self.F_meas}
 
     # -- pieces ----------------------------------------------------------------------------
-    def _outer(self, ref: Reference) -> None:
+    def _outer(self, ref: Reference, kin: Kinematics) -> None:
         if ref.impedance not in IMPEDANCE_MODES:
             raise ValueError(f"unknown impedance mode {ref.impedance!r}; valid: {', '.join(IMPEDANCE_MODES)}")
         if ref.impedance != self._mode:
@@ -209,7 +226,9 @@ class Controller:
             s = sd = sdd = 0.0
         else:
             f_ref = self.F_meas if ref.impedance == "measured" else 0.0
-            self.admittance.step(self.dt, ref.F_yd - f_ref)
+            # Stuck, as the robot senses it: pushing (wrist force along n) yet not moving along n.
+            stuck = abs(self.F_meas) > STUCK_FORCE_N and abs(float(kin.X_dot @ ref.axis)) < STUCK_SPEED_M_S
+            self.admittance.step(self.dt, ref.F_yd - f_ref, stuck)
             a = self.admittance
             s, sd, sdd = a.s, a.s_dot, a.s_ddot
         self.X_c = ref.X_d + ref.axis * s

@@ -1,47 +1,302 @@
-"""Placeholder friction fixture (replaced by the calibrated one)."""
+"""Ground-truth insertion/extraction friction of the hole fixture (to live at spacerobot_mj/sim/friction.py).
+
+The resistance the plug meets in the hole is real MuJoCo contact: two 50 g capsule pads on slide
+joints ``pad_left``/``pad_right`` are pressed on the plug by the clamp actuators ``clamp_left``/
+``clamp_right`` (a stiff servo toward a soft stop 0.5 mm inside the plug surface). With the plug
+between the pads the servo saturates at its upper force limit N, so each pad presses with exactly
+N [N] and the Coulomb sliding friction on the plug is
+
+    F_f = 2 * mu * N        (two pads, elliptic cone, pads' mu wins the mixing by priority)
+
+This module only chooses N at run time: ``model.actuator_forcerange[clamp, 1] = F_target / (2 mu)``,
+following the scenario's friction profile (Liu & Chen 2023, Section 5: 5.1 constant 9.5 N;
+5.2 a jam at 41 mm that raises it to 19.5 N; 5.3 extraction, static 18.5 N then 9.5 + 100 s N).
+
+MuJoCo has one friction coefficient, so static and kinetic friction are equal for a fixed N; a
+static limit above the kinetic level (5.3) is produced by holding N high until the plug breaks
+away, which this module detects from the slip speed.
+
+Sign conventions (measured, see REPORT.md): the ``plug_contact`` sensor (``data="found force"``,
+``reduce="netforce"``, ``geom2="plug"``) gives the net contact force exerted ON the plug, in the
+world frame. :func:`axial_contact_force` projects it on the hole's outward axis (hole frame +y,
+pointing out of the mouth): it reads +F_f while the plug is pushed in, -F_f while it is pulled out.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping
 
 import mujoco
 import numpy as np
 
+__all__ = [
+    "BREAKAWAY_SPEED_M_S",
+    "EVENTS",
+    "PROFILE_KINDS",
+    "FixtureIndex",
+    "FrictionFixture",
+    "FrictionProfile",
+    "FrictionState",
+    "axial_contact_force",
+    "effective_pad_mu",
+]
 
-@dataclass
+PROFILE_KINDS = ("none", "constant", "jam", "extraction")
+EVENTS = ("first contact", "jam", "breakaway", "plug out")
+
+BREAKAWAY_SPEED_M_S = 1e-3
+PLUG_OUT_DEPTH_M = 0.02  # tip depth above which a lost pad contact means the plug is out [m] (nose clears at ~12 mm)
+"""Slip speed [m/s] above which a stuck plug counts as broken away. It must sit far above the
+creep of a held plug (measured 0.03 mm/s at 90 % of the static limit) and far below the
+scenario speeds (10-20 mm/s)."""
+
+
+@dataclass(frozen=True)
+class FrictionProfile:
+    """What resistance the hole opposes to the plug, per scenario (Liu & Chen 2023, Section 5)."""
+
+    kind: str = "constant"
+    """One of ``PROFILE_KINDS``: "none" (pads off), "constant" (5.1), "jam" (5.2), "extraction" (5.3)."""
+    kinetic_n: float = 9.5
+    """Sliding friction [N] while the plug moves in the pads ("constant", "jam" before the jam,
+    "extraction" at s = 0 after breakaway)."""
+    jam_depth_m: float = 0.041
+    """"jam": plug-tip depth below the mouth [m] whose first crossing raises friction to ``jam_n``."""
+    jam_n: float = 19.5
+    """"jam": friction [N] from the jam on, static hold and sliding alike (one mu in MuJoCo)."""
+    static_n: float = 18.5
+    """"extraction": static limit [N] held by the clamp until the plug first breaks away."""
+    slope_n_per_m: float = 100.0
+    """"extraction": growth of sliding friction [N/m] with the withdrawn length s [m] since the
+    start: F = kinetic_n + slope_n_per_m * s after breakaway, 0 once the plug has left the pads."""
+
+    def __post_init__(self) -> None:
+        if self.kind not in PROFILE_KINDS:
+            raise ValueError(f"unknown friction profile kind {self.kind!r}; valid: {', '.join(PROFILE_KINDS)}")
+        for f in fields(self):
+            if f.name == "kind":
+                continue
+            v = getattr(self, f.name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"friction profile {f.name} must be a finite number >= 0, got {v!r}")
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> FrictionProfile:
+        """Build from a mapping (e.g. a scenario file); unknown keys raise ValueError."""
+        valid = [f.name for f in fields(cls)]
+        unknown = sorted(set(d) - set(valid))
+        if unknown:
+            raise ValueError(f"unknown friction profile key(s) {', '.join(map(repr, unknown))}; valid keys: {', '.join(valid)}")
+        return cls(**{k: (float(v) if k != "kind" else v) for k, v in d.items()})
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
 class FrictionState:
-    target_n: float = 0.0
-    depth_m: float = 0.0
-    engaged: bool = False
-    stuck: bool = False
+    """What the fixture did in one :meth:`FrictionFixture.update`."""
+
+    target_n: float
+    """Commanded sliding/static friction 2 mu N [N] from now on."""
+    depth_m: float
+    """Plug-tip depth below the hole mouth along the hole axis [m]; > 0 inside."""
+    engaged: bool
+    """The plug touches at least one pad (it is between the pads)."""
+    stuck: bool
+    """Engaged and slipping slower than ``breakaway_speed`` along the hole axis."""
+    slip_speed_m_s: float
+    """Plug-tip speed along the hole axis relative to the hole [m/s], > 0 going in."""
     events: list[str] = field(default_factory=list)
+    """Events that fired in this update, in ``EVENTS`` order."""
+    clamp_saturated: bool = True
+    """Both clamps deliver their full limit N (False while engaged means the soft stop was reached:
+    contact penetration ate the interference, and the friction is below target)."""
+
+
+@dataclass(frozen=True)
+class FixtureIndex:
+    """The ids the fixture needs. ``spacerobot_mj.sim.model.ModelIndex`` has the same fields, so
+    either can be passed to :class:`FrictionFixture`; this one also resolves test rigs."""
+
+    act_clamp: np.ndarray
+    geom_plug: int
+    geom_pads: np.ndarray
+    site_tip: int
+    site_mouth: int
+    sensor_contact: int
+
+    @classmethod
+    def build(cls, model: mujoco.MjModel) -> FixtureIndex:
+        def nid(t: mujoco.mjtObj, n: str) -> int:
+            i = mujoco.mj_name2id(model, t, n)
+            if i < 0:
+                raise KeyError(f"no {t.name} named {n!r} in the model")
+            return i
+
+        A, G, S, SN = mujoco.mjtObj.mjOBJ_ACTUATOR, mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_SENSOR
+        return cls(
+            act_clamp=np.array([nid(A, "clamp_left"), nid(A, "clamp_right")]),
+            geom_plug=nid(G, "plug"),
+            geom_pads=np.array([nid(G, "pad_left"), nid(G, "pad_right")]),
+            site_tip=nid(S, "plug_tip"),
+            site_mouth=nid(S, "hole_mouth"),
+            sensor_contact=int(model.sensor_adr[nid(SN, "plug_contact")]),
+        )
+
+
+def effective_pad_mu(model: mujoco.MjModel, ix: Any) -> float:
+    """Sliding mu of the plug-pad pairs after MuJoCo's mixing: the higher-priority geom's mu,
+    the max of the two at equal priority. Raises if the two pads differ."""
+    mus = []
+    pp = int(model.geom_priority[ix.geom_plug])
+    for g in ix.geom_pads:
+        pg = int(model.geom_priority[g])
+        if pg > pp:
+            mus.append(float(model.geom_friction[g, 0]))
+        elif pg < pp:
+            mus.append(float(model.geom_friction[ix.geom_plug, 0]))
+        else:
+            mus.append(max(float(model.geom_friction[g, 0]), float(model.geom_friction[ix.geom_plug, 0])))
+    if abs(mus[0] - mus[1]) > 1e-12 or mus[0] <= 0:
+        raise ValueError(f"pad friction coefficients must be equal and > 0, got {mus}")
+    return mus[0]
+
+
+def _hole_axis_out(data: mujoco.MjData, site_mouth: int) -> np.ndarray:
+    """Hole outward axis (hole frame +y) in the world frame; the mouth site is aligned with the hole body."""
+    return data.site_xmat[site_mouth].reshape(3, 3)[:, 1]
+
+
+def axial_contact_force(model: mujoco.MjModel, data: mujoco.MjData, ix: Any) -> float:
+    """Net contact force ON the plug along the hole's outward axis [N] (hole frame +y).
+
+    From the ``plug_contact`` sensor (found, then the 3-D net force on geom2 = plug, world frame).
+    Positive pushes the plug out of the hole: +F_f while inserting, -F_f while extracting.
+    It is the wrist force the robot would feel at constant speed (Liu & Chen 2023, Section 4:
+    at steady sliding the transmitted force equals F_f).
+
+    Timing pitfall: sensors are evaluated by mj_forward. Under RK4, ``mj_step`` evaluates them
+    once, at the state at the START of the step (the RK4 stages skip sensors), so after an
+    ``mj_step`` this value is one step old; call ``mj_forward`` first for the current state.
+    """
+    a = ix.sensor_contact
+    if data.sensordata[a] <= 0:
+        return 0.0
+    return float(data.sensordata[a + 1 : a + 4] @ _hole_axis_out(data, ix.site_mouth))
 
 
 class FrictionFixture:
-    def __init__(self, model, ix, profile: dict):
-        self.model, self.ix, self.profile = model, ix, profile
-        self.mu = float(model.geom_friction[ix.geom_pads[0], 0])
-        self.state = FrictionState()
+    """Sets the pad clamp force from a :class:`FrictionProfile` and the plug state.
 
-    def reset(self, data) -> None:
-        self.state = FrictionState()
+    Call :meth:`update` once per physics step, after ``mj_step`` (or ``mj_forward``). Why per
+    physics step: the update costs a few microseconds (no name look-ups, no allocation beyond the
+    returned state), events such as the jam depth and breakaway then fire within one physics step
+    (0.02 mm at 20 mm/s), and the extraction slope is written as a smooth ramp. Calling it once per
+    control step is also valid if the control period is <= 10 ms: the staircase error of the slope
+    term is then slope * v * T <= 100 * 0.02 * 0.01 = 0.02 N.
 
-    def depth(self, data) -> float:
-        R = data.site_xmat[self.ix.site_mouth].reshape(3, 3)
-        r = data.site_xpos[self.ix.site_tip] - data.site_xpos[self.ix.site_mouth]
-        return float(-(R.T @ r)[1])
+    The slip speed is a finite difference of the tip depth between successive updates (uses ``t``),
+    so it is independent of which RK4 stage MuJoCo left in ``data``.
+    """
 
-    def update(self, data, t: float) -> FrictionState:
-        kind = self.profile.get("kind", "none")
+    def __init__(self, model: mujoco.MjModel, ix: Any, profile: FrictionProfile,
+                 breakaway_speed: float = BREAKAWAY_SPEED_M_S) -> None:
+        self.model = model
+        self.profile = profile
+        self.mu = effective_pad_mu(model, ix)
+        self.breakaway_speed = float(breakaway_speed)
+        self._act = np.asarray(ix.act_clamp, dtype=int)
+        self._tip = int(ix.site_tip)
+        self._mouth = int(ix.site_mouth)
+        self._plug = int(ix.geom_plug)
+        self._pads = np.asarray(ix.geom_pads, dtype=int)
+        self._sensor = int(ix.sensor_contact)
+        self._forcerange = model.actuator_forcerange  # a view: writes act on the next step
+        self.reset_flags()
+
+    # -- state -------------------------------------------------------------------------------
+    def reset_flags(self) -> None:
+        self._touched = False
+        self._jammed = False
+        self._broken = False
+        self._out = False
+        self._was_engaged = False
+        self._was_stuck = False
+        self._depth0 = 0.0
+        self._prev: tuple[float, float] | None = None
+        self.target_n = 0.0
+
+    def reset(self, data: mujoco.MjData) -> None:
+        """Start a scenario from ``data``'s current state (forwarded here once)."""
+        mujoco.mj_forward(self.model, data)
+        self.reset_flags()
+        self._depth0 = self.depth(data)
+        self._set_target(self._target(self._depth0))
+
+    def depth(self, data: mujoco.MjData) -> float:
+        """Plug-tip depth below the mouth [m], > 0 inside (hole axis is hole frame -y)."""
+        r = data.site_xpos[self._tip] - data.site_xpos[self._mouth]
+        return float(-(r @ _hole_axis_out(data, self._mouth)))
+
+    def _engaged(self, data: mujoco.MjData) -> bool:
+        n = data.ncon
+        if n == 0:
+            return False
+        g = data.contact.geom[:n]
+        with_plug = (g[:, 0] == self._plug) | (g[:, 1] == self._plug)
+        with_pad = np.isin(g, self._pads).any(axis=1)
+        return bool(np.any(with_plug & with_pad))
+
+    def _target(self, depth: float) -> float:
+        p = self.profile
+        if p.kind == "none":
+            return 0.0
+        if p.kind == "constant":
+            return p.kinetic_n
+        if p.kind == "jam":
+            return p.jam_n if self._jammed else p.kinetic_n
+        # extraction
+        if self._out:
+            return 0.0
+        if not self._broken:
+            return p.static_n
+        s = max(self._depth0 - depth, 0.0)
+        return p.kinetic_n + p.slope_n_per_m * s
+
+    def _set_target(self, target: float) -> None:
+        self.target_n = target
+        self._forcerange[self._act, 1] = target / (2.0 * self.mu)
+
+    def update(self, data: mujoco.MjData, t: float) -> FrictionState:
+        """Advance the event logic on ``data`` at time ``t`` [s] and write the clamp force limit."""
         depth = self.depth(data)
-        target = 0.0 if kind == "none" else float(self.profile.get("kinetic_n", 9.5))
-        n = target / (2 * self.mu)
-        self.model.actuator_forcerange[self.ix.act_clamp, 1] = n
-        self.state = FrictionState(target_n=target if depth > 0 else 0.0, depth_m=depth, engaged=depth > 0)
-        return self.state
-
-
-def axial_contact_force(model, data, ix, axis_world: np.ndarray) -> float:
-    adr = ix.sensor_contact
-    f = data.sensordata[adr + 1 : adr + 4]
-    return float(f @ axis_world)
+        if self._prev is None or t <= self._prev[1]:
+            speed = 0.0
+        else:
+            speed = (depth - self._prev[0]) / (t - self._prev[1])
+        self._prev = (depth, t)
+        engaged = self._engaged(data)
+        stuck = engaged and abs(speed) < self.breakaway_speed
+        events: list[str] = []
+        if not self._touched and data.sensordata[self._sensor] > 0:
+            self._touched = True
+            events.append("first contact")
+        if self.profile.kind == "jam" and not self._jammed and depth >= self.profile.jam_depth_m:
+            self._jammed = True
+            events.append("jam")
+        if engaged and self._was_stuck and not stuck:
+            events.append("breakaway")
+            self._broken = True
+        # Out only when the tip has cleared the pads (a momentary contact loss at breakaway is not it).
+        clear = depth < PLUG_OUT_DEPTH_M
+        if not engaged and clear and self._broken and not self._out and self.profile.kind == "extraction":
+            self._out = True
+            events.append("plug out")
+        self._was_engaged, self._was_stuck = engaged, stuck
+        n_prev = self._forcerange[self._act[0], 1]
+        sat = (not engaged) or bool(np.all(data.actuator_force[self._act] >= n_prev * (1.0 - 1e-6)))
+        self._set_target(self._target(depth))
+        return FrictionState(self.target_n, depth, engaged, stuck, speed, events, sat)

@@ -1,0 +1,352 @@
+"""Calibrating the hole fixture's friction with an ideal test servo (to live at spacerobot_mj/sim/calibrate.py).
+
+The rig is the scene itself, edited with MjSpec: the carrier is welded to the world (its joints
+deleted), the arm is frozen in the pose that aligns the plug with the hole axis (arm joints deleted,
+link orientations set by closed-form IK), and the plug gets one prismatic joint ``drive`` along its
+own axis (= the hole axis, positive into the hole; q = 0 puts the tip at the mouth). Two actuators
+act on it: ``servo``, a stiff integrated-velocity servo (kp = 1e5 N/m, critically damped for the
+1 kg plug), and ``push``, a pure force (motor) for the static tests. Nothing here is a robot
+controller: the servo force is the resistance the hole opposes, m*a aside.
+
+The plug, pads, clamps, contact parameters, options (RK4, elliptic, impratio) are the scene's.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+import mujoco
+import numpy as np
+
+try:  # inside the package (spacerobot_mj/sim/)
+    from .friction import FixtureIndex, FrictionFixture, FrictionProfile, axial_contact_force
+    from .model import build_spec
+except ImportError:  # pragma: no cover - scratch layout, next to friction.py
+    from friction import FixtureIndex, FrictionFixture, FrictionProfile, axial_contact_force
+    from spacerobot_mj.sim.model import build_spec
+
+__all__ = ["CASES", "Case", "Rig", "aligned_arm_angles", "build_rig", "calibrate"]
+
+SERVO_KP = 1.0e5  # [N/m] servo stiffness: 9.5 N of friction lags the reference by 0.095 mm
+PLUG_MASS = 1.0  # [kg] only used to make the servo critically damped
+SERVO_KV = 2.0 * math.sqrt(SERVO_KP * PLUG_MASS)  # [N s/m]
+START_DEPTH_M = -0.02  # tip 20 mm above the mouth before insertion
+SETTLE_S = 0.3  # pads close onto their soft stop / onto the plug
+CREEP_HOLD_S = 1.0  # hold at 90 % of the static limit; creep averaged over its second half
+CREEP_FRACTION = 0.9
+RAMP_TO_HOLD_S = 0.3
+BREAKAWAY_RAMP_N_S = 2.0  # slow ramp: the detection lag adds ~ sqrt(2 m v_b r) = 0.06 N
+BREAKAWAY_MAX_FACTOR = 1.3  # give up the ramp at 130 % of the target
+ENTRY_SPEED_M_S = 0.01  # Liu & Chen 2023, 5.1: insertion at 0.01 m/s
+EXTRACTION_START_DEPTH_M = 0.05  # Liu & Chen 2023, 5.3: the plug starts with its tip at y = -0.05
+FLOOR_MARGIN_M = 0.005  # stop this far above the hole floor (depth 0.1 m)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One calibration scenario: a profile driven at a constant speed [m/s]."""
+
+    name: str
+    profile: FrictionProfile
+    speed_m_s: float
+
+
+CASES: tuple[Case, ...] = (
+    Case("5.1", FrictionProfile("constant", kinetic_n=9.5), 0.01),
+    Case("5.2", FrictionProfile("jam", kinetic_n=9.5, jam_depth_m=0.041, jam_n=19.5), 0.02),
+    Case("5.3", FrictionProfile("extraction", kinetic_n=9.5, static_n=18.5, slope_n_per_m=100.0), 0.02),
+)
+
+
+def aligned_arm_angles(model_or_spec_dims: dict, depth: float) -> tuple[float, float, float]:
+    """theta1..3 [rad] (theta0 = 0, carrier at the origin) putting the plug on the hole axis with its
+    tip ``depth`` [m] below the mouth, plug pointing along the hole axis (carrier -y).
+
+    Closed-form two-link IK for the wrist (link 3 origin) plus theta1 + theta2 + theta3 = pi.
+    Angles turn clockwise (hinges about -z), a link at absolute angle phi points along (sin, cos).
+    """
+    L1, L2, L3t = model_or_spec_dims["L1"], model_or_spec_dims["L2"], model_or_spec_dims["L3t"]
+    mx, my = model_or_spec_dims["mouth"]
+    o1x, o1y = model_or_spec_dims["o1"]
+    px, py = mx - o1x, my - depth + L3t - o1y
+    c2 = (px * px + py * py - L1 * L1 - L2 * L2) / (2 * L1 * L2)
+    if abs(c2) > 1:
+        raise ValueError("hole out of reach")
+    t2 = math.acos(c2)  # elbow as in the paper's initial pose (theta2 > 0)
+    t1 = math.atan2(px, py) - math.atan2(L2 * math.sin(t2), L1 + L2 * math.cos(t2))
+    return t1, t2, math.pi - t1 - t2
+
+
+def arm_dims(spec: mujoco.MjSpec) -> dict:
+    """Link lengths and the hole mouth in the carrier frame, read from the spec [m]."""
+    L1 = float(spec.body("link2").pos[1])
+    L2 = float(spec.body("link3").pos[1])
+    L3t = float(spec.body("plug").pos[1]) + float(spec.site("plug_tip").pos[1])
+    hole = spec.body("hole").pos
+    mouth = spec.site("hole_mouth").pos
+    o1 = spec.body("link1").pos
+    return {"L1": L1, "L2": L2, "L3t": L3t, "mouth": (hole[0] + mouth[0], hole[1] + mouth[1]), "o1": (o1[0], o1[1])}
+
+
+def _zquat(theta: float) -> list[float]:
+    """Quaternion of a turn by theta [rad] about -z (the hinges' axis)."""
+    return [math.cos(theta / 2), 0.0, 0.0, -math.sin(theta / 2)]
+
+
+def build_rig(dt: float = 0.001, spec_edit: Callable[[mujoco.MjSpec], None] | None = None
+              ) -> tuple[mujoco.MjModel, np.ndarray]:
+    """The calibration rig (see the module docstring), physics timestep ``dt`` [s].
+
+    ``spec_edit`` may modify the scene spec first (parameter studies). Returns the model and the
+    clamp ctrl (soft-stop positions [m]) of the scene's first keyframe.
+    """
+    spec = build_spec("insertion")
+    if spec_edit is not None:
+        spec_edit(spec)
+    spec.option.timestep = dt
+    key_ctrl = np.array(spec.keys[0].ctrl, dtype=float)
+    names = [a.name for a in spec.actuators]
+    clamp_ctrl = key_ctrl[[names.index("clamp_left"), names.index("clamp_right")]]
+    th = aligned_arm_angles(arm_dims(spec), depth=0.0)
+    for k in list(spec.keys):
+        spec.delete(k)
+    for s in list(spec.sensors):
+        if s.name.startswith("theta") or s.name == "system_com_vel":
+            spec.delete(s)
+    for a in ("tau0", "tau1", "tau2", "tau3"):
+        spec.delete(spec.actuator(a))
+    for j in ("carrier_x", "carrier_y", "theta0", "theta1", "theta2", "theta3"):
+        spec.delete(spec.joint(j))
+    for name, t in zip(("link1", "link2", "link3"), th):
+        spec.body(name).quat = _zquat(t)
+    spec.body("plug").add_joint(name="drive", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0])
+    servo = spec.add_actuator(name="servo", target="drive", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    servo.set_to_intvelocity(kp=SERVO_KP, kv=SERVO_KV)
+    push = spec.add_actuator(name="push", target="drive", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    push.set_to_motor()
+    return spec.compile(), clamp_ctrl
+
+
+class Rig:
+    """The rig's model/data plus the fixture; ids resolved once here."""
+
+    def __init__(self, dt: float, profile: FrictionProfile,
+                 spec_edit: Callable[[mujoco.MjSpec], None] | None = None) -> None:
+        self.model, self.clamp_ctrl = build_rig(dt, spec_edit)
+        m = self.model
+        self.data = mujoco.MjData(m)
+        self.dt = dt
+        self.ix = FixtureIndex.build(m)
+        A = mujoco.mjtObj.mjOBJ_ACTUATOR
+        self.act_servo = mujoco.mj_name2id(m, A, "servo")
+        self.act_push = mujoco.mj_name2id(m, A, "push")
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "drive")
+        self.qadr, self.dadr = int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+        self.act_adr = int(m.actuator_actadr[self.act_servo])
+        self._servo_gain = m.actuator_gainprm[self.act_servo].copy()
+        self._servo_bias = m.actuator_biasprm[self.act_servo].copy()
+        self.fixture = FrictionFixture(m, self.ix, profile)
+        self.rows: list[tuple] = []
+        self.mode = "servo"
+
+    # drive modes -------------------------------------------------------------------------------
+    def servo_force(self) -> float:
+        """Force the active drive applies along the drive axis (+ into the hole) [N]."""
+        d = self.data
+        return float(d.actuator_force[self.act_servo] + d.actuator_force[self.act_push])
+
+    def to_force_mode(self) -> float:
+        f = self.servo_force()
+        self.model.actuator_gainprm[self.act_servo] = 0.0
+        self.model.actuator_biasprm[self.act_servo] = 0.0
+        self.data.ctrl[self.act_servo] = 0.0
+        self.data.ctrl[self.act_push] = f
+        self.mode = "force"
+        return f
+
+    def to_servo_mode(self) -> None:
+        f = float(self.data.ctrl[self.act_push])
+        self.model.actuator_gainprm[self.act_servo] = self._servo_gain
+        self.model.actuator_biasprm[self.act_servo] = self._servo_bias
+        # continuous force: kp (act - q) - kv qdot = f
+        self.data.act[self.act_adr] = self.data.qpos[self.qadr] + (f + SERVO_KV * self.data.qvel[self.dadr]) / SERVO_KP
+        self.data.ctrl[self.act_push] = 0.0
+        self.mode = "servo"
+
+    # stepping ----------------------------------------------------------------------------------
+    def place(self, depth: float) -> None:
+        """Put the plug tip at ``depth`` [m], at rest, servo holding there; then forward."""
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        d.qpos[self.qadr] = depth
+        d.act[self.act_adr] = depth
+        d.ctrl[self.ix.act_clamp] = self.clamp_ctrl
+        mujoco.mj_forward(self.model, d)
+
+    def step(self, tag: str) -> tuple:
+        m, d = self.model, self.data
+        mujoco.mj_step(m, d)
+        mujoco.mj_forward(m, d)  # derived quantities (forces, sensors) of the new state
+        st = self.fixture.update(d, d.time)
+        row = (d.time, st.depth_m, self.servo_force(), axial_contact_force(m, d, self.ix), st.target_n,
+               st.slip_speed_m_s, tag, tuple(st.events))
+        self.rows.append(row)
+        return row
+
+    def run_servo(self, v: float, tag: str, until) -> None:
+        """Servo at speed v [m/s] (+ into the hole) until ``until(row)`` is true."""
+        self.data.ctrl[self.act_servo] = v
+        while True:
+            row = self.step(tag)
+            if until(row):
+                return
+
+    def static_test(self, target: float, direction: float, tag: str) -> dict:
+        """From a stuck plug: ramp to 90 % of target and hold (creep), then ramp to breakaway.
+
+        ``direction`` is +1 pushing in, -1 pulling out. Returns breakaway [N] (applied force when
+        the fixture reports breakaway) and creep [mm/s] (mean slip speed over the hold's 2nd half).
+        """
+        f0 = self.to_force_mode() * direction
+        hold = CREEP_FRACTION * target
+        n_ramp, n_hold = round(RAMP_TO_HOLD_S / self.dt), round(CREEP_HOLD_S / self.dt)
+        push = self.act_push
+        for k in range(n_ramp):
+            self.data.ctrl[push] = direction * (f0 + (hold - f0) * (k + 1) / n_ramp)
+            self.step(tag + " ramp")
+        depths = []
+        for k in range(n_hold):
+            depths.append(self.step(tag + " hold")[1])
+        half = len(depths) // 2
+        creep = abs(depths[-1] - depths[half]) / ((len(depths) - 1 - half) * self.dt) * 1e3
+        f, breakaway = hold, math.nan
+        while f < BREAKAWAY_MAX_FACTOR * target:
+            f += BREAKAWAY_RAMP_N_S * self.dt
+            self.data.ctrl[push] = direction * f
+            row = self.step(tag + " breakaway")
+            if "breakaway" in row[7]:
+                breakaway = f
+                break
+        self.to_servo_mode()
+        return {"target_n": target, "breakaway_n": breakaway, "creep_mm_s": creep}
+
+
+def _segment(rows, name: str, tag: str, lo: float, hi: float, sign: float, depth_key=None) -> dict:
+    """Mean resistance over rows tagged ``tag`` with lo <= x <= hi (x = depth, or withdrawn length)."""
+    sel = [r for r in rows if r[6] == tag and lo <= (depth_key(r) if depth_key else r[1]) <= hi]
+    if len(sel) < 10:  # the run did not get there (e.g. the plug slid through a failed hold)
+        return {"name": name, "target_n": math.nan, "measured_n": math.nan, "ripple_std_n": math.nan}
+    f = sign * np.array([r[2] for r in sel])
+    tgt = np.array([r[4] for r in sel])
+    return {"name": name, "target_n": float(tgt.mean()), "measured_n": float(f.mean()),
+            "ripple_std_n": float(np.std(f - tgt))}
+
+
+def _run_case(case: Case, dt: float, spec_edit=None) -> tuple[list[dict], list[dict], float | None, list]:
+    p, v = case.profile, case.speed_m_s
+    rig = Rig(dt, p, spec_edit)
+    segs, stat, entry = [], [], None
+    floor = 0.1 - FLOOR_MARGIN_M
+    if p.kind in ("none", "constant", "jam"):
+        rig.place(START_DEPTH_M)
+        rig.run_servo(0.0, "settle", lambda r: r[0] >= SETTLE_S)
+        rig.fixture.reset(rig.data)
+        if p.kind == "jam":
+            rig.run_servo(v, "in", lambda r: "jam" in r[7])
+            rig.run_servo(0.0, "stop", lambda r: abs(r[5]) < 1e-4 and r[0] > 0)
+            stat.append({"name": f"{case.name} jam static", **rig.static_test(p.jam_n, +1.0, "jam")})
+            rig.run_servo(v, "in jammed", lambda r: r[1] >= floor)
+            segs.append(_segment(rig.rows, f"{case.name} kinetic", "in", 0.02, p.jam_depth_m - 0.003, 1.0))
+            segs.append(_segment(rig.rows, f"{case.name} jammed kinetic", "in jammed", p.jam_depth_m + 0.01, floor, 1.0))
+        else:
+            rig.run_servo(v, "in", lambda r: r[1] >= floor)
+            segs.append(_segment(rig.rows, f"{case.name} kinetic", "in", 0.02, floor, 1.0))
+        ins = [r for r in rig.rows if r[6] == "in" and r[1] >= 0.0]
+        entry = max(r[2] for r in ins)
+    else:  # extraction
+        d0 = EXTRACTION_START_DEPTH_M
+        rig.place(d0)
+        rig.run_servo(0.0, "settle", lambda r: r[0] >= SETTLE_S)
+        rig.fixture.reset(rig.data)
+        stat.append({"name": f"{case.name} static", **rig.static_test(p.static_n, -1.0, "static")})
+        rig.run_servo(-v, "out", lambda r: r[1] <= START_DEPTH_M)
+        s_out = max((d0 - r[1] for r in rig.rows if r[6] == "out" and r[4] > 0), default=0.0)
+        segs.append(_segment(rig.rows, f"{case.name} kinetic 9.5+100s", "out", 0.003, s_out - 0.004, -1.0,
+                             depth_key=lambda r: d0 - r[1]))
+        segs.append(_segment(rig.rows, f"{case.name} out", "out", s_out + 0.003, d0 - START_DEPTH_M, -1.0,
+                             depth_key=lambda r: d0 - r[1]))
+    return segs, stat, entry, rig.rows
+
+
+def calibrate(profile_cases: Iterable[Case] = CASES, dt_list: Sequence[float] = (0.0005, 0.001),
+              out_dir: str | Path = ".", plot: bool = True,
+              spec_edit: Callable[[mujoco.MjSpec], None] | None = None) -> dict:
+    """Run every case at every physics dt [s]; write friction.json (and friction.png) in out_dir.
+
+    The top-level ``segments``/``static``/``entry_peak_n`` are those of the largest dt (the scene's
+    1 ms); ``per_dt`` holds one copy per dt, keyed by the dt in seconds as a string.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    per_dt, traces = {}, {}
+    cases = list(profile_cases)
+    for dt in dt_list:
+        segs, stat, entry = [], [], None
+        for c in cases:
+            s, st, e, rows = _run_case(c, dt, spec_edit)
+            segs += s
+            stat += st
+            if e is not None and entry is None and abs(c.speed_m_s - ENTRY_SPEED_M_S) < 1e-12:
+                entry = e
+            traces[(c.name, dt)] = rows
+        per_dt[repr(float(dt))] = {"segments": segs, "static": stat, "entry_peak_n": entry}
+    main = per_dt[repr(float(max(dt_list)))]
+    out = {"segments": main["segments"], "static": main["static"], "entry_peak_n": main["entry_peak_n"], "per_dt": per_dt}
+    (out_dir / "friction.json").write_text(json.dumps(out, indent=2))
+    if plot:
+        _plot(cases, dt_list, traces, out_dir / "friction.png")
+    return out
+
+
+def _plot(cases, dt_list, traces, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(cases), figsize=(5 * len(cases), 4), squeeze=False)
+    for ax, c in zip(axes[0], cases):
+        for dt, ls in zip(sorted(dt_list, reverse=True), ("-", "--", ":")):
+            rows = [r for r in traces[(c.name, dt)] if r[6] not in ("settle",)]
+            sign = -1.0 if c.profile.kind == "extraction" else 1.0
+            dep = np.array([r[1] for r in rows]) * 1e3
+            ax.plot(dep, sign * np.array([r[2] for r in rows]), ls, lw=1, label=f"servo force, dt={dt * 1e3:g} ms")
+        ax.plot(dep, [r[4] for r in rows], "k:", lw=1.5, label="target 2 mu N")
+        ax.set_xlabel("plug-tip depth [mm]")
+        ax.set_ylabel("resistance [N]")
+        ax.set_title(f"{c.name} {c.profile.kind} at {c.speed_m_s * 1e3:g} mm/s")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+    import time
+
+    t0 = time.time()
+    res = calibrate(out_dir=sys.argv[1] if len(sys.argv) > 1 else ".")
+    for k, v in res["per_dt"].items():
+        print("dt", k)
+        for s in v["segments"]:
+            print(f"  {s['name']:28s} target {s['target_n']:8.4f} measured {s['measured_n']:8.4f} ripple {s['ripple_std_n']:.2e}")
+        for s in v["static"]:
+            print(f"  {s['name']:28s} target {s['target_n']:8.4f} breakaway {s['breakaway_n']:8.4f} creep {s['creep_mm_s']:.2e} mm/s")
+        print(f"  entry peak {v['entry_peak_n']:.3f} N")
+    print(f"{time.time() - t0:.1f} s")
