@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import tomllib
 from pathlib import Path
@@ -42,10 +41,6 @@ class _Progress:
     def close(self, sim, status: str) -> None:
         if self.on:
             print(file=sys.stderr)
-
-
-def _term_handler(signum, frame):
-    raise KeyboardInterrupt
 
 
 def _summary(metrics: dict) -> str:
@@ -233,18 +228,25 @@ def main(argv: list[str] | None = None) -> int:
     from .artifacts import OutputExistsError
     from .scenario import ScenarioError
 
+    from .logging.interrupts import GUARD
+
     args = build_parser().parse_args(argv)
-    old = signal.signal(signal.SIGTERM, _term_handler)
+    # Ctrl-C and SIGTERM: deferred out of log-record writes, then raised (KeyboardInterrupt or
+    # Terminated); the run loop stops within one control step and the sinks close their files.
+    guarded = GUARD.acquire()
     try:
         return args.func(args)
     except (ScenarioError, OutputExistsError, _BadInput) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemExit) as exc:
+        if isinstance(exc, SystemExit) and exc.code in (0, None):
+            raise
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        signal.signal(signal.SIGTERM, old)
+        if guarded:
+            GUARD.release()
 
 
 if __name__ == "__main__":

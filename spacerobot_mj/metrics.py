@@ -26,6 +26,7 @@ SLIDING_SPEED_M_S = 1e-3  # |plug speed| above this while engaged counts as slid
 # The pads bear on the plug's cylindrical section only once the tip is this deep: the rounded nose
 # meets the pads at 12.2 mm and the resistance ramps up over the next ~4 mm (docs/contact.md).
 FULL_ENGAGEMENT_DEPTH_M = 0.016
+STEADY_FRACTION = 0.25  # steady sliding: |speed| within 25 % of the commanded |y_d_dot|
 FLOOR_TOL_N = 0.1  # [controllers] bar: within 0.1 N of the floor / setpoint
 
 
@@ -48,8 +49,11 @@ def _errors(T: dict, w: np.ndarray) -> dict:
     eFv = T["F_yd"][w] - T["F_virtual"][w]
     engaged = T["engaged"][w] > 0.5
     full = engaged & (T["plug_depth"][w] >= FULL_ENGAGEMENT_DEPTH_M)
-    sliding = full & (np.abs(T["plug_speed"][w]) > SLIDING_SPEED_M_S)
-    static = full & ~sliding & (T["F_yd"][w] > 0)
+    # Steady sliding: moving, and within 25 % of the commanded speed (the floor assumes constant speed).
+    v = T["plug_speed"][w]
+    v_cmd = np.abs(T["X_d_dot"][w][:, 2])
+    sliding = full & (np.abs(v) > SLIDING_SPEED_M_S) & (np.abs(np.abs(v) - v_cmd) < STEADY_FRACTION * v_cmd)
+    static = full & (np.abs(v) <= SLIDING_SPEED_M_S) & (T["F_yd"][w] > 0)
     floor = T["F_yd"][w][sliding] - T["F_friction_target"][w][sliding]
     force = _stat(eF[engaged], True)
     sl = _stat(eF[sliding], True)

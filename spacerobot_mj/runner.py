@@ -40,7 +40,7 @@ CLAMP_WARN_S = 0.05  # an engaged clamp below its target for longer than this is
 CHANNELS = {
     "t": 1, "stage": 1, "X": 4, "X_d": 4, "X_c": 4, "X_dot": 4, "F_yd": 1, "F_meas": 1, "F_contact": 1,
     "F_virtual": 1, "F_friction_target": 1, "plug_depth": 1, "tau": 4, "tau_cmd": 4, "W_norm": 4, "V": 1,
-    "momentum": 2, "q": 4, "qd": 4, "contact_norm": 1, "plug_speed": 1, "engaged": 1,
+    "momentum": 2, "q": 4, "qd": 4, "contact_norm": 1, "plug_speed": 1, "engaged": 1, "X_d_dot": 4,
 }  # fmt: skip
 
 
@@ -218,6 +218,7 @@ class Simulation:
         T["X"][k] = X
         T["X_dot"][k] = X_dot
         T["X_d"][k] = ref.X_d
+        T["X_d_dot"][k] = ref.X_d_dot
         T["X_c"][k] = self.controller.X_c
         T["F_yd"][k] = ref.F_yd
         T["F_meas"][k] = f_c @ n[1:3]
@@ -283,7 +284,7 @@ def run(scenario: Scenario, controller: str | None = None, seed: int | None = No
     except PhysicsError as exc:
         status, message = "diverged", str(exc)
         sim.event(sim.k * scenario.control_dt_s, "ERROR", message)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemExit):  # SystemExit: SIGTERM as raised by the signal guard
         status, message = "interrupted", f"interrupted at t = {sim.k * scenario.control_dt_s:.3f} s"
         sim.event(sim.k * scenario.control_dt_s, "WARNING", message)
     finally:

@@ -14,7 +14,7 @@
 
   <worldbody>
     <light name="sun" pos="0 0 6" dir="0 0 -1" directional="true"/>
-    <camera name="tracking" mode="trackcom" pos="0.9 1.0 4.5" xyaxes="1 0 0 0 1 0"/>
+    <camera name="tracking" mode="trackcom" pos="1.0 0.85 3.2" xyaxes="1 0 0 0 1 0"/>
     <camera name="hole_closeup" mode="fixed" pos="1.178 0.55 0.6" xyaxes="1 0 0 0 1 0"/>
   </worldbody>
 </mujoco>

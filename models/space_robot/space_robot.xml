@@ -55,9 +55,10 @@
       <joint name="carrier_x" type="slide" axis="1 0 0"/>
       <joint name="carrier_y" type="slide" axis="0 1 0"/>
       <joint name="theta0" type="hinge" axis="0 0 -1"/>
-      <geom name="carrier_body" class="visual" type="box" size="1.2925 0.5 0.3" material="carrier"/>
-      <geom name="panel_left" class="visual" type="box" size="0.6 0.02 0.25" pos="-1.9 0 0" material="panel"/>
-      <geom name="panel_right" class="visual" type="box" size="0.6 0.02 0.25" pos="1.9 0 0" material="panel"/>
+      <!-- Drawn below the arm's plane (z < 0) so that a top-down view shows the hole and the plug. -->
+      <geom name="carrier_body" class="visual" type="box" size="1.2925 0.5 0.05" pos="0 0 -0.1" material="carrier"/>
+      <geom name="panel_left" class="visual" type="box" size="0.6 0.02 0.25" pos="-1.9 0 -0.1" material="panel"/>
+      <geom name="panel_right" class="visual" type="box" size="0.6 0.02 0.25" pos="1.9 0 -0.1" material="panel"/>
       <site name="carrier_com" pos="0 0 0" size="0.02"/>
       <site name="o1" pos="0 0.5 0" size="0.015"/>
       <!-- Link 1: 3 kg, 1 kg m^2, L1 = 1 m, d1 = 0.5 m (Table 1). Joint O1 on the carrier top face. -->

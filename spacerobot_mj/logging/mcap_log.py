@@ -1,0 +1,324 @@
+"""One run as an MCAP file that Foxglove opens: ``/tf``, ``/scene``, ``/state``, ``/log``, ``/camera``.
+
+:class:`RunLogger` is a sink fed by the run loop (STYLE.md rule 3); it computes nothing about the run.
+Channels (protobuf, zstd chunks):
+
+========== =========================== =====================================================
+topic      schema                      content
+========== =========================== =====================================================
+/tf        foxglove.FrameTransforms    flat ``world -> body`` poses of every body
+/scene     foxglove.SceneUpdate        the MJCF geoms, one frame-locked entity per body
+/state     spacerobot.State            the time series of :data:`state.STATE_FIELDS`
+/log       foxglove.Log                run events (stage change, contact, jam, ...)
+/camera    foxglove.CompressedVideo    H.264 Annex B, one frame per message, frame_id ``camera``
+========== =========================== =====================================================
+
+Time: the caller passes ``t_ns = t0_ns + step * dt_ns`` from its integer step counter; it is the log time,
+the publish time and every message's ``timestamp``. With the fixed default ``t0_ns`` the same run gives
+the same bytes. Per-topic log times must not decrease (checked).
+
+Closing: the file is written as ``<path>.part`` and renamed to ``path`` by :meth:`RunLogger.close`, so ``path``
+only ever holds a finished, indexed file (a SIGKILL or power loss leaves only the ``.part``). ``close`` runs on
+every exit of a ``with`` block: exceptions, ``KeyboardInterrupt``, and SIGTERM, which is turned into
+:class:`~.interrupts.Terminated` while a logger is open; Ctrl-C/SIGTERM are deferred while a record or the
+summary is being written (:mod:`.interrupts`); a logger that is garbage-collected or still open at
+interpreter exit is closed too.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import weakref
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+import mujoco
+from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from .interrupts import GUARD, SignalGuard, Terminated
+from .scene import WORLD_FRAME, BodyFrames, scene_entities
+from .state import STATE_FIELDS, StateEncoder, StateField
+
+__all__ = ["DEFAULT_T0_NS", "LOG_LEVELS", "TOPICS", "RunLogger", "Terminated"]
+
+DEFAULT_T0_NS = 1_700_000_000_000_000_000  # 2023-11-14T22:13:20Z: a fixed epoch makes files reproducible
+SCENE_PERIOD_NS = 1_000_000_000  # /scene republished every 1 s of log time (late joiners, paused viewers)
+METADATA_NAME = "run"
+CAMERA_FRAME = "camera"
+TOPICS = {"tf": "/tf", "scene": "/scene", "state": "/state", "log": "/log", "camera": "/camera"}
+LOG_LEVELS = {
+    "debug": Log.DEBUG,
+    "info": Log.INFO,
+    "warning": Log.WARNING,
+    "warn": Log.WARNING,
+    "error": Log.ERROR,
+    "fatal": Log.FATAL,
+}
+_NS = 1_000_000_000
+
+
+def _json_default(obj: Any) -> Any:
+    if hasattr(obj, "tolist"):  # numpy arrays and scalars
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"metadata value of type {type(obj).__name__} is not JSON serialisable")
+
+
+def _metadata_strings(metadata: Mapping[str, object]) -> dict[str, str]:
+    return {
+        str(k): v if isinstance(v, str) else json.dumps(v, sort_keys=True, default=_json_default)
+        for k, v in metadata.items()
+    }
+
+
+def _finish(writer: Writer, stream: IO[bytes], part: Path, final: Path, guard: SignalGuard, guarded: bool) -> None:
+    """Write the summary and footer, close the stream, publish the file under its final name.
+
+    Ctrl-C/SIGTERM arriving meanwhile are raised once the file is complete. Runs once per logger: from
+    :meth:`RunLogger.close`, or when the logger is garbage-collected or the interpreter exits.
+    """
+    try:
+        with guard.critical():
+            try:
+                writer.finish()
+            finally:
+                stream.close()
+            os.replace(part, final)
+    finally:
+        if guarded:
+            guard.release()
+
+
+class RunLogger:
+    """Writes one run to an MCAP file; use as a context manager.
+
+    Args:
+        path: output file (``.mcap``); written as ``<path>.part`` until closed.
+        metadata: run description stored as MCAP metadata ``"run"``; values that are not ``str`` are
+            JSON-encoded (sorted keys; numpy values as lists).
+        attachments: ``(name, media_type, data)`` files stored in the MCAP (e.g. the MJCF as
+            ``application/xml``, the scenario as ``application/toml``).
+        model: the compiled model; needed by :meth:`write_tf` and :meth:`write_scene`.
+        state_fields: the ``/state`` schema (default :data:`state.STATE_FIELDS`).
+        t0_ns: log time of step 0 [ns]; also the attachments' log and create time.
+        scene_period_ns: :meth:`write_tf` republishes ``/scene`` when this much log time [ns] has passed
+            since the last one (0 disables the automatic republishing).
+        handle_signals: while open, defer Ctrl-C/SIGTERM out of record writes and turn SIGTERM into
+            :class:`~.interrupts.Terminated` (main thread, default handlers only; see :mod:`.interrupts`).
+        chunk_size: uncompressed bytes per zstd chunk [B].
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        metadata: Mapping[str, object] | None = None,
+        attachments: Iterable[tuple[str, str, bytes]] = (),
+        model: mujoco.MjModel | None = None,
+        state_fields: Sequence[StateField] = STATE_FIELDS,
+        t0_ns: int = DEFAULT_T0_NS,
+        scene_period_ns: int = SCENE_PERIOD_NS,
+        handle_signals: bool = True,
+        chunk_size: int = 1024 * 1024,
+    ) -> None:
+        self.path = Path(path)
+        self.t0_ns = int(t0_ns)
+        self.scene_period_ns = int(scene_period_ns)
+        self._closed = False
+        self._part = self.path.with_name(self.path.name + ".part")
+        self._state = StateEncoder(state_fields)  # schema errors raise before any file is created
+        self._frames = BodyFrames(model) if model is not None else None
+        self._scene = SceneUpdate(entities=scene_entities(model)) if model is not None else None
+        guarded = handle_signals and GUARD.acquire()
+        self._guard = GUARD if guarded else SignalGuard()  # an uninstalled guard never defers anything
+        try:
+            self._stream = open(self._part, "wb")  # noqa: SIM115 (closed by _finish)
+        except BaseException:
+            if guarded:
+                GUARD.release()
+            raise
+        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._finalizer = weakref.finalize(
+            self, _finish, self._writer, self._stream, self._part, self.path, self._guard, guarded
+        )
+        self._channels: dict[str, int] = {}
+        self._last_ns: dict[str, int] = {}
+        self._tf, self._tf_slots = self._tf_message()
+        self._video = CompressedVideo(frame_id=CAMERA_FRAME, format="h264")
+        self._log = Log(name="spacerobot_mj")
+        self._next_scene_ns: int | None = None
+        try:
+            self._writer.start()
+            if metadata:
+                strings = _metadata_strings(metadata)
+                with self._guard.critical():
+                    self._writer.add_metadata(METADATA_NAME, strings)
+            for name, media_type, data in attachments:
+                self.attach(name, media_type, data)
+        except BaseException:
+            self.close()
+            raise
+
+    # -- lifecycle -----------------------------------------------------------------------------------
+
+    def __enter__(self) -> RunLogger:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def close(self) -> None:
+        """Finish the file (summary, indexes, footer), close it and rename it to ``path``. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._finalizer()
+
+    # -- channels ------------------------------------------------------------------------------------
+
+    def _register(self, key: str, schema_name: str, schema_data: bytes) -> int:
+        if self._closed:
+            raise ValueError(f"write to {TOPICS[key]} after the logger was closed")
+        with self._guard.critical():
+            schema_id = self._writer.register_schema(name=schema_name, encoding="protobuf", data=schema_data)
+            cid = self._writer.register_channel(topic=TOPICS[key], message_encoding="protobuf", schema_id=schema_id)
+        self._channels[key] = cid
+        self._last_ns[key] = -1
+        return cid
+
+    def _channel(self, key: str, message_class: Any) -> int:
+        cid = self._channels.get(key)
+        if cid is None:
+            cid = self._register(
+                key, message_class.DESCRIPTOR.full_name, build_file_descriptor_set(message_class).SerializeToString()
+            )
+        return cid
+
+    def _add(self, key: str, cid: int, t_ns: int, data: bytes) -> None:
+        if self._closed:
+            raise ValueError(f"write to {TOPICS[key]} after the logger was closed")
+        if t_ns < self._last_ns[key]:
+            raise ValueError(f"{TOPICS[key]}: log time {t_ns} ns is before the previous {self._last_ns[key]} ns")
+        self._last_ns[key] = t_ns
+        guard = self._guard
+        guard.busy = True  # inline guard.critical(): this is the per-message hot path
+        try:
+            self._writer.add_message(channel_id=cid, log_time=t_ns, data=data, publish_time=t_ns)
+        finally:
+            guard.busy = False
+        if guard.pending is not None:
+            guard.raise_pending()
+
+    # -- topics --------------------------------------------------------------------------------------
+
+    def write_state(self, t_ns: int, values: Mapping[str, Any]) -> None:
+        """Log one ``/state`` message; ``values`` holds exactly the schema's field names (numpy arrays OK).
+
+        Args:
+            t_ns: log time [ns].
+            values: field name -> value, units as documented in :data:`state.STATE_FIELDS`.
+        """
+        cid = self._channels.get("state")
+        if cid is None:
+            cid = self._register("state", self._state.schema_name, self._state.schema_data())
+        self._add("state", cid, t_ns, self._state.encode(t_ns, values))
+
+    def _tf_message(self) -> tuple[FrameTransforms | None, list[tuple[Any, Any, Any]]]:
+        """The reused /tf message and its per-body (timestamp, translation, rotation) handles."""
+        if self._frames is None:
+            return None, []
+        msg = FrameTransforms()
+        for name in self._frames.names:
+            msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=name)
+        # Sub-message handles resolved once: the per-step update only writes numbers.
+        return msg, [(tr.timestamp, tr.translation, tr.rotation) for tr in msg.transforms]
+
+    def write_tf(self, t_ns: int, data: mujoco.MjData) -> None:
+        """Log the body poses on ``/tf`` (kinematics of ``data`` must be current); republish ``/scene`` ~1 Hz.
+
+        Args:
+            t_ns: log time [ns].
+            data: the simulation state.
+        """
+        if self._frames is None or self._tf is None:
+            raise ValueError("RunLogger needs model= to write /tf")
+        if self.scene_period_ns > 0 and (self._next_scene_ns is None or t_ns >= self._next_scene_ns):
+            self.write_scene(t_ns)
+        sec, nsec = divmod(t_ns, _NS)
+        pos, quat = self._frames.poses(data)
+        for (stamp, tr, rot), p, q in zip(self._tf_slots, pos.tolist(), quat.tolist(), strict=True):
+            stamp.seconds = sec
+            stamp.nanos = nsec
+            tr.x, tr.y, tr.z = p
+            rot.w, rot.x, rot.y, rot.z = q
+        cid = self._channels.get("tf") or self._channel("tf", FrameTransforms)
+        self._add("tf", cid, t_ns, self._tf.SerializeToString())
+
+    def write_scene(self, t_ns: int) -> None:
+        """Log the robot's geometry on ``/scene`` (call at the start and about once a second).
+
+        Args:
+            t_ns: log time [ns].
+        """
+        if self._scene is None:
+            raise ValueError("RunLogger needs model= to write /scene")
+        sec, nsec = divmod(t_ns, _NS)
+        for entity in self._scene.entities:
+            entity.timestamp.seconds = sec
+            entity.timestamp.nanos = nsec
+        cid = self._channels.get("scene") or self._channel("scene", SceneUpdate)
+        self._add("scene", cid, t_ns, self._scene.SerializeToString())
+        self._next_scene_ns = t_ns + self.scene_period_ns
+
+    def log(self, t_ns: int, level: str, message: str) -> None:
+        """Log a run event on ``/log``.
+
+        Args:
+            t_ns: log time [ns].
+            level: one of ``debug``, ``info``, ``warning`` (``warn``), ``error``, ``fatal`` (any case).
+            message: the event text.
+        """
+        try:
+            lvl = LOG_LEVELS[level.lower()]
+        except KeyError:
+            raise ValueError(f"unknown log level {level!r}; valid: {', '.join(LOG_LEVELS)}") from None
+        msg = self._log
+        msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, _NS)
+        msg.level = lvl
+        msg.message = message
+        cid = self._channels.get("log") or self._channel("log", Log)
+        self._add("log", cid, t_ns, msg.SerializeToString())
+
+    def write_video(self, t_ns: int, annexb: bytes) -> None:
+        """Log one H.264 frame (Annex B, SPS/PPS with every keyframe, no B-frames) on ``/camera``.
+
+        Args:
+            t_ns: log time [ns] of the rendered simulation state.
+            annexb: the frame's NAL units, e.g. from :meth:`video.VideoRecorder.frame`.
+        """
+        msg = self._video
+        msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, _NS)
+        msg.data = annexb
+        cid = self._channels.get("camera") or self._channel("camera", CompressedVideo)
+        self._add("camera", cid, t_ns, msg.SerializeToString())
+
+    def attach(self, name: str, media_type: str, data: bytes) -> None:
+        """Store a file in the MCAP (log and create time = ``t0_ns``, for reproducible files)."""
+        if self._closed:
+            raise ValueError("attach after the logger was closed")
+        with self._guard.critical():
+            self._writer.add_attachment(
+                create_time=self.t0_ns, log_time=self.t0_ns, name=name, media_type=media_type, data=bytes(data)
+            )

@@ -1,0 +1,170 @@
+"""The robot drawn for Foxglove's 3D panel: MJCF geoms as ``foxglove.SceneEntity`` primitives, bodies as frames.
+
+One frame-locked entity per body (``id`` = ``frame_id`` = body name, the world body is ``"world"``), its
+primitives in body coordinates, so the entities only need to be published about once a second while
+``/tf`` (``foxglove.FrameTransforms``, flat ``world -> body``) moves them. Geoms of the visual group 2 and
+the collision group 3 are drawn; MuJoCo geom -> Foxglove primitive:
+
+- box -> cube (size = full extents [m]);
+- sphere, ellipsoid -> sphere (size = diameters [m]);
+- cylinder -> cylinder (Foxglove's cylinders run along local z, like MuJoCo's);
+- capsule -> cylinder + two end spheres.
+
+Colour: the geom's ``rgba`` if it differs from MuJoCo's default, otherwise its material's (the MJCF rule).
+Other geom types (plane, mesh, heightfield, SDF) are skipped with a warning.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterable
+
+import mujoco
+import numpy as np
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
+from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.KeyValuePair_pb2 import KeyValuePair
+from foxglove_schemas_protobuf.Pose_pb2 import Pose
+from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
+from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+
+__all__ = ["DRAWN_GROUPS", "WORLD_FRAME", "BodyFrames", "body_frame_name", "body_transforms", "scene_entities"]
+
+WORLD_FRAME = "world"
+DRAWN_GROUPS = (2, 3)  # visual, collision (STYLE.md MJCF defaults)
+_DEFAULT_RGBA = np.array([0.5, 0.5, 0.5, 1.0], dtype=np.float32)
+
+
+def body_frame_name(model: mujoco.MjModel, body: int) -> str:
+    """The Foxglove frame id of a body: its MJCF name, ``"world"`` for body 0, ``"body<id>"`` if unnamed."""
+    if body == 0:
+        return WORLD_FRAME
+    return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or f"body{body}"
+
+
+def _geom_rgba(model: mujoco.MjModel, geom: int) -> np.ndarray:
+    rgba = model.geom_rgba[geom]
+    mat = int(model.geom_matid[geom])
+    if mat >= 0 and np.array_equal(rgba, _DEFAULT_RGBA):
+        return model.mat_rgba[mat]
+    return rgba
+
+
+def _pose(pos: Iterable[float], quat_wxyz: Iterable[float]) -> Pose:
+    x, y, z = (float(v) for v in pos)
+    w, qx, qy, qz = (float(v) for v in quat_wxyz)
+    return Pose(position=Vector3(x=x, y=y, z=z), orientation=Quaternion(x=qx, y=qy, z=qz, w=w))
+
+
+def _offset_along_z(pos: np.ndarray, quat: np.ndarray, dz: float) -> np.ndarray:
+    """A point ``dz`` [m] along the geom's local z, in body coordinates."""
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, quat)
+    return pos + dz * R.reshape(3, 3)[:, 2]
+
+
+def _add_geom(entity: SceneEntity, model: mujoco.MjModel, geom: int) -> bool:
+    """Append the primitives of one geom to a body's entity; False if the geom type is not drawable."""
+    gtype = int(model.geom_type[geom])
+    size = model.geom_size[geom]
+    pos, quat = model.geom_pos[geom].copy(), model.geom_quat[geom].copy()
+    r, g, b, a = (float(v) for v in _geom_rgba(model, geom))
+    color = Color(r=r, g=g, b=b, a=a)
+    T = mujoco.mjtGeom
+    if gtype == T.mjGEOM_BOX:
+        sx, sy, sz = (2.0 * float(v) for v in size)
+        entity.cubes.append(CubePrimitive(pose=_pose(pos, quat), size=Vector3(x=sx, y=sy, z=sz), color=color))
+    elif gtype in (T.mjGEOM_SPHERE, T.mjGEOM_ELLIPSOID):
+        d = 2.0 * size if gtype == T.mjGEOM_ELLIPSOID else np.full(3, 2.0 * size[0])
+        dx, dy, dz = (float(v) for v in d)
+        entity.spheres.append(SpherePrimitive(pose=_pose(pos, quat), size=Vector3(x=dx, y=dy, z=dz), color=color))
+    elif gtype in (T.mjGEOM_CYLINDER, T.mjGEOM_CAPSULE):
+        d, h = 2.0 * float(size[0]), 2.0 * float(size[1])
+        entity.cylinders.append(
+            CylinderPrimitive(
+                pose=_pose(pos, quat), size=Vector3(x=d, y=d, z=h), bottom_scale=1.0, top_scale=1.0, color=color
+            )
+        )
+        if gtype == T.mjGEOM_CAPSULE:
+            for end in (-0.5 * h, 0.5 * h):
+                entity.spheres.append(
+                    SpherePrimitive(
+                        pose=_pose(_offset_along_z(pos, quat, end), quat), size=Vector3(x=d, y=d, z=d), color=color
+                    )
+                )
+    else:
+        return False
+    return True
+
+
+def scene_entities(model: mujoco.MjModel, groups: Iterable[int] = DRAWN_GROUPS) -> list[SceneEntity]:
+    """One frame-locked ``foxglove.SceneEntity`` per body that owns a drawn geom, primitives in body coordinates.
+
+    Args:
+        model: the compiled model.
+        groups: geom groups to draw (default: visual 2 and collision 3).
+
+    Returns:
+        Entities without timestamps (the writer stamps them at publish time), lifetime 0 (until replaced).
+    """
+    groups = set(groups)
+    entities: dict[int, SceneEntity] = {}
+    skipped: list[str] = []
+    for geom in range(model.ngeom):
+        if int(model.geom_group[geom]) not in groups:
+            continue
+        body = int(model.geom_bodyid[geom])
+        entity = entities.get(body)
+        if entity is None:
+            name = body_frame_name(model, body)
+            entity = SceneEntity(frame_id=name, id=name, frame_locked=True)
+            entity.metadata.append(KeyValuePair(key="source", value="mjcf"))
+            entities[body] = entity
+        if not _add_geom(entity, model, geom):
+            skipped.append(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, geom) or f"geom{geom}")
+    if skipped:
+        warnings.warn(f"geoms not drawn (unsupported type): {', '.join(skipped)}", stacklevel=2)
+    return [entities[b] for b in sorted(entities)]
+
+
+class BodyFrames:
+    """Body ids and frame names resolved once; gives the flat ``world -> body`` transforms for ``/tf``.
+
+    Args:
+        model: the compiled model; every body except the world body gets a frame.
+    """
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.ids = np.arange(1, model.nbody, dtype=int)
+        self.names = tuple(body_frame_name(model, int(b)) for b in self.ids)
+        if len(set(self.names)) != len(self.names):
+            raise ValueError(f"body frame names are not unique: {self.names}")
+
+    def poses(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """World positions ``(n, 3)`` [m] and orientations ``(n, 4)`` (w, x, y, z) of the bodies, copied.
+
+        Requires kinematics to be current (after ``mj_step`` / ``mj_forward`` / ``mj_kinematics``).
+        """
+        return data.xpos[self.ids], data.xquat[self.ids]
+
+    def transforms(self, data: mujoco.MjData) -> list[FrameTransform]:
+        """``foxglove.FrameTransform`` messages (no timestamp) from ``world`` to every body."""
+        pos, quat = self.poses(data)
+        return [
+            FrameTransform(
+                parent_frame_id=WORLD_FRAME,
+                child_frame_id=name,
+                translation=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                rotation=Quaternion(x=float(q[1]), y=float(q[2]), z=float(q[3]), w=float(q[0])),
+            )
+            for name, p, q in zip(self.names, pos, quat, strict=True)
+        ]
+
+
+def body_transforms(model: mujoco.MjModel, data: mujoco.MjData) -> list[FrameTransform]:
+    """Flat ``world -> body`` transforms of every body (one-off use; loops should keep a :class:`BodyFrames`)."""
+    return BodyFrames(model).transforms(data)

@@ -1,0 +1,119 @@
+"""The run loop's sink: MCAP (/state, /tf, /scene, /log, /camera) and video.mp4 of a run.
+
+It is fed by :func:`spacerobot_mj.runner.run` (``start``, ``step``, ``close``) and reads the
+trajectory row the loop just recorded; it computes nothing about the run. Log times come from the
+integer control-step counter: t_ns = T0 + k * dt_ns.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .mcap_log import DEFAULT_T0_NS, RunLogger
+from .video import VideoRecorder
+
+__all__ = ["RunSink", "TF_RATE_HZ", "VIDEO_FPS"]
+
+TF_RATE_HZ = 100  # /tf rate [Hz]; /scene is republished from it about once a second
+VIDEO_FPS = 30
+
+
+class RunSink:
+    """Writes ``out/run.mcap`` (if ``mcap``) and ``out/video.mp4`` + /camera (if ``video``)."""
+
+    def __init__(self, out: Path, scenario, mcap: bool = True, video: bool = False):
+        self.out, self.scenario, self.mcap, self.video = Path(out), scenario, mcap, video
+        self.log: RunLogger | None = None
+        self.rec: VideoRecorder | None = None
+        self._n_events = 0
+
+    # -- loop hooks -----------------------------------------------------------------------------
+    def start(self, sim) -> None:
+        from ..artifacts import provenance
+        from ..sim.model import build_spec
+
+        sc = self.scenario
+        self.dt_ns = round(sc.control_dt_s * 1e9)
+        self.tf_every = max(1, round(1.0 / (TF_RATE_HZ * sc.control_dt_s)))
+        text = Path(sc.source).read_text(encoding="utf-8") if Path(sc.source).exists() else ""
+        if self.mcap:
+            meta = {
+                "scenario": sc.name,
+                "scenario_config": sc.raw,
+                "controller": sim.controller_name,
+                "seed": sim.seed,
+                "belief_params": sim.belief.as_dict(),
+                "provenance": provenance(text),
+            }
+            xml = build_spec(sc.variant).to_xml().encode()
+            self.log = RunLogger(
+                self.out / "run.mcap",
+                metadata=meta,
+                attachments=[("model.xml", "application/xml", xml), ("scenario.toml", "application/toml", text.encode())],
+                model=sim.model,
+            )
+        if self.video:
+            self.rec = VideoRecorder(sim.model, self.out / "video.mp4", fps=VIDEO_FPS)
+            self._next_frame = 0
+
+    def _t_ns(self, k: int) -> int:
+        return DEFAULT_T0_NS + k * self.dt_ns
+
+    def step(self, sim, k: int) -> None:
+        T = sim.traj.data
+        t_ns = self._t_ns(k)
+        if self.log is not None:
+            X, X_d, X_c = T["X"][k], T["X_d"][k], T["X_c"][k]
+            stage = int(T["stage"][k])
+            self.log.write_state(
+                t_ns,
+                {
+                    "t": float(T["t"][k]),
+                    "stage": sim.scenario.stages[stage].name,
+                    "stage_index": stage,
+                    "X_d": X_d, "X_c": X_c, "X": X, "e": X_d - X, "e_c": X_c - X,
+                    "F_yd": float(T["F_yd"][k]),
+                    "F_meas": float(T["F_meas"][k]),
+                    "F_virtual": float(T["F_virtual"][k]),
+                    "F_friction_target": float(T["F_friction_target"][k]),
+                    "F_contact": float(T["F_contact"][k]),
+                    "plug_depth": float(T["plug_depth"][k]),
+                    "V": float(np.nan_to_num(T["V"][k])),
+                    "W_norm": np.nan_to_num(T["W_norm"][k]),
+                    "tau": T["tau"][k], "q": T["q"][k], "qd": T["qd"][k],
+                },
+            )  # fmt: skip
+            self._flush_events(sim)
+        # After step k the data holds the state at step k + 1 (the last step is not integrated).
+        kd = min(k + 1, sim.n_steps - 1)
+        if self.log is not None and kd % self.tf_every == 0:
+            self.log.write_tf(self._t_ns(kd), sim.data)
+        if self.rec is not None:
+            t = kd * sim.scenario.control_dt_s
+            while self._next_frame / VIDEO_FPS <= t + 1e-9 and self._next_frame / VIDEO_FPS <= sim.scenario.duration_s:
+                packet = self.rec.frame(sim.data)
+                if self.log is not None:
+                    self.log.write_video(DEFAULT_T0_NS + round(self._next_frame / VIDEO_FPS * 1e9), packet)
+                self._next_frame += 1
+
+    def _flush_events(self, sim) -> None:
+        for t, level, text in sim.events[self._n_events :]:
+            t_ns = DEFAULT_T0_NS + round(t / sim.scenario.control_dt_s) * self.dt_ns
+            self.log.log(max(t_ns, self.log._last_ns.get("log", 0)), level.lower(), text)
+        self._n_events = len(sim.events)
+
+    def close(self, sim, status: str) -> None:
+        try:
+            if self.log is not None:
+                self._flush_events(sim)
+                self.log.attach("status.json", "application/json", json.dumps({"status": status}).encode())
+        finally:
+            try:
+                if self.rec is not None:
+                    self.rec.close()
+            finally:
+                if self.log is not None:
+                    self.log.close()

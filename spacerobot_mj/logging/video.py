@@ -1,0 +1,158 @@
+"""Offscreen video of a run: MuJoCo renders a camera, libx264 encodes it to an MP4 and to per-frame Annex B.
+
+Each :meth:`VideoRecorder.frame` renders the current ``MjData``, encodes one H.264 frame and returns its
+NAL units in Annex B form, ready for a ``foxglove.CompressedVideo`` message (``/camera``); the same packet
+goes into the MP4 file. Encoder settings follow what Foxglove decodes: no B-frames (``tune=zerolatency``,
+which also removes the lookahead so every frame comes out at once), SPS/PPS repeated on every keyframe,
+one keyframe per second of video (seekable), ``yuv420p``.
+
+Rendering on the CPU (Mesa llvmpipe through EGL): shadows off after each ``update_scene`` and no offscreen
+multisampling bring 640x480 from ~35 ms to ~1.5 ms per frame (notes/mujoco-4.md).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: llvmpipe EGL works here, osmesa does not
+
+from fractions import Fraction  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import av  # noqa: E402
+import mujoco  # noqa: E402
+from mujoco.rendering.classic import gl_context  # noqa: E402
+
+__all__ = ["DRAWN_GROUPS", "VideoRecorder", "annexb_nal_types"]
+
+DRAWN_GROUPS = (0, 1, 2, 3)  # MuJoCo's default visible groups 0-2, plus collision geoms (group 3)
+
+
+class VideoRecorder:
+    """Renders a model camera and encodes it as H.264 to an MP4 file and per-frame Annex B bytes.
+
+    Args:
+        model: the compiled model; its ``<visual><global offwidth offheight/>`` must cover the frame size.
+        path_mp4: the MP4 file to write.
+        width: frame width [px].
+        height: frame height [px].
+        fps: video frame rate [1/s]; the caller renders every ``1 / (fps * dt)`` physics steps.
+        camera: name of an MJCF camera.
+        crf: x264 constant rate factor (lower is better quality, larger files) [-].
+        preset: x264 speed preset.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        path_mp4: str | os.PathLike[str],
+        width: int = 640,
+        height: int = 480,
+        fps: int = 30,
+        camera: str = "tracking",
+        crf: int = 23,
+        preset: str = "veryfast",
+    ) -> None:
+        self.width, self.height, self.fps = int(width), int(height), int(fps)
+        self.path = Path(path_mp4)
+        self.camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        if self.camera_id < 0:
+            names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
+            raise KeyError(f"no camera named {camera!r} in the model; it has: {', '.join(n or '?' for n in names)}")
+        if self.width % 2 or self.height % 2:
+            raise ValueError(f"yuv420p needs an even frame size, got {self.width}x{self.height}")
+        # MuJoCo hides geom group 3 by default; the plug and the hole are collision-only (group 3) geoms.
+        self._option = mujoco.MjvOption()
+        for group in DRAWN_GROUPS:
+            self._option.geomgroup[group] = 1
+        # No multisampling in the offscreen buffer (read once, when the GL context is made); restored after.
+        offsamples = model.vis.quality.offsamples
+        model.vis.quality.offsamples = 0
+        try:
+            self._renderer = mujoco.Renderer(model, height=self.height, width=self.width)
+        except ValueError:  # frame larger than <visual><global offwidth offheight/>: MuJoCo's message says so
+            raise
+        except Exception as err:
+            backend = getattr(getattr(gl_context, "GLContext", None), "__module__", "none")
+            raise RuntimeError(
+                f"offscreen rendering failed with the GL backend {backend}; on a headless machine MUJOCO_GL=egl "
+                "must be set before mujoco is first imported (importing spacerobot_mj sets it)"
+            ) from err
+        finally:
+            model.vis.quality.offsamples = offsamples
+        self._container = None
+        try:
+            self._container = av.open(str(self.path), mode="w", format="mp4")
+            stream = self._container.add_stream("libx264", rate=self.fps)
+            stream.width, stream.height, stream.pix_fmt = self.width, self.height, "yuv420p"
+            stream.time_base = Fraction(1, self.fps)
+            stream.options = {
+                "preset": preset,
+                "tune": "zerolatency",  # bframes=0, no lookahead: one packet out per frame in
+                "crf": str(crf),
+                "x264-params": f"keyint={self.fps}:min-keyint={self.fps}:scenecut=0:bframes=0:repeat-headers=1",
+            }
+            self._stream = stream
+        except BaseException:
+            self.close()
+            raise
+        self._n = 0
+        self._closed = False
+
+    @property
+    def frame_count(self) -> int:
+        """Frames encoded so far."""
+        return self._n
+
+    def render(self, data: mujoco.MjData):
+        """The camera image of ``data`` as an ``(height, width, 3)`` uint8 RGB array."""
+        r = self._renderer
+        r.update_scene(data, camera=self.camera_id, scene_option=self._option)
+        r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        return r.render()
+
+    def frame(self, data: mujoco.MjData) -> bytes:
+        """Render, encode and mux one frame; return its H.264 Annex B bytes (SPS/PPS included on keyframes)."""
+        if self._closed:
+            raise ValueError("frame() after the recorder was closed")
+        vf = av.VideoFrame.from_ndarray(self.render(data), format="rgb24")
+        vf.pts = self._n
+        self._n += 1
+        out = []
+        for packet in self._stream.encode(vf):
+            out.append(bytes(packet))
+            self._container.mux(packet)
+        return b"".join(out)
+
+    def close(self) -> None:
+        """Flush the encoder, finish the MP4 and free the renderer. Idempotent."""
+        if getattr(self, "_closed", False):
+            return
+        self._closed = True
+        try:
+            if self._container is not None:
+                try:
+                    if hasattr(self, "_stream"):
+                        for packet in self._stream.encode(None):
+                            self._container.mux(packet)
+                finally:
+                    self._container.close()
+        finally:
+            self._renderer.close()
+
+    def __enter__(self) -> VideoRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def annexb_nal_types(data: bytes) -> list[int]:
+    """NAL unit types in an Annex B byte string (7 SPS, 8 PPS, 5 IDR slice, 1 non-IDR slice)."""
+    types, i, n = [], 0, len(data)
+    while True:
+        i = data.find(b"\x00\x00\x01", i)
+        if i < 0 or i + 3 >= n:
+            return types
+        types.append(data[i + 3] & 0x1F)
+        i += 3

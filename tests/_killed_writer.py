@@ -1,0 +1,55 @@
+"""Child process for test_logging: writes a run and dies part-way.
+
+usage: python _killed_writer.py OUT.mcap MODE N
+MODE raise: raise RuntimeError after N /state messages; MODE wait: print "ready" after N messages and keep
+writing flat out (so the signal lands inside a record write as often as not) until the parent sends SIGTERM,
+SIGINT or SIGKILL. MODE unguarded: like wait, but with RunLogger(handle_signals=False) (for experiments).
+"""
+
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import conftest  # noqa: E402,F401  (scratch modules as spacerobot_mj.logging; harmless once integrated)
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from spacerobot_mj.logging.mcap_log import DEFAULT_T0_NS, RunLogger  # noqa: E402
+from spacerobot_mj.logging.state import STATE_FIELDS  # noqa: E402
+from spacerobot_mj.sim.model import load_model  # noqa: E402
+
+
+def values(k: int) -> dict:
+    out = {}
+    for f in STATE_FIELDS:
+        out[f.name] = {"double": float(k), "int": k, "string": "s", "pose4": np.full(4, k), "repeated": np.full(4, k)}[
+            f.kind
+        ]
+    return out
+
+
+def main(path: str, mode: str, n: int) -> None:
+    model, _ = load_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    dt_ns = 1_000_000
+    with RunLogger(path, model=model, metadata={"mode": mode}, handle_signals=mode != "unguarded") as log:
+        k = 0
+        while True:
+            t_ns = DEFAULT_T0_NS + k * dt_ns
+            log.write_state(t_ns, values(k))
+            if k % 10 == 0:
+                mujoco.mj_step(model, data)
+                log.write_tf(t_ns, data)
+            k += 1
+            if k == n:
+                if mode == "raise":
+                    raise RuntimeError(f"controller diverged after {n} steps")
+                print("ready", flush=True)
+            if k > n + 200_000:  # the parent signals long before this; do not write forever if it does not
+                time.sleep(0.01)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2], int(sys.argv[3]))

@@ -1,0 +1,480 @@
+"""MCAP run logs and video: written by spacerobot_mj.logging, read back by independent readers.
+
+Readers: mcap's Python reader + mcap_protobuf's decoders (message classes rebuilt from the embedded
+FileDescriptorSet, not ours), PyAV's H.264 decoder, and, when node is available, the Foxglove app's own
+TypeScript libraries (check_mcap.mjs).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import av
+import mujoco
+import numpy as np
+import pytest
+from av.video.frame import PictureType
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from spacerobot_mj.logging.mcap_log import DEFAULT_T0_NS, TOPICS, RunLogger
+from spacerobot_mj.logging.scene import BodyFrames, body_transforms, scene_entities
+from spacerobot_mj.logging.state import POSE4_FIELDS, STATE_FIELDS, StateEncoder, StateField
+from spacerobot_mj.logging.video import VideoRecorder, annexb_nal_types
+from spacerobot_mj.sim.model import SCENE_XML, load_model
+
+HERE = Path(__file__).resolve().parent
+# check_mcap.mjs + node_modules and layout.json: beside tests/ (scratch) or in <repo>/foxglove/ (package).
+NODE_DIR = next((d for d in (HERE.parent / "foxglove", HERE.parent) if (d / "check_mcap.mjs").exists()), HERE.parent)
+LAYOUT = HERE.parent / "foxglove" / "layout.json"
+N_STEPS = 300
+DT_NS = 1_000_000  # physics step [ns] (scene.xml timestep 1 ms)
+TF_EVERY = 10  # /tf at 100 Hz
+VIDEO_EVERY = 33  # /camera at ~30 Hz
+VIDEO_SIZE = (320, 240)  # small frames keep the run test fast; the video test uses 640x480
+SCENE_PERIOD_NS = 100_000_000  # republish /scene every 0.1 s here, so a 0.3 s run has several
+CHILD_TIMEOUT_S = 60.0  # generous: a child imports mujoco and compiles the model
+SIGNAL_ATTEMPTS = 3  # signals land at random points of the write loop: try each a few times
+EXPECTED_SCHEMAS = {
+    "/tf": "foxglove.FrameTransforms",
+    "/scene": "foxglove.SceneUpdate",
+    "/state": "spacerobot.State",
+    "/log": "foxglove.Log",
+    "/camera": "foxglove.CompressedVideo",
+}
+ATTACHMENTS = [
+    ("scene.xml", "application/xml", SCENE_XML.read_bytes()),
+    ("scenario.toml", "application/toml", b"a=1\n"),
+]
+METADATA = {"scenario": "synthetic", "seed": 7, "controller": {"kind": "random", "gains": [1.0, 2.0]}}
+
+
+def _fake_state(k: int, data: mujoco.MjData, tau: np.ndarray, idx) -> dict:
+    t = k * DT_NS * 1e-9
+    X = np.array([data.qpos[idx.qpos_theta[0]], 1.7 + t, 0.5 - t, np.sin(t)])
+    X_d = X + np.array([1e-3, 2e-3, -3e-3, 4e-4])
+    return {
+        "t": t, "stage": ("approach", "insert", "hold")[k * 3 // N_STEPS], "stage_index": k * 3 // N_STEPS - 1,
+        "X_d": X_d, "X_c": X_d * 0.5, "X": X, "e": X_d - X, "e_c": X_d * 0.5 - X,
+        "F_yd": 10.0, "F_meas": 9.0 + np.sin(t), "F_virtual": -0.5 * k, "F_friction_target": 9.5,
+        "F_contact": float(k % 7), "plug_depth": 1e-4 * k, "V": np.exp(-t), "W_norm": np.arange(4) * t,
+        "tau": tau.copy(), "q": data.qpos[idx.qpos_theta].copy(), "qd": data.qvel[idx.dof_theta].copy(),
+    }
+
+
+def write_synthetic_run(path: Path, seed: int = 0, video: bool = True) -> dict:
+    """A short run of the real model under random torques; returns what was written, per topic."""
+    model, idx = load_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    rng = np.random.default_rng(seed)
+    written: dict = {"state": [], "tf": [], "log": [], "camera": []}
+    frames = BodyFrames(model)
+    rec = VideoRecorder(model, path.with_suffix(".mp4"), *VIDEO_SIZE) if video else None
+    try:
+        with RunLogger(
+            path, metadata=METADATA, attachments=ATTACHMENTS, model=model, scene_period_ns=SCENE_PERIOD_NS
+        ) as log:
+            log.log(DEFAULT_T0_NS, "info", "stage approach")
+            tau = np.zeros(4)
+            for k in range(N_STEPS):
+                t_ns = DEFAULT_T0_NS + k * DT_NS
+                if k % 20 == 0:
+                    tau = rng.uniform(-2.0, 2.0, 4)
+                    data.ctrl[idx.act_robot] = tau
+                values = _fake_state(k, data, tau, idx)
+                log.write_state(t_ns, values)
+                written["state"].append((t_ns, values))
+                if k % TF_EVERY == 0:
+                    log.write_tf(t_ns, data)
+                    pos, quat = frames.poses(data)
+                    written["tf"].append((t_ns, pos.copy(), quat.copy()))
+                if rec is not None and k % VIDEO_EVERY == 0:
+                    packet = rec.frame(data)
+                    log.write_video(t_ns, packet)
+                    written["camera"].append((t_ns, packet))
+                if k == N_STEPS // 2:
+                    log.log(t_ns, "warning", "first contact")
+                    written["log"].append((t_ns, "first contact"))
+                mujoco.mj_step(model, data)
+    finally:
+        if rec is not None:
+            rec.close()
+    written["frames"] = frames.names
+    return written
+
+
+def read_run(path: Path) -> tuple[dict, object]:
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        messages: dict[str, list] = {}
+        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            messages.setdefault(channel.topic, []).append((schema, channel, message, decoded))
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        attachments = [(a.name, a.media_type, bytes(a.data)) for a in reader.iter_attachments()]
+    return {"messages": messages, "metadata": metadata, "attachments": attachments}, summary
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    path = tmp_path_factory.mktemp("run") / "run.mcap"
+    written = write_synthetic_run(path)
+    read, summary = read_run(path)
+    return path, written, read, summary
+
+
+def _stamp_ns(ts) -> int:
+    return ts.seconds * 1_000_000_000 + ts.nanos
+
+
+def test_closed_file_has_summary_and_no_part_file(run):
+    path, _, _, summary = run
+    assert summary is not None and summary.statistics is not None
+    assert not path.with_name(path.name + ".part").exists()
+    assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+
+
+def test_every_topic_present_with_official_schema_names(run):
+    _, written, read, _ = run
+    msgs = read["messages"]
+    assert set(msgs) == set(TOPICS.values())
+    for topic, entries in msgs.items():
+        names = {schema.name for schema, *_ in entries}
+        encodings = {(schema.encoding, channel.message_encoding) for schema, channel, *_ in entries}
+        assert names == {EXPECTED_SCHEMAS[topic]}, topic
+        assert encodings == {("protobuf", "protobuf")}, topic
+    assert len(msgs["/state"]) == N_STEPS
+    assert len(msgs["/tf"]) == len(written["tf"])
+    assert len(msgs["/camera"]) == len(written["camera"])
+    assert len(msgs["/scene"]) == -(-N_STEPS * DT_NS // SCENE_PERIOD_NS)  # at t = 0, 0.1, 0.2 s
+
+
+def test_times_monotonic_and_equal_to_message_stamps(run):
+    _, _, read, _ = run
+    for topic, entries in read["messages"].items():
+        times = [m.log_time for _, _, m, _ in entries]
+        assert times == sorted(times), topic
+        for _, _, m, decoded in entries:
+            assert m.publish_time == m.log_time
+            if topic == "/tf":
+                stamps = {_stamp_ns(tr.timestamp) for tr in decoded.transforms}
+            elif topic == "/scene":
+                stamps = {_stamp_ns(e.timestamp) for e in decoded.entities}
+            else:
+                stamps = {_stamp_ns(decoded.timestamp)}
+            assert stamps == {m.log_time}, topic
+    state_times = [m.log_time for _, _, m, _ in read["messages"]["/state"]]
+    assert state_times == [DEFAULT_T0_NS + k * DT_NS for k in range(N_STEPS)]
+
+
+def test_state_values_round_trip_exactly(run):
+    _, written, read, _ = run
+    for (t_ns, values), (_, _, m, decoded) in zip(written["state"], read["messages"]["/state"], strict=True):
+        assert m.log_time == t_ns
+        for f in STATE_FIELDS:
+            got, want = getattr(decoded, f.name), values[f.name]
+            if f.kind == "pose4":
+                assert [getattr(got, c) for c in POSE4_FIELDS] == list(np.asarray(want, dtype=float)), f.name
+            elif f.kind == "repeated":
+                assert list(got) == list(np.asarray(want, dtype=float)), f.name
+            else:
+                assert got == want, f.name
+
+
+def test_tf_is_the_body_poses(run):
+    _, written, read, _ = run
+    for (t_ns, pos, quat), (_, _, m, decoded) in zip(written["tf"], read["messages"]["/tf"], strict=True):
+        assert m.log_time == t_ns
+        assert [tr.child_frame_id for tr in decoded.transforms] == list(written["frames"])
+        assert {tr.parent_frame_id for tr in decoded.transforms} == {"world"}
+        got_p = np.array([[tr.translation.x, tr.translation.y, tr.translation.z] for tr in decoded.transforms])
+        got_q = np.array([[tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z] for tr in decoded.transforms])
+        np.testing.assert_array_equal(got_p, pos)
+        np.testing.assert_array_equal(got_q, quat)  # copied, not recomputed: exact
+    for name in ("carrier", "link1", "link2", "link3", "plug", "hole", "pad_left", "pad_right"):
+        assert name in written["frames"]
+
+
+def test_scene_frames_are_tf_frames(run):
+    _, written, read, _ = run
+    for _, _, _, decoded in read["messages"]["/scene"]:
+        assert all(e.frame_locked and e.id == e.frame_id for e in decoded.entities)
+        assert {e.frame_id for e in decoded.entities} <= set(written["frames"]) | {"world"}
+
+
+def test_metadata_and_attachments(run):
+    _, _, read, _ = run
+    md = read["metadata"]["run"]
+    assert md["scenario"] == "synthetic"
+    assert json.loads(md["seed"]) == 7
+    assert json.loads(md["controller"]) == METADATA["controller"]
+    assert read["attachments"] == ATTACHMENTS
+
+
+def test_log_messages(run):
+    _, written, read, _ = run
+    logs = [(m.log_time, d.message, d.level) for _, _, m, d in read["messages"]["/log"]]
+    assert logs[0][1:] == ("stage approach", 2)
+    assert logs[1:] == [(t, msg, 3) for t, msg in written["log"]]
+
+
+def test_camera_messages_are_annexb_h264(run):
+    _, written, read, _ = run
+    for (t_ns, packet), (_, _, m, d) in zip(written["camera"], read["messages"]["/camera"], strict=True):
+        assert (m.log_time, d.data, d.format, d.frame_id) == (t_ns, packet, "h264", "camera")
+    first = annexb_nal_types(written["camera"][0][1])
+    assert {7, 8, 5} <= set(first)  # SPS, PPS, IDR
+
+
+def test_same_run_same_bytes(tmp_path):
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    write_synthetic_run(a, video=False)
+    write_synthetic_run(b, video=False)
+    assert a.read_bytes() == b.read_bytes()
+
+
+def _child(tmp_path: Path, mode: str, n: int = 500) -> tuple[subprocess.Popen, Path]:
+    out = tmp_path / f"{mode}.mcap"
+    proc = subprocess.Popen(
+        [sys.executable, str(HERE / "_killed_writer.py"), str(out), "raise" if mode == "raise" else "wait", str(n)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    return proc, out
+
+
+def _wait_ready(proc: subprocess.Popen) -> None:
+    line = proc.stdout.readline()
+    assert line.strip() == "ready", proc.stderr.read()
+
+
+@pytest.mark.parametrize("mode", ["raise", "sigterm", "sigint"])
+@pytest.mark.parametrize("attempt", range(SIGNAL_ATTEMPTS))
+def test_file_of_interrupted_process_is_readable(tmp_path, mode, attempt):
+    n = 500
+    proc, out = _child(tmp_path, mode, n)
+    if mode != "raise":
+        _wait_ready(proc)
+        proc.send_signal(signal.SIGTERM if mode == "sigterm" else signal.SIGINT)
+    _, err = proc.communicate(timeout=CHILD_TIMEOUT_S)
+    expected_rc = {"raise": 1, "sigterm": 143, "sigint": -signal.SIGINT}[mode]
+    assert proc.returncode == expected_rc, err
+    read, summary = read_run(out)
+    assert summary is not None  # indexed: summary and footer were written
+    assert len(read["messages"]["/state"]) >= n
+    assert summary.statistics.message_count == sum(len(v) for v in read["messages"].values())
+    assert not out.with_name(out.name + ".part").exists()
+
+
+def test_sigkill_leaves_only_a_part_file(tmp_path):
+    proc, out = _child(tmp_path, "sigkill")
+    _wait_ready(proc)
+    proc.kill()
+    proc.communicate(timeout=CHILD_TIMEOUT_S)
+    part = out.with_name(out.name + ".part")
+    assert not out.exists() and part.exists()  # the final name never holds an unfinished file
+
+
+def test_state_key_errors_and_time_order(tmp_path):
+    model, _ = load_model()
+    with RunLogger(tmp_path / "e.mcap", model=model) as log:
+        good = {f.name: {"double": 1.0, "int": 1, "string": "a", "pose4": [0, 0, 0, 0], "repeated": [1.0]}[f.kind]
+                for f in STATE_FIELDS}
+        log.write_state(DEFAULT_T0_NS + 10, good)
+        with pytest.raises(KeyError, match="missing \\['V'\\]"):
+            log.write_state(DEFAULT_T0_NS + 11, {k: v for k, v in good.items() if k != "V"})
+        with pytest.raises(KeyError, match="unknown \\['bogus'\\]"):
+            log.write_state(DEFAULT_T0_NS + 11, {**good, "bogus": 1.0})
+        with pytest.raises(ValueError, match="before the previous"):
+            log.write_state(DEFAULT_T0_NS + 5, good)
+        with pytest.raises(ValueError, match="unknown log level"):
+            log.log(DEFAULT_T0_NS, "loud", "x")
+    assert log.closed
+    with pytest.raises(ValueError, match="after the logger was closed"):
+        log.write_state(DEFAULT_T0_NS + 20, good)
+
+
+def test_adding_a_state_field_is_one_line(tmp_path):
+    fields = (*STATE_FIELDS, StateField("F_extra", "double", "a new signal [N]"))
+    values = {f.name: {"double": 2.5, "int": -3, "string": "x", "pose4": [1, 2, 3, 4], "repeated": [5.0, 6.0]}[f.kind]
+              for f in fields}
+    path = tmp_path / "extra.mcap"
+    with RunLogger(path, state_fields=fields) as log:
+        log.write_state(DEFAULT_T0_NS, values)
+    read, _ = read_run(path)
+    (_, _, _, decoded), = read["messages"]["/state"]
+    assert decoded.F_extra == 2.5 and decoded.stage_index == -3 and list(decoded.tau) == [5.0, 6.0]
+
+
+def test_bad_schema_is_rejected_before_a_file_exists(tmp_path):
+    with pytest.raises(ValueError, match="unknown kind"):
+        RunLogger(tmp_path / "bad.mcap", state_fields=(StateField("x", "float"),))
+    assert not list(tmp_path.iterdir())
+
+
+def test_encoder_matches_our_message_class():
+    enc = StateEncoder()
+    values = {f.name: {"double": 0.1, "int": 2, "string": "s", "pose4": np.arange(4.0), "repeated": np.ones(3)}[f.kind]
+              for f in STATE_FIELDS}
+    msg = enc.message_class.FromString(enc.encode(123_000_000_456, values))
+    assert (msg.timestamp.seconds, msg.timestamp.nanos) == (123, 456)
+    assert msg.X.theta_t == 3.0 and list(msg.qd) == [1.0, 1.0, 1.0]
+
+
+def test_scene_entities_follow_the_mjcf():
+    model, _ = load_model()
+    entities = {e.id: e for e in scene_entities(model)}
+    assert set(entities) == {"carrier", "link1", "link2", "link3", "plug", "hole", "pad_left", "pad_right"}
+    carrier = entities["carrier"]
+    assert len(carrier.cubes) == 3
+    mat = model.mat_rgba[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, "carrier")]
+    c = carrier.cubes[0].color
+    np.testing.assert_array_equal([c.r, c.g, c.b, c.a], mat)  # material colour (geom rgba left default)
+    pad = entities["pad_left"]
+    c = pad.spheres[0].color
+    np.testing.assert_allclose([c.r, c.g, c.b, c.a], [0.85, 0.35, 0.2, 1.0], rtol=1e-6)  # class rgba, no material
+    # link1: a joint cylinder + a capsule (cylinder + 2 end spheres) from (0,0,0) to (0,1,0), radius 0.025.
+    link1 = entities["link1"]
+    assert (len(link1.cylinders), len(link1.spheres)) == (2, 2)
+    ends = sorted((s.pose.position.x, s.pose.position.y, s.pose.position.z) for s in link1.spheres)
+    np.testing.assert_allclose(ends, [(0, 0, 0), (0, 1, 0)], atol=1e-12)
+    assert link1.cylinders[1].size.z == pytest.approx(1.0) and link1.cylinders[1].size.x == pytest.approx(0.05)
+
+
+def test_body_transforms_match_mujoco():
+    model, _ = load_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    trs = {tr.child_frame_id: tr for tr in body_transforms(model, data)}
+    plug = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "plug")
+    t = trs["plug"]
+    np.testing.assert_array_equal([t.translation.x, t.translation.y, t.translation.z], data.xpos[plug])
+    np.testing.assert_array_equal([t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z], data.xquat[plug])
+
+
+def test_layout_paths_exist_in_the_schema():
+    layout = json.loads(LAYOUT.read_text())
+    kinds = {f.name: f.kind for f in STATE_FIELDS}
+    ids_in_tree = set()
+
+    def walk(node):
+        if isinstance(node, str):
+            ids_in_tree.add(node)
+        else:
+            walk(node["first"])
+            walk(node["second"])
+
+    walk(layout["layout"])
+    assert ids_in_tree == set(layout["configById"])
+    for panel_id, cfg in layout["configById"].items():
+        for p in cfg.get("paths", []):
+            topic, _, rest = p["value"].partition(".")
+            assert topic == "/state", panel_id
+            head = rest.split(".")[0].split("[")[0]
+            assert head in kinds, p["value"]
+            if kinds[head] == "pose4":
+                assert rest.split(".")[1] in POSE4_FIELDS, p["value"]
+    assert layout["configById"]["Image!cam"]["imageMode"]["imageTopic"] == TOPICS["camera"]
+    assert layout["configById"]["RosOut!log"]["topicToRender"] == TOPICS["log"]
+
+
+VIDEO_FRAMES = 30
+
+
+def test_video_frames_decode_back(tmp_path):
+    model, idx = load_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    path = tmp_path / "v.mp4"
+    packets = []
+    with VideoRecorder(model, path, width=640, height=480, fps=30) as rec:
+        for k in range(VIDEO_FRAMES):
+            data.ctrl[idx.act_robot] = np.sin(k) * 5.0
+            mujoco.mj_step(model, data, 33)
+            packets.append(rec.frame(data))
+    assert rec.frame_count == VIDEO_FRAMES
+    with av.open(str(path)) as container:
+        frames = list(container.decode(video=0))
+    assert len(frames) == VIDEO_FRAMES
+    assert {(f.width, f.height) for f in frames} == {(640, 480)}
+    # The Annex B packets alone (what /camera carries) decode one frame each, with no B-frames.
+    decoder = av.CodecContext.create("h264", "r")
+    decoded = []
+    for p in packets:
+        assert p, "every frame() call returns its packet (no encoder delay)"
+        decoded += decoder.decode(av.Packet(p))
+    decoded += decoder.decode(None)
+    assert len(decoded) == VIDEO_FRAMES
+    assert {(f.width, f.height) for f in decoded} == {(640, 480)}
+    assert all(f.pict_type != PictureType.B for f in decoded)
+    for p in packets:
+        types = annexb_nal_types(p)
+        if 5 in types:
+            assert {7, 8} <= set(types), "SPS and PPS with every keyframe"
+
+
+HAVE_NODE_CHECK = shutil.which("node") is not None and (NODE_DIR / "node_modules").exists()
+
+
+@pytest.mark.skipif(not HAVE_NODE_CHECK, reason="node or check_mcap.mjs's node_modules not installed")
+def test_foxglove_libraries_accept_the_file(run, tmp_path):
+    path = run[0]
+    cmd = ["node", str(NODE_DIR / "check_mcap.mjs"), str(path), "--require", "/log", "--require", "/camera"]
+    ok = subprocess.run(cmd, capture_output=True, text=True, cwd=NODE_DIR, timeout=120)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    truncated = tmp_path / "truncated.mcap"
+    truncated.write_bytes(path.read_bytes()[: os.path.getsize(path) // 2])
+    bad = subprocess.run(["node", str(NODE_DIR / "check_mcap.mjs"), str(truncated)],
+                         capture_output=True, text=True, cwd=NODE_DIR, timeout=120)
+    assert bad.returncode != 0
+
+
+def test_forgotten_logger_is_closed_when_collected(tmp_path):
+    path = tmp_path / "forgotten.mcap"
+    log = RunLogger(path)
+    log.log(DEFAULT_T0_NS, "info", "never closed by the caller")
+    del log  # CPython frees it here; the finalizer writes the summary and renames the file
+    read, summary = read_run(path)
+    assert summary is not None and len(read["messages"]["/log"]) == 1
+
+
+GEOM_POSE_TOL = 1e-12  # [m], [-]: body pose composed with the primitive pose reproduces MuJoCo's geom pose
+
+
+def test_scene_primitives_land_on_mujoco_geoms():
+    """tf(body) * primitive pose == data.geom_xpos / geom_xmat for every drawn geom (capsules: the cylinder)."""
+    model, _ = load_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    entities = {e.frame_id: e for e in scene_entities(model)}
+    counters: dict[tuple[str, str], int] = {}
+    T = mujoco.mjtGeom
+    kind = {int(T.mjGEOM_BOX): "cubes", int(T.mjGEOM_CYLINDER): "cylinders", int(T.mjGEOM_CAPSULE): "cylinders"}
+    checked = 0
+    for g in range(model.ngeom):
+        if int(model.geom_group[g]) not in (2, 3) or int(model.geom_type[g]) not in kind:
+            continue
+        body = int(model.geom_bodyid[g])
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)
+        key = (name, kind[int(model.geom_type[g])])
+        i = counters.get(key, 0)
+        counters[key] = i + 1
+        prim = getattr(entities[name], key[1])[i]
+        p, o = prim.pose.position, prim.pose.orientation
+        R_body = data.xmat[body].reshape(3, 3)
+        pos_world = data.xpos[body] + R_body @ np.array([p.x, p.y, p.z])
+        R_prim = np.zeros(9)
+        mujoco.mju_quat2Mat(R_prim, np.array([o.w, o.x, o.y, o.z]))
+        np.testing.assert_allclose(pos_world, data.geom_xpos[g], atol=GEOM_POSE_TOL)
+        np.testing.assert_allclose(R_body @ R_prim.reshape(3, 3), data.geom_xmat[g].reshape(3, 3), atol=GEOM_POSE_TOL)
+        checked += 1
+    assert checked == 16  # carrier 3 boxes; links 3 cylinders + 3 capsules + 1 box; plug; hole 3 boxes; 2 pads
