@@ -135,7 +135,10 @@ def compute_metrics(result: RunResult) -> dict:
 
     peak = float(np.nanmax(T["contact_norm"])) if t.size else 0.0
     depth = T["plug_depth"]
-    if sc.variant == "extraction":
+    if not any(s.contact for s in sc.stages):
+        reached = bool(spec["met"])
+        target = "no contact stage: tracking spec met"
+    elif sc.variant == "extraction":
         reached = bool(t.size and depth[-1] < 0.0)
         target = "the plug left the hole"
     else:
