@@ -88,6 +88,9 @@ def run_one(scenario, controller, seed, out: Path | None, mcap: bool, video: boo
     if out is not None:
         (out / "scenario.toml").write_text(text, encoding="utf-8")
         write_json_atomic(out / "metrics.json", metrics)
+        import numpy as np
+
+        np.savez_compressed(out / "trajectory.npz", qpos=result.qpos, **result.traj.trimmed())
         stage_times = [s.t_start for s in scenario.stages]
         if result.traj.length > 1:
             plot_run(result.traj.trimmed(), out / "plots", f"{scenario.name} — {result.controller}", stage_times)
@@ -167,6 +170,37 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _cmd_friction(args) -> int:
+    from .artifacts import prepare_run_dir, write_json_atomic
+    from .scenario import load_scenario
+    from .sim.calibrate import calibrate_scenario
+
+    scenario = load_scenario(args.scenario)
+    out = prepare_run_dir(Path(args.out or f"runs/friction-{scenario.name}"), args.force)
+    try:
+        result = calibrate_scenario(scenario, out)
+    except ValueError as exc:
+        raise _BadInput(str(exc)) from None
+    write_json_atomic(out / "friction.json", result)
+    for s in result["segments"]:
+        print(f"kinetic {s['name']:<28} target {s['target_n']:7.3f} N  measured {s['measured_n']:7.3f} N  "
+              f"ripple {s['ripple_std_n']:.2e} N")
+    for s in result["static"]:
+        print(f"static  {s['name']:<28} target {s['target_n']:7.3f} N  breakaway {s['breakaway_n']:7.3f} N  "
+              f"creep {s['creep_mm_s']:.3f} mm/s")
+    peak = result.get("entry_peak_n")
+    print((f"entry peak {peak:.2f} N; " if peak is not None else "") + f"wrote {out}/friction.json, {out}/friction.png")
+    return 0
+
+
+def _cmd_render(args) -> int:
+    from .logging.video import render_saved_run
+
+    path = render_saved_run(Path(args.run_dir), fps=args.fps)
+    print(f"wrote {path}")
+    return 0
+
+
 def _cmd_smoke(args) -> int:
     import mujoco
     import numpy as np
@@ -217,6 +251,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", default="runs/report", help="where the comparison runs are kept")
     p.add_argument("--seed", type=int)
     p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("friction", help="measure the hole's friction with an ideal test servo; writes friction.json")
+    p.add_argument("scenario")
+    p.add_argument("--out", help="output directory (default runs/friction-<scenario>)")
+    p.add_argument("--force", action="store_true")
+    p.set_defaults(func=_cmd_friction)
+
+    p = sub.add_parser("render", help="render video.mp4 of a saved run again (from its trajectory.npz)")
+    p.add_argument("run_dir")
+    p.add_argument("--fps", type=int, default=30)
+    p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("smoke", help="step the ground-truth model with zero torques")
     p.add_argument("--seconds", type=float, default=1.0, help="simulated time [s]")

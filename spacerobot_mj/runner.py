@@ -74,6 +74,7 @@ class RunResult:
     events: list[tuple[float, str, str]]
     belief: RobotParams
     truth: RobotParams
+    qpos: np.ndarray
 
 
 def _plug_release_qpos(model, data, ix, scenario: Scenario) -> np.ndarray:
@@ -127,6 +128,7 @@ class Simulation:
         self.ctrl_hi = m.actuator_ctrlrange[ix.act_robot, 1].copy()
         self.n_steps = round(scenario.duration_s / scenario.control_dt_s) + 1
         self.traj = Trajectory(self.n_steps)
+        self.qpos_log = np.full((self.n_steps, m.nq), np.nan)  # full ground-truth state, for re-rendering
         self.events: list[tuple[float, str, str]] = []
         self.k = 0
         self._grasped = False
@@ -239,6 +241,7 @@ class Simulation:
         T["momentum"][k] = self._momentum() - self.P0
         T["q"][k] = q
         T["qd"][k] = qd
+        self.qpos_log[k] = d.qpos
         self.traj.length = k + 1
         self.k += 1
         if k + 1 < self.n_steps:
@@ -301,4 +304,5 @@ def run(scenario: Scenario, controller: str | None = None, seed: int | None = No
         events=sim.events,
         belief=sim.belief,
         truth=sim.truth,
+        qpos=sim.qpos_log[: sim.traj.length],
     )

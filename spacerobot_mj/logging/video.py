@@ -156,3 +156,29 @@ def annexb_nal_types(data: bytes) -> list[int]:
             return types
         types.append(data[i + 3] & 0x1F)
         i += 3
+
+
+def render_saved_run(run_dir: Path | str, fps: int = 30, width: int = 640, height: int = 480) -> Path:
+    """Render ``run_dir/video.mp4`` again from ``trajectory.npz`` and ``scenario.toml`` of a run."""
+    import numpy as np
+
+    from ..scenario import load_scenario
+    from ..sim.model import load_model
+
+    run_dir = Path(run_dir)
+    for f in ("trajectory.npz", "scenario.toml"):
+        if not (run_dir / f).exists():
+            raise FileNotFoundError(f"{run_dir}: no {f}; is this a run directory written by 'spacerobot-mj run'?")
+    scenario = load_scenario(run_dir / "scenario.toml")
+    traj = np.load(run_dir / "trajectory.npz")
+    qpos, t = traj["qpos"], traj["t"]
+    model, _ = load_model(scenario.variant)
+    data = mujoco.MjData(model)
+    with VideoRecorder(model, run_dir / "video.mp4", width=width, height=height, fps=fps) as rec:
+        n = int(np.floor(t[-1] * fps + 1e-9)) + 1
+        for j in range(n):
+            k = min(int(round(j / fps / scenario.control_dt_s)), len(t) - 1)
+            data.qpos[:] = qpos[k]
+            mujoco.mj_forward(model, data)  # cameras (trackcom) need more than mj_kinematics
+            rec.frame(data)
+    return run_dir / "video.mp4"

@@ -350,3 +350,24 @@ if __name__ == "__main__":  # pragma: no cover
             print(f"  {s['name']:28s} target {s['target_n']:8.4f} breakaway {s['breakaway_n']:8.4f} creep {s['creep_mm_s']:.2e} mm/s")
         print(f"  entry peak {v['entry_peak_n']:.3f} N")
     print(f"{time.time() - t0:.1f} s")
+
+
+def scenario_speed(scenario) -> float:
+    """The plug speed the scenario asks in its contact stages [m/s] (largest |y_d rate|)."""
+    speeds = []
+    for s in scenario.stages:
+        if s.contact and s.X_d.kind == "points" and len(s.X_d.points) > 1:
+            (t0, *a), (t1, *b) = s.X_d.points[0], s.X_d.points[-1]
+            speeds.append(abs((b[2] - a[2]) / (t1 - t0)))
+    if not speeds or max(speeds) == 0.0:
+        raise ValueError(f"{scenario.source}: no contact stage with a moving y_d to take a calibration speed from")
+    return max(speeds)
+
+
+def calibrate_scenario(scenario, out_dir: str | Path, dt_list: Sequence[float] = (0.0005, 0.001)) -> dict:
+    """`spacerobot-mj friction SCENARIO`: the scenario's friction profile at its own speed."""
+    profile = FrictionProfile.from_dict(scenario.friction)
+    if profile.kind == "none":
+        raise ValueError(f"{scenario.source}: friction.kind is 'none': nothing to calibrate")
+    case = Case(scenario.name, profile, scenario_speed(scenario))
+    return calibrate((case,), dt_list, out_dir)
