@@ -305,6 +305,11 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
                 contact=_bool(src, f"{key}.contact", s.get("contact", False)),
             )
         )
+        st = stages[-1]
+        poses = [st.X_d.to] if st.X_d.kind == "quintic" else [p[1:] for p in st.X_d.points]
+        for j, pose in enumerate(poses):
+            sub = "quintic_to" if st.X_d.kind == "quintic" else f"points[{j}]"
+            _check_reachable(src, f"{key}.X_d.{sub}", pose, st.tracked)
         t_prev = t1
     if abs(t_prev - duration) > 1e-9:
         raise _err(src, "duration_s", f"stages end at {t_prev} but duration_s is {duration}")
@@ -330,6 +335,23 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
         source=src,
         raw=raw,
     )
+
+
+def _check_reachable(src: str, key: str, pose, tracked: str) -> None:
+    """Inverse-kinematics check of a desired pose (Liu & Chen 2023, eq. 4) with Table 1 lengths."""
+    from .model import TABLE1
+
+    L1, L2 = TABLE1.links[0].length, TABLE1.links[1].length
+    L3 = TABLE1.links[2].length + (TABLE1.tool_length if tracked == "plug_tip" else 0.0)
+    _, x, y, th = pose
+    wx, wy = x - L3 * math.sin(th), y - L3 * math.cos(th)
+    r = math.hypot(wx, wy)
+    lo, hi = abs(L1 - L2), L1 + L2
+    if not (lo + 1e-9 <= r <= hi - 1e-9):
+        raise _err(
+            src, key, f"unreachable pose {list(pose)}: joint 3 would be {r:.3f} m from O1, the arm reaches "
+            f"{lo:.3f}-{hi:.3f} m (docs/scenarios.md: the paper's x_d = 2.604 is read as 1.178)",
+        )  # fmt: skip
 
 
 def bundled_scenarios() -> list[str]:
