@@ -51,6 +51,23 @@ def raw_physics(steps: int) -> float:
     return best(go, 3)
 
 
+def replay_physics() -> float:
+    """mj_step driven open-loop by the torques a default 5.1 run recorded: physics with its contacts."""
+    sc = load_scenario(SCENARIO)
+    r = run(sc)
+    model, ix = load_model()
+    data = mujoco.MjData(model)
+    tau = r.traj["tau"]
+
+    def go():
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+        for k in range(len(tau) - 1):
+            data.ctrl[ix.act_robot] = tau[k]
+            mujoco.mj_step(model, data)
+
+    return best(go, 3)
+
+
 def full_run(controller: str, mcap: bool) -> float:
     sc = load_scenario(SCENARIO)
     with tempfile.TemporaryDirectory() as tmp:
@@ -116,6 +133,7 @@ def main() -> None:
     for name in [DEFAULT_CONTROLLER] if args.quick else list(CONTROLLERS):
         per[name] = {"no_mcap_s": full_run(name, False), "mcap_s": full_run(name, True)}
     full = per[DEFAULT_CONTROLLER]["mcap_s"]
+    replay = replay_physics()
     a_us, m_us = model_calls(2000)
     res = {
         "scenario": SCENARIO,
@@ -123,6 +141,8 @@ def main() -> None:
         "raw_physics_s": raw,
         "full_run_s": full,
         "full_over_raw": full / raw,
+        "replay_physics_s": replay,
+        "full_over_replay": full / replay,
         "real_time_factor": sc.duration_s / full,
         "model_call_us": a_us,
         "mujoco_call_us": m_us,
@@ -139,7 +159,10 @@ def main() -> None:
         "| what | figure | target |",
         "|---|---|---|",
         f"| raw physics: `mj_step(m, d, {steps})`, zero torques | {raw:.3f} s | the limit |",
-        f"| full 5.1 run, {DEFAULT_CONTROLLER}, with MCAP | {full:.2f} s ({full / raw:.1f}× raw) | ≤ 5× (goal 3×) |",
+        f"| physics replay: the run's torques open-loop, a Python loop of `mj_step` (contacts included) "
+        f"| {replay:.3f} s | |",
+        f"| full 5.1 run, {DEFAULT_CONTROLLER}, with MCAP | {full:.2f} s ({full / raw:.1f}× raw, "
+        f"{full / replay:.1f}× replay) | ≤ 5× raw (goal 3×) |",
         f"| real-time factor | {sc.duration_s / full:.1f} | ≥ 30 |",
         f"| analytic model call (M_θ, c_θ, J_Bt, J̇_Bt, M_X, X) | {a_us:.1f} µs | ≤ 2× MuJoCo |",
         f"| MuJoCo reference (`mj_fullM` + Schur complement) | {m_us:.1f} µs ({a_us / m_us:.1f}×) | |",

@@ -8,7 +8,6 @@ Exit codes: 0 done, 1 run finished but failed its success criterion (``compare``
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tomllib
 from pathlib import Path
@@ -44,11 +43,13 @@ class _Progress:
 
 
 def _summary(metrics: dict) -> str:
-    rows = [f"{'stage':<10} {'|e|th0':>9} {'|e|x':>9} {'|e|y':>9} {'|e|tht':>9} {'|ec|y':>9} {'eF meas':>8} {'eF virt':>8}"]
+    rows = [
+        f"{'stage':<10} {'|e|th0':>9} {'|e|x':>9} {'|e|y':>9} {'|e|tht':>9} {'|ec|y':>9} {'eF meas':>8} {'eF virt':>8}"
+    ]
     for s in metrics["stages"]:
         e = s["errors"]
 
-        def g(k, sub="max"):
+        def g(k, sub="max", e=e):
             v = e[k][sub]
             return f"{v:9.2e}" if v is not None else f"{'-':>9}"
 
@@ -183,11 +184,15 @@ def _cmd_friction(args) -> int:
         raise _BadInput(str(exc)) from None
     write_json_atomic(out / "friction.json", result)
     for s in result["segments"]:
-        print(f"kinetic {s['name']:<28} target {s['target_n']:7.3f} N  measured {s['measured_n']:7.3f} N  "
-              f"ripple {s['ripple_std_n']:.2e} N")
+        print(
+            f"kinetic {s['name']:<28} target {s['target_n']:7.3f} N  measured {s['measured_n']:7.3f} N  "
+            f"ripple {s['ripple_std_n']:.2e} N"
+        )
     for s in result["static"]:
-        print(f"static  {s['name']:<28} target {s['target_n']:7.3f} N  breakaway {s['breakaway_n']:7.3f} N  "
-              f"creep {s['creep_mm_s']:.3f} mm/s")
+        print(
+            f"static  {s['name']:<28} target {s['target_n']:7.3f} N  breakaway {s['breakaway_n']:7.3f} N  "
+            f"creep {s['creep_mm_s']:.3f} mm/s"
+        )
     peak = result.get("entry_peak_n")
     print((f"entry peak {peak:.2f} N; " if peak is not None else "") + f"wrote {out}/friction.json, {out}/friction.png")
     return 0
@@ -271,9 +276,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from .artifacts import OutputExistsError
-    from .scenario import ScenarioError
-
     from .logging.interrupts import GUARD
+    from .scenario import ScenarioError
 
     args = build_parser().parse_args(argv)
     # Ctrl-C and SIGTERM: deferred out of log-record writes, then raised (KeyboardInterrupt or

@@ -37,9 +37,7 @@ def _fmt(v) -> str:
 def markdown(scenario_name: str, rows: dict[str, dict]) -> str:
     paper = PAPER_TABLES.get(scenario_name)
     lines = [f"### {scenario_name}" + (f" — cf. {paper['table']}" if paper else ""), ""]
-    lines.append(
-        "| | " + " | ".join(HEAD) + " | e_F measured, mean [N] | floor [N] | spec (X_c) met | success |"
-    )
+    lines.append("| | " + " | ".join(HEAD) + " | e_F measured, mean [N] | floor [N] | spec (X_c) met | success |")
     lines.append("|---" * (len(HEAD) + 5) + "|")
     if paper:
         for who in ("PPC", "RBF"):

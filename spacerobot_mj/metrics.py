@@ -142,7 +142,11 @@ def compute_metrics(result: RunResult) -> dict:
         reached = bool(t.size and depth[-1] < 0.0)
         target = "the plug left the hole"
     else:
-        final_target = -float(result.scenario.stages[-1].X_d.points[-1][3]) if result.scenario.stages[-1].X_d.kind == "points" else 0.0
+        final_target = (
+            -float(result.scenario.stages[-1].X_d.points[-1][3])
+            if result.scenario.stages[-1].X_d.kind == "points"
+            else 0.0
+        )
         reached = bool(t.size and depth[-1] >= final_target - SPEC_POSITION_M)
         target = f"tip depth >= {final_target - SPEC_POSITION_M:.4f} m"
     success = result.status == "ok" and reached and peak <= sc.force_limit_n

@@ -43,9 +43,9 @@ class StageReference:
             ddp = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
             d = self.end - self.start
             return self.start + p * d, dp * d, ddp * d
-        i = int(np.clip(np.searchsorted(self.t_pts, t, side="right") - 1, 0, len(self.t_pts) - 2))
         if len(self.t_pts) == 1:
             return self.x_pts[0].copy(), np.zeros(4), np.zeros(4)
+        i = min(max(int(np.searchsorted(self.t_pts, t, side="right")) - 1, 0), len(self.t_pts) - 2)
         dt = self.t_pts[i + 1] - self.t_pts[i]
         v = (self.x_pts[i + 1] - self.x_pts[i]) / dt
         return self.x_pts[i] + v * (t - self.t_pts[i]), v, np.zeros(4)
@@ -74,9 +74,10 @@ class ReferenceGenerator:
             sr = StageReference(s, i, s.X_d.kind, start, end, t_pts, x_pts, f[:, 0], f[:, 1], np.array(s.axis))
             self.stages.append(sr)
             prev_end = sr.X_d(s.t_end)[0]
+        self._i = 0
 
     def __call__(self, t: float) -> Reference:
-        i = self.scenario.stage_at(t)
+        i = self._i = self.scenario.stage_at(t, self._i)
         sr = self.stages[i]
         X_d, X_d_dot, X_d_ddot = sr.X_d(t)
         s = sr.stage

@@ -57,9 +57,7 @@ def write_report(out: Path, runs: Path, seed: int | None = None) -> Path:
         sub.mkdir(parents=True, exist_ok=True)
         table = compare(sc, list(REPORT_CONTROLLERS), sub, seed=seed, mcap=False)
         parts += [table["markdown"], ""]
-        depth = ", ".join(
-            f"{c}: {'yes' if r['success'] else 'no'}" for c, r in table["runs"].items()
-        )
+        depth = ", ".join(f"{c}: {'yes' if r['success'] else 'no'}" for c, r in table["runs"].items())
         parts += [f"Success (target depth reached / plug out, force limit kept): {depth}.", ""]
     parts.append(COMMENTARY)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -16,7 +16,7 @@ import numpy as np
 
 from .controllers import make_controller
 from .controllers.base import Observation, wrist_force_in_carrier
-from .model import TABLE1, plug_jacobian, plug_jacobian_dot, plug_pose
+from .model import TABLE1, plug_kinematics, plug_pose
 from .model.params import RobotParams
 from .reference import ReferenceGenerator
 from .scenario import Scenario
@@ -187,10 +187,10 @@ class Simulation:
         sensed = fw + (self.rng.normal(0.0, sc.wrist_noise_n, 2) if sc.wrist_noise_n > 0 else 0.0)
         obs = Observation(t=t, q_theta=q, q_theta_dot=qd, wrist_force=sensed, wrist_torque=mw)
         tau_cmd = self.controller.compute(obs, ref)
-        if not np.all(np.isfinite(tau_cmd)):
+        if not math.isfinite(float(tau_cmd.sum())):
             raise PhysicsError(f"controller returned non-finite torque at step {k}, t = {t:.3f} s")
-        tau = np.clip(tau_cmd, self.ctrl_lo, self.ctrl_hi)
-        self._saturated = self._saturated + 1 if np.any(tau != tau_cmd) else 0
+        tau = np.minimum(np.maximum(tau_cmd, self.ctrl_lo), self.ctrl_hi)
+        self._saturated = self._saturated + 1 if (tau != tau_cmd).any() else 0
         d.ctrl[ix.act_robot] = tau
         fr = self.fixture.update(d, t)
         for e in fr.events:
@@ -202,10 +202,9 @@ class Simulation:
 
         # Record ground truth at this step (before integrating it).
         tp = self._truth_sets[(ref.holding, ref.tracked)]
-        X = plug_pose(tp, q)
-        J = plug_jacobian(tp, q)
+        X, J, J_dot = plug_kinematics(tp, q, qd)
         X_dot = J @ qd
-        X_ddot = J @ d.qacc[ix.dof_theta] + plug_jacobian_dot(tp, q, qd) @ qd
+        X_ddot = J @ d.qacc[ix.dof_theta] + J_dot @ qd
         n = ref.axis
         f_c = wrist_force_in_carrier(fw, X[3])
         adm = self.controller.admittance

@@ -156,11 +156,13 @@ class Scenario:
     def substeps(self) -> int:
         return round(self.control_dt_s / self.physics_dt_s)
 
-    def stage_at(self, t: float) -> int:
-        for i, s in enumerate(self.stages):
-            if t < s.t_end:
-                return i
-        return len(self.stages) - 1
+    def stage_at(self, t: float, hint: int = 0) -> int:
+        """Index of the stage containing t [s] (searching from ``hint``, the last index)."""
+        n = len(self.stages)
+        i = hint if 0 <= hint < n and t >= self.stages[hint].t_start else 0
+        while i < n - 1 and t >= self.stages[i].t_end:
+            i += 1
+        return i
 
 
 TOP = (
@@ -372,9 +374,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     path = resolve_path(str(name_or_path))
     src = str(path)
     if not path.exists():
-        raise ScenarioError(
-            f"{src}: file not found; bundled scenarios: {', '.join(bundled_scenarios()) or '(none)'}"
-        )
+        raise ScenarioError(f"{src}: file not found; bundled scenarios: {', '.join(bundled_scenarios()) or '(none)'}")
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:

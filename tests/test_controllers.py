@@ -67,7 +67,10 @@ def test_every_controller_is_deterministic(name):
 
 @pytest.fixture(scope="module")
 def default_runs():
-    return {n: compute_metrics(run(load_scenario(n))) for n in ("insertion_constant_friction", "insertion_friction_jump", "extraction")}
+    return {
+        n: compute_metrics(run(load_scenario(n)))
+        for n in ("insertion_constant_friction", "insertion_friction_jump", "extraction")
+    }
 
 
 @pytest.mark.parametrize("name", ["insertion_constant_friction", "insertion_friction_jump", "extraction"])

@@ -186,3 +186,24 @@ def test_linear_momentum_conserved_under_random_torques():
         max_rate = max(max_rate, np.abs(data.qvel[ix.dof_theta]).max())
     assert 0.5 < max_rate < 2.0  # the paper's regime: joint rates around 1 rad/s
     assert worst <= MOMENTUM_TOL
+
+
+def test_fast_evaluators_match_the_reference_ones():
+    """ReducedModel (composite-body, scalar) and plug_kinematics vs the reference implementations."""
+    from spacerobot_mj.model import TABLE1, ReducedModel, plug_jacobian_inverse, plug_kinematics
+
+    rng = np.random.default_rng(7)
+    for params in (TABLE1.perturbed(0.9, 1.2, 0.02), TABLE1.without_payload()):
+        rm = ReducedModel(params)
+        for _ in range(50):
+            q, qd = rng.uniform(-np.pi, np.pi, 4), rng.uniform(-1.5, 1.5, 4)
+            ref = reduced_dynamics(params, q, qd)
+            M, c = rm(q, qd)
+            assert np.abs(M - ref.M_theta).max() <= M_REL_TOL * np.abs(ref.M_theta).max()
+            assert np.abs(c - ref.c_theta).max() <= BIAS_REL_TOL * max(1.0, np.abs(ref.c_theta).max())
+            X, J, Jd = plug_kinematics(params, q, qd)
+            np.testing.assert_array_equal(X, plug_pose(params, q))
+            np.testing.assert_allclose(J, plug_jacobian(params, q), atol=1e-15)
+            np.testing.assert_allclose(Jd, plug_jacobian_dot(params, q, qd), atol=1e-14)
+            if abs(np.linalg.det(J)) > 1e-3:
+                np.testing.assert_allclose(plug_jacobian_inverse(J) @ J, np.eye(4), atol=1e-9)

@@ -60,11 +60,25 @@ def _fake_state(k: int, data: mujoco.MjData, tau: np.ndarray, idx) -> dict:
     X = np.array([data.qpos[idx.qpos_theta[0]], 1.7 + t, 0.5 - t, np.sin(t)])
     X_d = X + np.array([1e-3, 2e-3, -3e-3, 4e-4])
     return {
-        "t": t, "stage": ("approach", "insert", "hold")[k * 3 // N_STEPS], "stage_index": k * 3 // N_STEPS - 1,
-        "X_d": X_d, "X_c": X_d * 0.5, "X": X, "e": X_d - X, "e_c": X_d * 0.5 - X,
-        "F_yd": 10.0, "F_meas": 9.0 + np.sin(t), "F_virtual": -0.5 * k, "F_friction_target": 9.5,
-        "F_contact": float(k % 7), "plug_depth": 1e-4 * k, "V": np.exp(-t), "W_norm": np.arange(4) * t,
-        "tau": tau.copy(), "q": data.qpos[idx.qpos_theta].copy(), "qd": data.qvel[idx.dof_theta].copy(),
+        "t": t,
+        "stage": ("approach", "insert", "hold")[k * 3 // N_STEPS],
+        "stage_index": k * 3 // N_STEPS - 1,
+        "X_d": X_d,
+        "X_c": X_d * 0.5,
+        "X": X,
+        "e": X_d - X,
+        "e_c": X_d * 0.5 - X,
+        "F_yd": 10.0,
+        "F_meas": 9.0 + np.sin(t),
+        "F_virtual": -0.5 * k,
+        "F_friction_target": 9.5,
+        "F_contact": float(k % 7),
+        "plug_depth": 1e-4 * k,
+        "V": np.exp(-t),
+        "W_norm": np.arange(4) * t,
+        "tau": tau.copy(),
+        "q": data.qpos[idx.qpos_theta].copy(),
+        "qd": data.qvel[idx.dof_theta].copy(),
     }
 
 
@@ -245,7 +259,9 @@ def _child(tmp_path: Path, mode: str, n: int = 500) -> tuple[subprocess.Popen, P
     out = tmp_path / f"{mode}.mcap"
     proc = subprocess.Popen(
         [sys.executable, str(HERE / "_killed_writer.py"), str(out), "raise" if mode == "raise" else "wait", str(n)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     return proc, out
 
@@ -285,8 +301,10 @@ def test_sigkill_leaves_only_a_part_file(tmp_path):
 def test_state_key_errors_and_time_order(tmp_path):
     model, _ = load_model()
     with RunLogger(tmp_path / "e.mcap", model=model) as log:
-        good = {f.name: {"double": 1.0, "int": 1, "string": "a", "pose4": [0, 0, 0, 0], "repeated": [1.0]}[f.kind]
-                for f in STATE_FIELDS}
+        good = {
+            f.name: {"double": 1.0, "int": 1, "string": "a", "pose4": [0, 0, 0, 0], "repeated": [1.0]}[f.kind]
+            for f in STATE_FIELDS
+        }
         log.write_state(DEFAULT_T0_NS + 10, good)
         with pytest.raises(KeyError, match="missing \\['V'\\]"):
             log.write_state(DEFAULT_T0_NS + 11, {k: v for k, v in good.items() if k != "V"})
@@ -303,13 +321,15 @@ def test_state_key_errors_and_time_order(tmp_path):
 
 def test_adding_a_state_field_is_one_line(tmp_path):
     fields = (*STATE_FIELDS, StateField("F_extra", "double", "a new signal [N]"))
-    values = {f.name: {"double": 2.5, "int": -3, "string": "x", "pose4": [1, 2, 3, 4], "repeated": [5.0, 6.0]}[f.kind]
-              for f in fields}
+    values = {
+        f.name: {"double": 2.5, "int": -3, "string": "x", "pose4": [1, 2, 3, 4], "repeated": [5.0, 6.0]}[f.kind]
+        for f in fields
+    }
     path = tmp_path / "extra.mcap"
     with RunLogger(path, state_fields=fields) as log:
         log.write_state(DEFAULT_T0_NS, values)
     read, _ = read_run(path)
-    (_, _, _, decoded), = read["messages"]["/state"]
+    ((_, _, _, decoded),) = read["messages"]["/state"]
     assert decoded.F_extra == 2.5 and decoded.stage_index == -3 and list(decoded.tau) == [5.0, 6.0]
 
 
@@ -321,8 +341,10 @@ def test_bad_schema_is_rejected_before_a_file_exists(tmp_path):
 
 def test_encoder_matches_our_message_class():
     enc = StateEncoder()
-    values = {f.name: {"double": 0.1, "int": 2, "string": "s", "pose4": np.arange(4.0), "repeated": np.ones(3)}[f.kind]
-              for f in STATE_FIELDS}
+    values = {
+        f.name: {"double": 0.1, "int": 2, "string": "s", "pose4": np.arange(4.0), "repeated": np.ones(3)}[f.kind]
+        for f in STATE_FIELDS
+    }
     msg = enc.message_class.FromString(enc.encode(123_000_000_456, values))
     assert (msg.timestamp.seconds, msg.timestamp.nanos) == (123, 456)
     assert msg.X.theta_t == 3.0 and list(msg.qd) == [1.0, 1.0, 1.0]
@@ -432,8 +454,13 @@ def test_foxglove_libraries_accept_the_file(run, tmp_path):
     assert ok.returncode == 0, ok.stdout + ok.stderr
     truncated = tmp_path / "truncated.mcap"
     truncated.write_bytes(path.read_bytes()[: os.path.getsize(path) // 2])
-    bad = subprocess.run(["node", str(NODE_DIR / "check_mcap.mjs"), str(truncated)],
-                         capture_output=True, text=True, cwd=NODE_DIR, timeout=120)
+    bad = subprocess.run(
+        ["node", str(NODE_DIR / "check_mcap.mjs"), str(truncated)],
+        capture_output=True,
+        text=True,
+        cwd=NODE_DIR,
+        timeout=120,
+    )
     assert bad.returncode != 0
 
 

@@ -8,18 +8,13 @@ period; the controller holds its torque over each period (zero-order hold).
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-
-
 from spacerobot_mj.controllers.base import Observation, Reference  # noqa: E402
-from spacerobot_mj.model import TABLE1, plug_jacobian, plug_pose, reduced_dynamics  # noqa: E402
-
 from spacerobot_mj.controllers.ppc import PPCController, barrier  # noqa: E402
+from spacerobot_mj.model import TABLE1, plug_jacobian, plug_pose, reduced_dynamics  # noqa: E402
 
 #: Control period [s]: the MJCF's physics step (models/space_robot/scene.xml, 1 ms).
 DT = 1e-3

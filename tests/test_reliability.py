@@ -77,8 +77,11 @@ BAD = {
     "control_dt": (to_toml(mutate(control={"dt_s": 0.0015, "controller": "nominal_rbf"})), "integer multiple"),
     "friction_kind": (to_toml(mutate(friction={"kind": "sticky"})), "friction.kind"),
     "unreachable": (
-        to_toml(mutate(stages=[{**BASE["stages"][0], "X_d": {"quintic_to": [0.0, 2.604, 0.05, 3.14159]}},
-                               *BASE["stages"][1:]])),  # fmt: skip
+        to_toml(
+            mutate(
+                stages=[{**BASE["stages"][0], "X_d": {"quintic_to": [0.0, 2.604, 0.05, 3.14159]}}, *BASE["stages"][1:]]
+            )
+        ),  # fmt: skip
         "unreachable",
     ),
 }
@@ -175,7 +178,11 @@ values = st.one_of(
 @given(st.dictionaries(keys, values, max_size=4), st.integers(0, 2), st.sampled_from(list(BASE["stages"][0])))
 def test_fuzzed_scenarios_raise_only_scenario_error(changes, stage_i, stage_key):
     raw = mutate(**{k: v for k, v in changes.items() if v is not None})
-    if isinstance(raw.get("stages"), list) and len(raw["stages"]) > stage_i and isinstance(raw["stages"][stage_i], dict):
+    if (
+        isinstance(raw.get("stages"), list)
+        and len(raw["stages"]) > stage_i
+        and isinstance(raw["stages"][stage_i], dict)
+    ):
         raw["stages"][stage_i] = {**raw["stages"][stage_i], stage_key: changes.get("x", 0.5)}
     try:
         parse_scenario(raw, "fuzz.toml")

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..model import ReducedModel, plug_jacobian, plug_jacobian_dot, plug_pose
+from ..model import ReducedModel, plug_kinematics
 from ..model.params import RobotParams
 
 __all__ = ["Observation", "Reference", "Kinematics", "Admittance", "Controller", "wrist_force_in_carrier"]
@@ -198,11 +198,8 @@ class Controller:
         key = (ref.holding, ref.tracked)
         params = self._param_sets[key]
         q, qd = obs.q_theta, obs.q_theta_dot
-        J = plug_jacobian(params, q)
-        kin = Kinematics(
-            X=plug_pose(params, q), X_dot=J @ qd, J=J, J_dot=plug_jacobian_dot(params, q, qd),
-            params=params, dynamics=self._models[key],
-        )  # fmt: skip
+        X, J, J_dot = plug_kinematics(params, q, qd)
+        kin = Kinematics(X=X, X_dot=J @ qd, J=J, J_dot=J_dot, params=params, dynamics=self._models[key])
         f = wrist_force_in_carrier(obs.wrist_force, kin.X[3])
         self.F_meas = float(f @ ref.axis[1:3])
         self._outer(ref, kin)

@@ -17,7 +17,7 @@ of the plug's inertial wrench. tau_theta = J_Bt^T tau_X.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

@@ -66,6 +66,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from spacerobot_mj.controllers.base import Controller, Kinematics, Observation, Reference
 from spacerobot_mj.model import mass_matrix
 from spacerobot_mj.model.params import RobotParams

@@ -48,9 +48,13 @@ class RBFNetwork:
         self.W_hat[:] = 0.0
 
     def basis(self, y: np.ndarray) -> np.ndarray:
-        """Phi (4 x p) for the inputs y (4 channels x 5) (Liu & Chen 2023, eq. 14)."""
-        d2 = ((y[:, None, :] - self.centres[None, :, None]) ** 2).sum(axis=2)
-        return np.exp(-d2 / (2.0 * self.width**2))
+        """Phi (4 x p) for the inputs y (4 channels x n) (Liu & Chen 2023, eq. 14).
+
+        ||y_i - c_j 1||² = sum(y_i²) - 2 c_j sum(y_i) + n c_j², evaluated from per-channel sums.
+        """
+        c = self.centres
+        d2 = (y * y).sum(axis=1)[:, None] - 2.0 * y.sum(axis=1)[:, None] * c[None, :] + y.shape[1] * (c * c)[None, :]
+        return np.exp(-d2 * (0.5 / self.width**2))
 
     def output(self, y: np.ndarray) -> np.ndarray:
         """f_hat = W_hat^T Phi per channel (Liu & Chen 2023, eq. 15)."""

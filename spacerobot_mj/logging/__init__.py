@@ -4,8 +4,8 @@
 from .interrupts import Terminated
 from .mcap_log import DEFAULT_T0_NS, TOPICS, RunLogger
 from .scene import BodyFrames, body_transforms, scene_entities
-from .state import STATE_FIELDS, StateEncoder, StateField, state_message_class
 from .sink import RunSink
+from .state import STATE_FIELDS, StateEncoder, StateField, state_message_class
 from .video import VideoRecorder
 
 

@@ -52,12 +52,18 @@ class RunSink:
             self.log = RunLogger(
                 self.out / "run.mcap",
                 metadata=meta,
-                attachments=[("model.xml", "application/xml", xml), ("scenario.toml", "application/toml", text.encode())],
+                attachments=[
+                    ("model.xml", "application/xml", xml),
+                    ("scenario.toml", "application/toml", text.encode()),
+                ],
                 model=sim.model,
             )
         if self.video:
             self.rec = VideoRecorder(sim.model, self.out / "video.mp4", fps=VIDEO_FPS)
             self._next_frame = 0
+        st = sim.controller.state()
+        self._has_V, self._has_W = "V" in st, "W_norm" in st
+        self._zeros4 = np.zeros(4)
 
     def _t_ns(self, k: int) -> int:
         return DEFAULT_T0_NS + k * self.dt_ns
@@ -81,8 +87,8 @@ class RunSink:
                     "F_friction_target": float(T["F_friction_target"][k]),
                     "F_contact": float(T["F_contact"][k]),
                     "plug_depth": float(T["plug_depth"][k]),
-                    "V": float(np.nan_to_num(T["V"][k])),
-                    "W_norm": np.nan_to_num(T["W_norm"][k]),
+                    "V": float(T["V"][k]) if self._has_V else 0.0,
+                    "W_norm": T["W_norm"][k] if self._has_W else self._zeros4,
                     "tau": T["tau"][k], "q": T["q"][k], "qd": T["qd"][k],
                 },
             )  # fmt: skip

@@ -117,7 +117,10 @@ def state_file_descriptor(fields: Sequence[StateField] = STATE_FIELDS) -> descri
     for number, f in enumerate(fields, start=2):
         if f.kind == "pose4":
             msg.field.add(
-                name=f.name, number=number, type=F.TYPE_MESSAGE, label=F.LABEL_OPTIONAL,
+                name=f.name,
+                number=number,
+                type=F.TYPE_MESSAGE,
+                label=F.LABEL_OPTIONAL,
                 type_name=f".{STATE_PACKAGE}.Pose4",
             )
         elif f.kind == "repeated":

@@ -11,7 +11,14 @@ from .dynamics import (
     payload_motion,
     reduced_dynamics,
 )
-from .kinematics import plug_jacobian, plug_jacobian_dot, plug_pose, task_space
+from .kinematics import (
+    plug_jacobian,
+    plug_jacobian_dot,
+    plug_jacobian_inverse,
+    plug_kinematics,
+    plug_pose,
+    task_space,
+)
 from .params import TABLE1, BodyParams, RobotParams
 
 __all__ = [
@@ -28,6 +35,8 @@ __all__ = [
     "payload_motion",
     "plug_jacobian",
     "plug_jacobian_dot",
+    "plug_jacobian_inverse",
+    "plug_kinematics",
     "plug_pose",
     "reduced_dynamics",
     "task_space",

@@ -24,6 +24,7 @@ linear momentum M11 xb_dot + M12 q_theta_dot is conserved (Liu & Chen 2023, sect
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -252,54 +253,100 @@ def reduced_dynamics(
 class ReducedModel:
     """Fast evaluator of M_theta and c_theta (Liu & Chen 2023, eq. 3) for one parameter set.
 
-    Same mathematics as :func:`reduced_dynamics` (``form="exact"``) fused into one pass with the
-    constants precomputed, for use inside control loops: M11 = m_tot I, M12 = sum_k m_k Jv_k,
-    M_theta = M22 - M12^T M12 / m_tot, c_theta = c2 - M12^T c1 / m_tot.
+    Same mathematics as :func:`reduced_dynamics` (``form="exact"``), by the planar composite-body
+    recursion in scalar arithmetic, for use inside control loops. With o_j the hinge centres, p_k
+    the CoMs, D_j = sum_{k>=j} m_k (p_k - o_j) and K_j = sum_{k>=j} I_k + m_k |p_k - o_j|^2:
+    M22[i, j] = K_j + (o_j - o_i) . D_j (i <= j), M12[:, j] = perp(D_j), M11 = m_tot I, so
+    M_theta = M22 - D_i . D_j / m_tot; c2_j = sum_{k>=j} m_k perp(p_k - o_j) . a_k with a_k the
+    centripetal CoM accelerations, c1 = sum m_k a_k, c_theta = c2 - M21 c1 / m_tot.
+    The payload is lumped into link 3 (rigidly held) at construction.
     """
 
     def __init__(self, params: RobotParams):
         bodies = params.bodies()
-        n = len(bodies)
-        self.m = np.array([b.mass for b in bodies])
-        self.m_tot = float(self.m.sum())
-        self.jof = np.minimum(np.arange(n), 3)
-        self.mask = (np.arange(4)[None, :] <= self.jof[:, None]).astype(float)
-        com = np.array([b.com for b in bodies], dtype=float)
+        m = [b.mass for b in bodies[:4]]
+        com = [tuple(b.com) for b in bodies[:4]]
+        inertia = [b.inertia for b in bodies[:4]]
         if params.payload is not None:
-            com[4, 1] += bodies[3].length
-        self.com_a, self.com_b = com[:, 0].copy(), com[:, 1].copy()
-        self.L = np.array([b.length for b in bodies[:3]])
-        inertia = np.array([b.inertia for b in bodies])
-        self.I_term = np.einsum("k,ki,kj->ij", inertia, self.mask, self.mask)
+            pl = params.payload
+            pc = (pl.com[0], pl.com[1] + bodies[3].length)
+            m3 = m[3] + pl.mass
+            g = ((m[3] * com[3][0] + pl.mass * pc[0]) / m3, (m[3] * com[3][1] + pl.mass * pc[1]) / m3)
+            d3 = (com[3][0] - g[0]) ** 2 + (com[3][1] - g[1]) ** 2
+            dp = (pc[0] - g[0]) ** 2 + (pc[1] - g[1]) ** 2
+            inertia[3] = inertia[3] + pl.inertia + m[3] * d3 + pl.mass * dp
+            m[3], com[3] = m3, g
+        self.m = tuple(m)
+        self.com = tuple(com)
+        self.inertia = tuple(inertia)
+        self.L = tuple(b.length for b in bodies[:3])
+        self.m_tot = float(sum(m))
 
-    def __call__(self, q_theta: np.ndarray, q_theta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, q_theta, q_theta_dot) -> tuple[np.ndarray, np.ndarray]:
         """(M_theta [kg·m²], c_theta [N·m]) at q_theta [rad], q_theta_dot [rad/s]."""
-        phi = np.cumsum(q_theta)
-        c, s = np.cos(phi), np.sin(phi)
-        seg = np.empty((3, 2))
-        seg[:, 0] = self.L * s[:3]
-        seg[:, 1] = self.L * c[:3]
-        O = np.zeros((4, 2))
-        np.cumsum(seg, axis=0, out=O[1:])
-        jof = self.jof
-        cp, sp = c[jof], s[jof]
-        rel = np.empty((jof.size, 2))
-        rel[:, 0] = cp * self.com_a + sp * self.com_b
-        rel[:, 1] = cp * self.com_b - sp * self.com_a
-        P = O[jof] + rel
-        Jx = (P[:, 1:2] - O[None, :, 1]) * self.mask  # perp(p - o) = (r_y, -r_x)
-        Jy = (O[None, :, 0] - P[:, 0:1]) * self.mask
-        mJx = self.m[:, None] * Jx
-        mJy = self.m[:, None] * Jy
-        M12 = np.stack([mJx.sum(axis=0), mJy.sum(axis=0)])
-        M_theta = Jx.T @ mJx + Jy.T @ mJy + self.I_term - (M12.T @ M12) / self.m_tot
-        w2 = np.cumsum(q_theta_dot) ** 2
-        cum = np.zeros((4, 2))
-        np.cumsum(-w2[:3, None] * seg, axis=0, out=cum[1:])
-        a = cum[jof] - w2[jof, None] * rel
-        c1 = self.m @ a
-        c_theta = mJx.T @ a[:, 0] + mJy.T @ a[:, 1] - M12.T @ c1 / self.m_tot
-        return M_theta, c_theta
+        cos, sin = math.cos, math.sin
+        m, com, inertia, L = self.m, self.com, self.inertia, self.L
+        phi = 0.0
+        w = 0.0
+        ox = [0.0] * 4
+        oy = [0.0] * 4
+        px = [0.0] * 4
+        py = [0.0] * 4
+        rx = [0.0] * 4
+        ry = [0.0] * 4
+        w2 = [0.0] * 4
+        ax_c = [0.0] * 4  # cumulative centripetal acceleration of o_j
+        ay_c = [0.0] * 4
+        for j in range(4):
+            phi += float(q_theta[j])
+            w += float(q_theta_dot[j])
+            c, s = cos(phi), sin(phi)
+            a, b = com[j]
+            rx[j] = c * a + s * b
+            ry[j] = c * b - s * a
+            px[j] = ox[j] + rx[j]
+            py[j] = oy[j] + ry[j]
+            w2[j] = w * w
+            if j < 3:
+                sx, sy = L[j] * s, L[j] * c
+                ox[j + 1] = ox[j] + sx
+                oy[j + 1] = oy[j] + sy
+                ax_c[j + 1] = ax_c[j] - w2[j] * sx
+                ay_c[j + 1] = ay_c[j] - w2[j] * sy
+        # Composites from the tip.
+        Mc = Sx = Sy = Q = Ic = Fx = Fy = T = 0.0
+        D = [(0.0, 0.0)] * 4
+        K = [0.0] * 4
+        c2 = [0.0] * 4
+        c1x = c1y = 0.0
+        for j in (3, 2, 1, 0):
+            mj = m[j]
+            Mc += mj
+            Sx += mj * px[j]
+            Sy += mj * py[j]
+            Q += mj * (px[j] * px[j] + py[j] * py[j])
+            Ic += inertia[j]
+            fx = mj * (ax_c[j] - w2[j] * rx[j])
+            fy = mj * (ay_c[j] - w2[j] * ry[j])
+            Fx += fx
+            Fy += fy
+            T += py[j] * fx - px[j] * fy
+            o_x, o_y = ox[j], oy[j]
+            D[j] = (Sx - Mc * o_x, Sy - Mc * o_y)
+            K[j] = Ic + Q - 2.0 * (o_x * Sx + o_y * Sy) + Mc * (o_x * o_x + o_y * o_y)
+            c2[j] = T - (o_y * Fx - o_x * Fy)
+        c1x, c1y = Fx, Fy
+        inv_m = 1.0 / self.m_tot
+        M = np.empty((4, 4))
+        for i in range(4):
+            Dix, Diy = D[i]
+            for j in range(i, 4):
+                Djx, Djy = D[j]
+                v = K[j] + (ox[j] - ox[i]) * Djx + (oy[j] - oy[i]) * Djy - (Dix * Djx + Diy * Djy) * inv_m
+                M[i, j] = v
+                M[j, i] = v
+        cth = np.array([c2[j] - (D[j][1] * c1x - D[j][0] * c1y) * inv_m for j in range(4)])
+        return M, cth
 
 
 def payload_motion(params: RobotParams, q_theta: np.ndarray, q_theta_dot: np.ndarray):

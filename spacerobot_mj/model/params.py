@@ -56,8 +56,10 @@ class RobotParams:
     @property
     def total_mass(self) -> float:
         """Total mass of the free-floating system [kg]."""
-        return self.carrier.mass + sum(b.mass for b in self.links) + (
-            self.payload.mass if self.payload is not None else 0.0
+        return (
+            self.carrier.mass
+            + sum(b.mass for b in self.links)
+            + (self.payload.mass if self.payload is not None else 0.0)
         )
 
     def bodies(self) -> list[BodyParams]:

@@ -15,19 +15,15 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
 
 import mujoco
 import numpy as np
 
-try:  # inside the package (spacerobot_mj/sim/)
-    from .friction import FixtureIndex, FrictionFixture, FrictionProfile, axial_contact_force
-    from .model import build_spec
-except ImportError:  # pragma: no cover - scratch layout, next to friction.py
-    from friction import FixtureIndex, FrictionFixture, FrictionProfile, axial_contact_force
-    from spacerobot_mj.sim.model import build_spec
+from .friction import FixtureIndex, FrictionFixture, FrictionProfile, axial_contact_force
+from .model import build_spec
 
 __all__ = ["CASES", "Case", "Rig", "aligned_arm_angles", "build_rig", "calibrate"]
 
@@ -97,8 +93,9 @@ def _zquat(theta: float) -> list[float]:
     return [math.cos(theta / 2), 0.0, 0.0, -math.sin(theta / 2)]
 
 
-def build_rig(dt: float = 0.001, spec_edit: Callable[[mujoco.MjSpec], None] | None = None
-              ) -> tuple[mujoco.MjModel, np.ndarray]:
+def build_rig(
+    dt: float = 0.001, spec_edit: Callable[[mujoco.MjSpec], None] | None = None
+) -> tuple[mujoco.MjModel, np.ndarray]:
     """The calibration rig (see the module docstring), physics timestep ``dt`` [s].
 
     ``spec_edit`` may modify the scene spec first (parameter studies). Returns the model and the
@@ -134,8 +131,9 @@ def build_rig(dt: float = 0.001, spec_edit: Callable[[mujoco.MjSpec], None] | No
 class Rig:
     """The rig's model/data plus the fixture; ids resolved once here."""
 
-    def __init__(self, dt: float, profile: FrictionProfile,
-                 spec_edit: Callable[[mujoco.MjSpec], None] | None = None) -> None:
+    def __init__(
+        self, dt: float, profile: FrictionProfile, spec_edit: Callable[[mujoco.MjSpec], None] | None = None
+    ) -> None:
         self.model, self.clamp_ctrl = build_rig(dt, spec_edit)
         m = self.model
         self.data = mujoco.MjData(m)
@@ -192,8 +190,16 @@ class Rig:
         mujoco.mj_step(m, d)
         mujoco.mj_forward(m, d)  # derived quantities (forces, sensors) of the new state
         st = self.fixture.update(d, d.time)
-        row = (d.time, st.depth_m, self.servo_force(), axial_contact_force(m, d, self.ix), st.target_n,
-               st.slip_speed_m_s, tag, tuple(st.events))
+        row = (
+            d.time,
+            st.depth_m,
+            self.servo_force(),
+            axial_contact_force(m, d, self.ix),
+            st.target_n,
+            st.slip_speed_m_s,
+            tag,
+            tuple(st.events),
+        )
         self.rows.append(row)
         return row
 
@@ -219,7 +225,7 @@ class Rig:
             self.data.ctrl[push] = direction * (f0 + (hold - f0) * (k + 1) / n_ramp)
             self.step(tag + " ramp")
         depths = []
-        for k in range(n_hold):
+        for _ in range(n_hold):
             depths.append(self.step(tag + " hold")[1])
         half = len(depths) // 2
         creep = abs(depths[-1] - depths[half]) / ((len(depths) - 1 - half) * self.dt) * 1e3
@@ -242,8 +248,12 @@ def _segment(rows, name: str, tag: str, lo: float, hi: float, sign: float, depth
         return {"name": name, "target_n": math.nan, "measured_n": math.nan, "ripple_std_n": math.nan}
     f = sign * np.array([r[2] for r in sel])
     tgt = np.array([r[4] for r in sel])
-    return {"name": name, "target_n": float(tgt.mean()), "measured_n": float(f.mean()),
-            "ripple_std_n": float(np.std(f - tgt))}
+    return {
+        "name": name,
+        "target_n": float(tgt.mean()),
+        "measured_n": float(f.mean()),
+        "ripple_std_n": float(np.std(f - tgt)),
+    }
 
 
 def _run_case(case: Case, dt: float, spec_edit=None) -> tuple[list[dict], list[dict], float | None, list]:
@@ -261,7 +271,9 @@ def _run_case(case: Case, dt: float, spec_edit=None) -> tuple[list[dict], list[d
             stat.append({"name": f"{case.name} jam static", **rig.static_test(p.jam_n, +1.0, "jam")})
             rig.run_servo(v, "in jammed", lambda r: r[1] >= floor)
             segs.append(_segment(rig.rows, f"{case.name} kinetic", "in", 0.02, p.jam_depth_m - 0.003, 1.0))
-            segs.append(_segment(rig.rows, f"{case.name} jammed kinetic", "in jammed", p.jam_depth_m + 0.01, floor, 1.0))
+            segs.append(
+                _segment(rig.rows, f"{case.name} jammed kinetic", "in jammed", p.jam_depth_m + 0.01, floor, 1.0)
+            )
         else:
             rig.run_servo(v, "in", lambda r: r[1] >= floor)
             segs.append(_segment(rig.rows, f"{case.name} kinetic", "in", 0.02, floor, 1.0))
@@ -275,16 +287,38 @@ def _run_case(case: Case, dt: float, spec_edit=None) -> tuple[list[dict], list[d
         stat.append({"name": f"{case.name} static", **rig.static_test(p.static_n, -1.0, "static")})
         rig.run_servo(-v, "out", lambda r: r[1] <= START_DEPTH_M)
         s_out = max((d0 - r[1] for r in rig.rows if r[6] == "out" and r[4] > 0), default=0.0)
-        segs.append(_segment(rig.rows, f"{case.name} kinetic 9.5+100s", "out", 0.003, s_out - 0.004, -1.0,
-                             depth_key=lambda r: d0 - r[1]))
-        segs.append(_segment(rig.rows, f"{case.name} out", "out", s_out + 0.003, d0 - START_DEPTH_M, -1.0,
-                             depth_key=lambda r: d0 - r[1]))
+        segs.append(
+            _segment(
+                rig.rows,
+                f"{case.name} kinetic 9.5+100s",
+                "out",
+                0.003,
+                s_out - 0.004,
+                -1.0,
+                depth_key=lambda r: d0 - r[1],
+            )
+        )
+        segs.append(
+            _segment(
+                rig.rows,
+                f"{case.name} out",
+                "out",
+                s_out + 0.003,
+                d0 - START_DEPTH_M,
+                -1.0,
+                depth_key=lambda r: d0 - r[1],
+            )
+        )
     return segs, stat, entry, rig.rows
 
 
-def calibrate(profile_cases: Iterable[Case] = CASES, dt_list: Sequence[float] = (0.0005, 0.001),
-              out_dir: str | Path = ".", plot: bool = True,
-              spec_edit: Callable[[mujoco.MjSpec], None] | None = None) -> dict:
+def calibrate(
+    profile_cases: Iterable[Case] = CASES,
+    dt_list: Sequence[float] = (0.0005, 0.001),
+    out_dir: str | Path = ".",
+    plot: bool = True,
+    spec_edit: Callable[[mujoco.MjSpec], None] | None = None,
+) -> dict:
     """Run every case at every physics dt [s]; write friction.json (and friction.png) in out_dir.
 
     The top-level ``segments``/``static``/``entry_peak_n`` are those of the largest dt (the scene's
@@ -305,7 +339,12 @@ def calibrate(profile_cases: Iterable[Case] = CASES, dt_list: Sequence[float] = 
             traces[(c.name, dt)] = rows
         per_dt[repr(float(dt))] = {"segments": segs, "static": stat, "entry_peak_n": entry}
     main = per_dt[repr(float(max(dt_list)))]
-    out = {"segments": main["segments"], "static": main["static"], "entry_peak_n": main["entry_peak_n"], "per_dt": per_dt}
+    out = {
+        "segments": main["segments"],
+        "static": main["static"],
+        "entry_peak_n": main["entry_peak_n"],
+        "per_dt": per_dt,
+    }
     (out_dir / "friction.json").write_text(json.dumps(out, indent=2))
     if plot:
         _plot(cases, dt_list, traces, out_dir / "friction.png")
@@ -345,9 +384,15 @@ if __name__ == "__main__":  # pragma: no cover
     for k, v in res["per_dt"].items():
         print("dt", k)
         for s in v["segments"]:
-            print(f"  {s['name']:28s} target {s['target_n']:8.4f} measured {s['measured_n']:8.4f} ripple {s['ripple_std_n']:.2e}")
+            print(
+                f"  {s['name']:28s} target {s['target_n']:8.4f} measured {s['measured_n']:8.4f} "
+                f"ripple {s['ripple_std_n']:.2e}"
+            )
         for s in v["static"]:
-            print(f"  {s['name']:28s} target {s['target_n']:8.4f} breakaway {s['breakaway_n']:8.4f} creep {s['creep_mm_s']:.2e} mm/s")
+            print(
+                f"  {s['name']:28s} target {s['target_n']:8.4f} breakaway {s['breakaway_n']:8.4f} "
+                f"creep {s['creep_mm_s']:.2e} mm/s"
+            )
         print(f"  entry peak {v['entry_peak_n']:.3f} N")
     print(f"{time.time() - t0:.1f} s")
 

@@ -25,8 +25,9 @@ pointing out of the mouth): it reads +F_f while the plug is pushed in, -F_f whil
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any, Mapping
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -88,7 +89,9 @@ class FrictionProfile:
         valid = [f.name for f in fields(cls)]
         unknown = sorted(set(d) - set(valid))
         if unknown:
-            raise ValueError(f"unknown friction profile key(s) {', '.join(map(repr, unknown))}; valid keys: {', '.join(valid)}")
+            raise ValueError(
+                f"unknown friction profile key(s) {', '.join(map(repr, unknown))}; valid keys: {', '.join(valid)}"
+            )
         return cls(**{k: (float(v) if k != "kind" else v) for k, v in d.items()})
 
     def to_dict(self) -> dict[str, Any]:
@@ -136,7 +139,12 @@ class FixtureIndex:
                 raise KeyError(f"no {t.name} named {n!r} in the model")
             return i
 
-        A, G, S, SN = mujoco.mjtObj.mjOBJ_ACTUATOR, mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_SENSOR
+        A, G, S, SN = (
+            mujoco.mjtObj.mjOBJ_ACTUATOR,
+            mujoco.mjtObj.mjOBJ_GEOM,
+            mujoco.mjtObj.mjOBJ_SITE,
+            mujoco.mjtObj.mjOBJ_SENSOR,
+        )
         return cls(
             act_clamp=np.array([nid(A, "clamp_left"), nid(A, "clamp_right")]),
             geom_plug=nid(G, "plug"),
@@ -202,8 +210,9 @@ class FrictionFixture:
     so it is independent of which RK4 stage MuJoCo left in ``data``.
     """
 
-    def __init__(self, model: mujoco.MjModel, ix: Any, profile: FrictionProfile,
-                 breakaway_speed: float = BREAKAWAY_SPEED_M_S) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, ix: Any, profile: FrictionProfile, breakaway_speed: float = BREAKAWAY_SPEED_M_S
+    ) -> None:
         self.model = model
         self.profile = profile
         self.mu = effective_pad_mu(model, ix)
@@ -246,9 +255,11 @@ class FrictionFixture:
         if n == 0:
             return False
         g = data.contact.geom[:n]
-        with_plug = (g[:, 0] == self._plug) | (g[:, 1] == self._plug)
-        with_pad = np.isin(g, self._pads).any(axis=1)
-        return bool(np.any(with_plug & with_pad))
+        a, b = g[:, 0], g[:, 1]
+        p0, p1 = self._pads[0], self._pads[1]
+        with_plug = (a == self._plug) | (b == self._plug)
+        with_pad = (a == p0) | (a == p1) | (b == p0) | (b == p1)
+        return bool((with_plug & with_pad).any())
 
     def _target(self, depth: float) -> float:
         p = self.profile

@@ -111,9 +111,7 @@ class ModelIndex:
             qpos_theta=qadr(ROBOT_JOINTS),
             dof_theta=dadr(ROBOT_JOINTS),
             act_robot=np.array([_id(model, A, n, "actuator", model.nu) for n in ROBOT_ACTUATORS]),
-            act_clamp=np.array(
-                [_id(model, A, n, "actuator", model.nu) for n in (CLAMPS if pads else ())], dtype=int
-            ),
+            act_clamp=np.array([_id(model, A, n, "actuator", model.nu) for n in (CLAMPS if pads else ())], dtype=int),
             dof_pad=dadr(PAD_JOINTS if pads else ()),
             qpos_pad=qadr(PAD_JOINTS if pads else ()),
             qpos_release=qadr(rel),
@@ -152,7 +150,10 @@ def build_spec(variant: str = "insertion", rigid_pads: bool = False, scene: Path
         for name, joint in zip(GRASP_EQUALITIES, RELEASE_JOINTS):
             # joint1 = polycoef[0] while active: the grasp locks the release joint where it is.
             spec.add_equality(
-                name=name, type=mujoco.mjtEq.mjEQ_JOINT, name1=joint, active=False,
+                name=name,
+                type=mujoco.mjtEq.mjEQ_JOINT,
+                name1=joint,
+                active=False,
                 solref=[0.005, 1.0],
             )
     if rigid_pads:
@@ -221,9 +222,7 @@ def truth_params(model: mujoco.MjModel, with_payload: bool = True) -> RobotParam
             length=float(child_pos[1]),
         )
 
-    link_p = tuple(
-        body(links[i], model.body_pos[links[i + 1]] if i < 2 else model.body_pos[plug]) for i in range(3)
-    )
+    link_p = tuple(body(links[i], model.body_pos[links[i + 1]] if i < 2 else model.body_pos[plug]) for i in range(3))
     tip = model.site_pos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "plug_tip")]
     payload = body(plug, tip)
     params = RobotParams(carrier=carrier_p, links=link_p, payload=payload, tool_length=float(tip[1]))

@@ -6,17 +6,15 @@ from the fixed-carrier Jacobian (good enough to keep the plug aligned; not a pap
 Total linear momentum = (M qvel) at the carrier x, y DOFs (root slides), evaluated after
 mj_forward so that M and qvel belong to the same state (after an RK4 mj_step, M is from a stage).
 """
+
 from __future__ import annotations
+
 import mujoco
 import numpy as np
-try:
-    from .calibrate import aligned_arm_angles, arm_dims
-    from .friction import FrictionFixture, FrictionProfile
-    from .model import ModelIndex, build_spec
-except ImportError:
-    from calibrate import aligned_arm_angles, arm_dims
-    from friction import FrictionFixture, FrictionProfile
-    from spacerobot_mj.sim.model import ModelIndex, build_spec
+
+from .calibrate import aligned_arm_angles, arm_dims
+from .friction import FrictionFixture, FrictionProfile
+from .model import ModelIndex, build_spec
 
 K_LAT, D_LAT = 3000.0, 150.0  # [N/m], [N s/m] lateral hold of the tip on the hole axis
 K_ROT, D_ROT = 30.0, 1.0  # [N m/rad], [N m s/rad] plug angle hold
@@ -59,7 +57,9 @@ def slide_momentum(dt=0.001, T=1.0, push_n=9.5, friction_n=9.5, depth0=0.03, spe
         # plug axis (plug body +y) should be -ax_out; angle error about z
         y_plug = d.xmat[ix.body_plug].reshape(3, 3)[:, 1]
         e_rot = np.cross(y_plug, -ax_out)[2]
-        F = lat * (K_LAT * e_lat - D_LAT * (v @ lat)) - ax_out * ((push_n + D_AX * (V_IN + v @ ax_out)) if sliding else -D_AX * (v @ ax_out))
+        F = lat * (K_LAT * e_lat - D_LAT * (v @ lat)) - ax_out * (
+            (push_n + D_AX * (V_IN + v @ ax_out)) if sliding else -D_AX * (v @ ax_out)
+        )
         Mz = K_ROT * e_rot - D_ROT * (jr[2, dof] @ d.qvel[dof])
         d.ctrl[act] = np.clip(jp[:, dof].T @ F + jr[2, dof] * Mz, lo, hi)
         mujoco.mj_step(m, d)
@@ -78,10 +78,10 @@ def slide_momentum(dt=0.001, T=1.0, push_n=9.5, friction_n=9.5, depth0=0.03, spe
 
 
 if __name__ == "__main__":
-    import sys
-    from sweep import edit_factory
-    e = edit_factory(solimp=[0.95, 0.99, 0.0002, 0.5, 2], geoms=("pad_left", "pad_right"))
     for dt in (0.001, 0.0005):
         for push, fr in ((9.5, 9.5), (0.0, 0.0), (1.0, 1.0)):
-            p, p0, tr, v = slide_momentum(dt=dt, push_n=push, friction_n=fr, spec_edit=e)
-            print(f"dt {dt} push {push} N friction {fr} N: sliding max|p-p_settled| {p:.3e} kg m/s, settle jump {p0:.3e}, travel {tr*1e3:.2f} mm, mean slip {v*1e3:.2f} mm/s")
+            p, p0, tr, v = slide_momentum(dt=dt, push_n=push, friction_n=fr)
+            print(
+                f"dt {dt} push {push} N friction {fr} N: sliding max|p-p_settled| {p:.3e} kg m/s, "
+                f"settle jump {p0:.3e}, travel {tr * 1e3:.2f} mm, mean slip {v * 1e3:.2f} mm/s"
+            )
