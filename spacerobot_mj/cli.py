@@ -100,9 +100,9 @@ def run_one(scenario, controller, seed, out: Path | None, mcap: bool, video: boo
 
 def _cmd_run(args) -> int:
     from .artifacts import prepare_run_dir
-    from .scenario import load_scenario
+    from .scenario import load_scenario, with_impedance
 
-    scenario = load_scenario(args.scenario)
+    scenario = with_impedance(load_scenario(args.scenario), args.impedance)
     controller = args.controller or scenario.controller
     _check_controller(controller)
     out = None
@@ -140,7 +140,10 @@ def _cmd_compare(args) -> int:
     scenario = load_scenario(args.scenario)
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     for c in names:
-        _check_controller(c)
+        ctrl, _, mode = c.partition("@")
+        _check_controller(ctrl)
+        if mode not in ("", "virtual", "measured"):
+            raise _BadInput(f"{c}: impedance after '@' must be 'virtual' or 'measured'")
     out = prepare_run_dir(Path(args.out or f"runs/compare-{scenario.name}"), args.force)
     table = compare(scenario, names, out, seed=args.seed, mcap=not args.no_mcap)
     print(table["markdown"])
@@ -174,7 +177,7 @@ def _cmd_report(args) -> int:
 def _cmd_friction(args) -> int:
     from .artifacts import prepare_run_dir, write_json_atomic
     from .scenario import load_scenario
-    from .sim.calibrate import calibrate_scenario
+    from .sim.calibrate import calibrate_scenario, summary_lines
 
     scenario = load_scenario(args.scenario)
     out = prepare_run_dir(Path(args.out or f"runs/friction-{scenario.name}"), args.force)
@@ -183,18 +186,8 @@ def _cmd_friction(args) -> int:
     except ValueError as exc:
         raise _BadInput(str(exc)) from None
     write_json_atomic(out / "friction.json", result)
-    for s in result["segments"]:
-        print(
-            f"kinetic {s['name']:<28} target {s['target_n']:7.3f} N  measured {s['measured_n']:7.3f} N  "
-            f"ripple {s['ripple_std_n']:.2e} N"
-        )
-    for s in result["static"]:
-        print(
-            f"static  {s['name']:<28} target {s['target_n']:7.3f} N  breakaway {s['breakaway_n']:7.3f} N  "
-            f"creep {s['creep_mm_s']:.3f} mm/s"
-        )
-    peak = result.get("entry_peak_n")
-    print((f"entry peak {peak:.2f} N; " if peak is not None else "") + f"wrote {out}/friction.json, {out}/friction.png")
+    print("\n".join(summary_lines(result)))
+    print(f"wrote {out}/friction.json, {out}/friction.png")
     return 0
 
 
@@ -237,11 +230,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
     p.add_argument("--no-output", action="store_true", help="write nothing, print the summary only")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
+    p.add_argument(
+        "--impedance", choices=("virtual", "measured"),
+        help="switch every impedance stage to this reading (virtual: the paper's F_ref = 0)",
+    )  # fmt: skip
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("compare", help="run several controllers; writes comparison.md/json like Tables 3-5")
     p.add_argument("scenario")
-    p.add_argument("--controllers", default="nominal_rbf,rbf,pd,ppc,computed_torque", help="comma-separated names")
+    p.add_argument(
+        "--controllers", default="nominal_rbf,rbf,pd,ppc,computed_torque",
+        help="comma-separated names; NAME@virtual runs NAME with the paper's virtual impedance",
+    )  # fmt: skip
     p.add_argument("--out", help="output directory (default runs/compare-<scenario>)")
     p.add_argument("--seed", type=int)
     p.add_argument("--no-mcap", action="store_true")

@@ -16,6 +16,26 @@ POSE_LABELS = (r"$\theta_0$ [rad]", r"$x_{Bt}$ [m]", r"$y_{Bt}$ [m]", r"$\theta_
 PANEL = ("(a) carrier attitude", "(b) X-direction position", "(c) Y-direction position", "(d) end attitude")
 
 
+def _pose_axes(axes, t, X_d, stage_times) -> None:
+    """The four pose panels (Figures 3, 6, 9): desired X_d dashed, labels, stage switches."""
+    for i, ax in enumerate(axes.flat):
+        ax.plot(t, X_d[:, i], "k--", lw=1.2, label="desired $X_d$")
+        ax.set_ylabel(POSE_LABELS[i])
+        ax.set_title(PANEL[i], fontsize=9)
+        _stage_lines(ax, stage_times)
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+
+
+def _save(fig, path: Path, title: str | None = None) -> Path:
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _stage_lines(ax, stage_times):
     for t in stage_times[1:]:
         ax.axvline(t, color="0.8", lw=0.8, zorder=0)
@@ -27,26 +47,17 @@ def plot_run(T: dict, out_dir: Path, title: str, stage_times: list[float]) -> li
     t = T["t"]
     paths = []
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    _pose_axes(axes, t, T["X_d"], stage_times)
     for i, ax in enumerate(axes.flat):
-        ax.plot(t, T["X_d"][:, i], "k--", lw=1.2, label="desired $X_d$")
         ax.plot(t, T["X_c"][:, i], color="tab:green", lw=0.8, label="compliant $X_c$")
         ax.plot(t, T["X"][:, i], color="tab:red", lw=1.0, label="actual $X$")
-        ax.set_ylabel(POSE_LABELS[i])
-        ax.set_title(PANEL[i], fontsize=9)
-        _stage_lines(ax, stage_times)
-    for ax in axes[1]:
-        ax.set_xlabel("t [s]")
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    paths.append(out_dir / "pose.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, out_dir / "pose.png", title))
 
     fig, ax = plt.subplots(figsize=(9, 4.5))
     ax.plot(t, T["F_yd"], "k--", label="desired $F_{yd}$")
     ax.plot(t, T["F_meas"], color="tab:red", lw=1.0, label="measured (wrist sensor)")
-    ax.plot(t, T["F_virtual"], color="tab:blue", lw=0.8, alpha=0.8, label="virtual, eq. 6 (paper-comparable)")
+    ax.plot(t, T["F_virtual"], color="tab:blue", lw=0.8, alpha=0.8, label="virtual, eq. 6")
     ax.plot(t, T["F_friction_target"], color="tab:gray", lw=0.8, label="friction target (ground truth)")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("output force along the hole axis [N]")
@@ -56,10 +67,7 @@ def plot_run(T: dict, out_dir: Path, title: str, stage_times: list[float]) -> li
     _stage_lines(ax, stage_times)
     ax.legend(fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    paths.append(out_dir / "force.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, out_dir / "force.png"))
 
     fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
     names = ("(a) the base", "(b) joint 1", "(c) joint 2", "(d) joint 3")
@@ -70,11 +78,7 @@ def plot_run(T: dict, out_dir: Path, title: str, stage_times: list[float]) -> li
         _stage_lines(ax, stage_times)
     for ax in axes[1]:
         ax.set_xlabel("t [s]")
-    fig.suptitle(title)
-    fig.tight_layout()
-    paths.append(out_dir / "torques.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, out_dir / "torques.png", title))
     return paths
 
 
@@ -84,19 +88,12 @@ def plot_comparison(runs: dict[str, dict], out_dir: Path, title: str, stage_time
     paths = []
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
     first = next(iter(runs.values()))
+    _pose_axes(axes, first["t"], first["X_d"], stage_times)
     for i, ax in enumerate(axes.flat):
-        ax.plot(first["t"], first["X_d"][:, i], "k--", lw=1.2, label="desired $X_d$")
         for name, T in runs.items():
             ax.plot(T["t"], T["X"][:, i], lw=1.0, label=name)
-        ax.set_ylabel(POSE_LABELS[i])
-        ax.set_title(PANEL[i], fontsize=9)
-        _stage_lines(ax, stage_times)
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    paths.append(out_dir / "compare_pose.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, out_dir / "compare_pose.png", title))
     fig, ax = plt.subplots(figsize=(9, 4.5))
     ax.plot(first["t"], first["F_yd"], "k--", label="desired $F_{yd}$")
     for name, T in runs.items():
@@ -106,8 +103,5 @@ def plot_comparison(runs: dict[str, dict], out_dir: Path, title: str, stage_time
     _stage_lines(ax, stage_times)
     ax.legend(fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    paths.append(out_dir / "compare_force.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, out_dir / "compare_force.png"))
     return paths

@@ -11,7 +11,7 @@ from .scenario import load_scenario
 __all__ = ["write_report", "REPORT_CONTROLLERS", "PAPER_SCENARIOS"]
 
 PAPER_SCENARIOS = ("insertion_constant_friction", "insertion_friction_jump", "extraction")
-REPORT_CONTROLLERS = ("nominal_rbf", "rbf", "pd", "ppc", "computed_torque")
+REPORT_CONTROLLERS = ("nominal_rbf", "nominal_rbf@virtual", "rbf", "pd", "ppc", "computed_torque")
 
 COMMENTARY = """\
 ## What ground truth shows, against the paper
@@ -29,7 +29,11 @@ COMMENTARY = """\
 - **The paper's ‖e‖F of 0.015–0.6 N can only be the virtual force of eq. 6.** The measured force
   while sliding cannot get closer to F_yd than |F_yd − F_friction| = 0.5 N (the physical floor):
   our measured e_F sits on the floor (within ~0.01 N for the default controller), and that floor is
-  the abstract's "< 0.5 N".
+  the abstract's "< 0.5 N". The bundled scenarios use the *measured* impedance (F_ref = F_meas),
+  so their ‖e‖F virtual column is ≈ F_meas, not comparable; the `nominal_rbf@virtual` rows run the
+  paper's reading (F_ref = 0), where the virtual error is comparable with the paper's — and where
+  the stuck phases of 5.2 and 5.3 go wrong, because a virtual impedance cannot regulate the force
+  on a stuck plug (measured e_F of several newtons).
 - **Several of the paper's percentages are wrong** (recomputed rows above): e.g. Table 3's
   "542.86 % ↑" for ‖e‖θ0 is (4.5e-7 − 7e-8)/7e-8 = 542.86 % but marks the RBF error as better when
   it is 6.4× worse; Table 5's "63650 %" is likewise a worse RBF result.

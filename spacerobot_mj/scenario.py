@@ -11,12 +11,21 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ScenarioError", "Stage", "Scenario", "load_scenario", "SCENARIOS_DIR", "bundled_scenarios"]
+__all__ = [
+    "ScenarioError",
+    "Stage",
+    "Scenario",
+    "load_scenario",
+    "parse_scenario",
+    "with_impedance",
+    "SCENARIOS_DIR",
+    "bundled_scenarios",
+]
 
 SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 IMPEDANCE = ("off", "virtual", "measured")
@@ -354,6 +363,16 @@ def _check_reachable(src: str, key: str, pose, tracked: str) -> None:
             src, key, f"unreachable pose {list(pose)}: joint 3 would be {r:.3f} m from O1, the arm reaches "
             f"{lo:.3f}-{hi:.3f} m (docs/scenarios.md: the paper's x_d = 2.604 is read as 1.178)",
         )  # fmt: skip
+
+
+def with_impedance(scenario: Scenario, mode: str | None) -> Scenario:
+    """The scenario with every impedance stage switched to ``mode`` ("virtual": the paper's reading,
+    "measured"); stages with impedance "off" stay off. ``None`` returns it unchanged."""
+    if mode is None:
+        return scenario
+    _choice(scenario.source, "impedance", mode, IMPEDANCE[1:])
+    stages = tuple(replace(s, impedance=mode) if s.impedance != "off" else s for s in scenario.stages)
+    return replace(scenario, stages=stages)
 
 
 def bundled_scenarios() -> list[str]:

@@ -144,6 +144,17 @@ def _task_skew(params, qt, qd, form):
     M_theta = reduced_dynamics(params, qt, qd).M_theta
     H_X = Ji.T @ (H_theta - M_theta @ Ji @ plug_jacobian_dot(params, qt, qd)) @ Ji
     MXd = (MX(qt + h * qd) - MX(qt - h * qd)) / (2 * h)
+    # The library's eq. 9 (analytic M_X_dot from a finite-difference M_theta_dot) agrees with this.
+    from spacerobot_mj.model import task_space_coriolis
+
+    Mtd = (reduced_dynamics(params, qt + h * qd, qd).M_theta - reduced_dynamics(params, qt - h * qd, qd).M_theta) / (
+        2 * h
+    )
+    MXd_lib, H_X_lib = task_space_coriolis(
+        Mtd, H_theta, M_theta, plug_jacobian(params, qt), plug_jacobian_dot(params, qt, qd)
+    )
+    np.testing.assert_allclose(H_X_lib, H_X, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(MXd_lib, MXd, rtol=1e-5, atol=1e-7)
     A = MXd - 2 * H_X
     return np.abs(A + A.T).max() / np.abs(MXd).max()
 

@@ -18,6 +18,7 @@ from .kinematics import (
     plug_kinematics,
     plug_pose,
     task_space,
+    task_space_coriolis,
 )
 from .params import TABLE1, BodyParams, RobotParams
 
@@ -40,4 +41,5 @@ __all__ = [
     "plug_pose",
     "reduced_dynamics",
     "task_space",
+    "task_space_coriolis",
 ]

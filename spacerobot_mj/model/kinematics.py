@@ -19,6 +19,7 @@ __all__ = [
     "plug_jacobian_inverse",
     "plug_kinematics",
     "task_space",
+    "task_space_coriolis",
 ]
 
 
@@ -145,3 +146,14 @@ def plug_jacobian_inverse(J: np.ndarray) -> np.ndarray:
             [0.0, A20 * r, A21 * r, A22 * r],
         ]
     )
+
+
+def task_space_coriolis(M_theta_dot: np.ndarray, H_theta: np.ndarray, M_theta: np.ndarray, J: np.ndarray,
+                        J_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """(M_X_dot, H_X) of Liu & Chen 2023, eq. 9: H_X = J^-T (H_theta - M_theta J^-1 J_dot) J^-1, and
+    M_X_dot = d/dt (J^-T M_theta J^-1) from M_theta_dot; Property 1 says M_X_dot - 2 H_X is skew."""
+    Ji = plug_jacobian_inverse(J)
+    Ji_dot = -Ji @ J_dot @ Ji
+    H_X = Ji.T @ (H_theta - M_theta @ Ji @ J_dot) @ Ji
+    M_X_dot = Ji_dot.T @ M_theta @ Ji + Ji.T @ M_theta_dot @ Ji + Ji.T @ M_theta @ Ji_dot
+    return M_X_dot, H_X

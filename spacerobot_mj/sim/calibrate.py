@@ -375,28 +375,6 @@ def _plot(cases, dt_list, traces, path: Path) -> None:
     plt.close(fig)
 
 
-if __name__ == "__main__":  # pragma: no cover
-    import sys
-    import time
-
-    t0 = time.time()
-    res = calibrate(out_dir=sys.argv[1] if len(sys.argv) > 1 else ".")
-    for k, v in res["per_dt"].items():
-        print("dt", k)
-        for s in v["segments"]:
-            print(
-                f"  {s['name']:28s} target {s['target_n']:8.4f} measured {s['measured_n']:8.4f} "
-                f"ripple {s['ripple_std_n']:.2e}"
-            )
-        for s in v["static"]:
-            print(
-                f"  {s['name']:28s} target {s['target_n']:8.4f} breakaway {s['breakaway_n']:8.4f} "
-                f"creep {s['creep_mm_s']:.2e} mm/s"
-            )
-        print(f"  entry peak {v['entry_peak_n']:.3f} N")
-    print(f"{time.time() - t0:.1f} s")
-
-
 def scenario_speed(scenario) -> float:
     """The plug speed the scenario asks in its contact stages [m/s] (largest |y_d rate|)."""
     speeds = []
@@ -416,3 +394,33 @@ def calibrate_scenario(scenario, out_dir: str | Path, dt_list: Sequence[float] =
         raise ValueError(f"{scenario.source}: friction.kind is 'none': nothing to calibrate")
     case = Case(scenario.name, profile, scenario_speed(scenario))
     return calibrate((case,), dt_list, out_dir)
+
+
+def summary_lines(result: dict) -> list[str]:
+    """Human-readable lines of a friction.json result (segments, static tests, entry peak)."""
+    lines = [
+        f"kinetic {s['name']:<28} target {s['target_n']:7.3f} N  measured {s['measured_n']:7.3f} N  "
+        f"ripple {s['ripple_std_n']:.2e} N"
+        for s in result["segments"]
+    ]
+    lines += [
+        f"static  {s['name']:<28} target {s['target_n']:7.3f} N  breakaway {s['breakaway_n']:7.3f} N  "
+        f"creep {s['creep_mm_s']:.3f} mm/s"
+        for s in result["static"]
+    ]
+    if result.get("entry_peak_n") is not None:
+        lines.append(f"entry peak {result['entry_peak_n']:.2f} N")
+    return lines
+
+
+# The three paper cases at both dt: python -m spacerobot_mj.sim.calibrate OUT
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+    import time
+
+    t0 = time.time()
+    res = calibrate(out_dir=sys.argv[1] if len(sys.argv) > 1 else ".")
+    for k, v in res["per_dt"].items():
+        print(f"dt {k} s")
+        print("\n".join("  " + line for line in summary_lines(v)))
+    print(f"{time.time() - t0:.1f} s")
