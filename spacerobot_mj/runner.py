@@ -35,6 +35,7 @@ class RunInterrupted(RuntimeError):
 
 
 CLAMP_WARN_S = 0.05  # an engaged clamp below its target for longer than this is reported [s]
+JAM_S = 0.05  # contact force above the scenario's force limit for longer than this stops the run [s]
 
 #: recorded channels: name -> width
 CHANNELS = {
@@ -135,6 +136,7 @@ class Simulation:
         self._saturated = 0
         self._clamp_warned = False
         self._unsat = 0
+        self._over = 0
         self._reset()
 
     # -- setup -------------------------------------------------------------------------------
@@ -225,7 +227,9 @@ class Simulation:
         T["F_meas"][k] = f_c @ n[1:3]
         # Contact force on the plug along the task axis n (the sensor's hole axis is outward = -n for insertion).
         T["F_contact"][k] = axial_contact_force(m, d, ix) * float(axis_world[:2] @ self._hole_out(d))
-        T["contact_norm"][k] = np.linalg.norm(d.sensordata[ix.sensor_contact + 1 : ix.sensor_contact + 4])
+        f_norm = float(np.linalg.norm(d.sensordata[ix.sensor_contact + 1 : ix.sensor_contact + 4]))
+        T["contact_norm"][k] = f_norm
+        self._over = self._over + 1 if f_norm > sc.force_limit_n else 0
         T["F_virtual"][k] = F_virtual
         T["F_friction_target"][k] = fr.target_n
         T["plug_depth"][k] = fr.depth_m
@@ -267,6 +271,11 @@ class Simulation:
         if counts.any():
             name = mujoco.mjtWarning(int(np.flatnonzero(counts)[0])).name
             raise PhysicsError(f"MuJoCo warning {name} at step {k}, t = {t:.3f} s")
+        if self._over * self.scenario.control_dt_s > JAM_S:
+            raise PhysicsError(
+                f"jam: contact force above the force limit {self.scenario.force_limit_n} N for more than "
+                f"{JAM_S} s at step {k}, t = {t:.3f} s"
+            )
         if self._saturated * self.scenario.control_dt_s > 1.0:
             raise PhysicsError(f"torques saturated for more than 1 s at step {k}, t = {t:.3f} s")
 
