@@ -17,15 +17,13 @@ from __future__ import annotations
 import numpy as np
 
 from .runner import RunResult
+from .sim.friction import FULL_ENGAGEMENT_DEPTH_M
 
 __all__ = ["compute_metrics", "SPEC_ANGLE_RAD", "SPEC_POSITION_M", "SLIDING_SPEED_M_S"]
 
 SPEC_ANGLE_RAD = 1e-3  # Liu & Chen 2023, sec. 1 and abstract
 SPEC_POSITION_M = 1e-3
 SLIDING_SPEED_M_S = 1e-3  # |plug speed| above this while engaged counts as sliding [m/s]
-# The pads bear on the plug's cylindrical section only once the tip is this deep: the rounded nose
-# meets the pads at 12.2 mm and the resistance ramps up over the next ~4 mm (docs/contact.md).
-FULL_ENGAGEMENT_DEPTH_M = 0.016
 STEADY_FRACTION = 0.25  # steady sliding: |speed| within 25 % of the commanded |y_d_dot|
 FLOOR_TOL_N = 0.1  # [controllers] bar: within 0.1 N of the floor / setpoint
 

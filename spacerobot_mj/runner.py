@@ -21,17 +21,13 @@ from .model.params import RobotParams
 from .reference import ReferenceGenerator
 from .scenario import Scenario
 from .sim import load_model, truth_params
-from .sim.friction import FrictionFixture, FrictionProfile, axial_contact_force
+from .sim.friction import FULL_ENGAGEMENT_DEPTH_M, FrictionFixture, FrictionProfile, axial_contact_force
 
-__all__ = ["PhysicsError", "RunInterrupted", "Trajectory", "RunResult", "Simulation", "run"]
+__all__ = ["PhysicsError", "Trajectory", "RunResult", "Simulation", "run"]
 
 
 class PhysicsError(RuntimeError):
     """The simulation diverged (NaN/inf, MuJoCo warning, persistent saturation)."""
-
-
-class RunInterrupted(RuntimeError):
-    """The run was stopped by a signal (Ctrl-C, SIGTERM)."""
 
 
 CLAMP_WARN_S = 0.05  # an engaged clamp below its target for longer than this is reported [s]
@@ -197,7 +193,9 @@ class Simulation:
         fr = self.fixture.update(d, t)
         for e in fr.events:
             self.event(t, "INFO", e)
-        self._unsat = self._unsat + 1 if not fr.clamp_saturated else 0
+        # Below target while fully engaged (the nose ramp-in at entry and exit is expected).
+        short = not fr.clamp_saturated and fr.depth_m >= FULL_ENGAGEMENT_DEPTH_M
+        self._unsat = self._unsat + 1 if short else 0
         if self._unsat * sc.control_dt_s > CLAMP_WARN_S and not self._clamp_warned:
             self._clamp_warned = True
             self.event(t, "WARNING", "hole clamp not saturated: friction below its target (docs/contact.md)")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -403,7 +403,3 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{src}: TOML syntax error: {exc}") from None
     return parse_scenario(raw, src)
-
-
-def dataclass_keys(cls) -> tuple[str, ...]:
-    return tuple(f.name for f in fields(cls))

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import numpy as np
-
 __all__ = ["BodyParams", "RobotParams", "TABLE1"]
 
 
@@ -124,8 +122,3 @@ TABLE1 = RobotParams(
     payload=BodyParams(mass=1.0, inertia=0.001, com=(0.0, 0.05), length=0.1),
     tool_length=0.1,
 )
-
-
-def com_array(params: RobotParams) -> np.ndarray:
-    """Centres of mass of all bodies, shape (n, 2) [m] (internal helper for the dynamics)."""
-    return np.array([b.com for b in params.bodies()], dtype=float)
