@@ -229,7 +229,7 @@ class Simulation:
         T["contact_norm"][k] = f_norm
         self._over = self._over + 1 if f_norm > sc.force_limit_n else 0
         T["F_virtual"][k] = F_virtual
-        T["F_friction_target"][k] = fr.target_n
+        T["F_friction_target"][k] = fr.target_n if fr.engaged else 0.0  # what the hole resists with now
         T["plug_depth"][k] = fr.depth_m
         T["engaged"][k] = fr.engaged
         T["plug_speed"][k] = X_dot @ n
