@@ -68,7 +68,16 @@ def _summary(metrics: dict) -> str:
     return "\n".join(rows)
 
 
-def run_one(scenario, controller, seed, out: Path | None, mcap: bool, video: bool, progress: bool = True):
+def run_one(
+    scenario,
+    controller,
+    seed,
+    out: Path | None,
+    mcap: bool,
+    video: bool,
+    progress: bool = True,
+    camera: str = "tracking",
+):
     """Run a scenario and write its artifacts into ``out`` (if given). Returns (result, metrics)."""
     from .artifacts import provenance, write_json_atomic
     from .metrics import compute_metrics
@@ -81,7 +90,7 @@ def run_one(scenario, controller, seed, out: Path | None, mcap: bool, video: boo
     if out is not None and (mcap or video):
         from .logging import make_sinks
 
-        sinks.extend(make_sinks(out, scenario, mcap=mcap, video=video))
+        sinks.extend(make_sinks(out, scenario, mcap=mcap, video=video, camera=camera))
     result = run(scenario, controller, seed, sinks=sinks)
     metrics = compute_metrics(result)
     text = Path(scenario.source).read_text(encoding="utf-8") if Path(scenario.source).exists() else ""
@@ -105,10 +114,14 @@ def _cmd_run(args) -> int:
     scenario = with_impedance(load_scenario(args.scenario), args.impedance)
     controller = args.controller or scenario.controller
     _check_controller(controller)
+    if args.video:
+        _check_camera(args.camera, scenario.variant)
     out = None
     if args.out or not args.no_output:
         out = prepare_run_dir(Path(args.out or f"runs/{scenario.name}-{controller}"), args.force)
-    result, metrics = run_one(scenario, args.controller, args.seed, out, mcap=not args.no_mcap, video=args.video)
+    result, metrics = run_one(
+        scenario, args.controller, args.seed, out, mcap=not args.no_mcap, video=args.video, camera=args.camera
+    )
     print(_summary(metrics))
     if out is not None:
         print(f"wrote {out}/metrics.json" + ("" if args.no_mcap else f", {out}/run.mcap") + f", {out}/plots/")
@@ -130,6 +143,14 @@ def _check_controller(name: str) -> None:
 
 class _BadInput(ValueError):
     pass
+
+
+def _check_camera(name: str, variant: str) -> None:
+    from .sim.model import camera_names
+
+    names = camera_names(variant)
+    if name not in names:
+        raise _BadInput(f"unknown camera {name!r}; the scene has: {', '.join(names)}")
 
 
 def _cmd_compare(args) -> int:
@@ -194,7 +215,10 @@ def _cmd_friction(args) -> int:
 def _cmd_render(args) -> int:
     from .logging.video import render_saved_run
 
-    path = render_saved_run(Path(args.run_dir), fps=args.fps)
+    _check_camera(args.camera, "insertion")
+    if not (Path(args.run_dir) / "trajectory.npz").exists():
+        raise _BadInput(f"{args.run_dir}: no trajectory.npz; is this a run directory written by 'spacerobot-mj run'?")
+    path = render_saved_run(Path(args.run_dir), fps=args.fps, camera=args.camera)
     print(f"wrote {path}")
     return 0
 
@@ -228,6 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.add_argument("--video", action="store_true", help="render video.mp4 and a camera topic (MUJOCO_GL=egl)")
     p.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
+    p.add_argument("--camera", default="tracking", help="MJCF camera for --video: tracking or hole_closeup")
     p.add_argument("--no-output", action="store_true", help="write nothing, print the summary only")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.add_argument(
@@ -266,6 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="render video.mp4 of a saved run again (from its trajectory.npz)")
     p.add_argument("run_dir")
     p.add_argument("--fps", type=int, default=30)
+    p.add_argument("--camera", default="tracking", help="MJCF camera: tracking or hole_closeup")
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("smoke", help="step the ground-truth model with zero torques")

@@ -11,7 +11,7 @@ from .scenario import load_scenario
 __all__ = ["write_report", "REPORT_CONTROLLERS", "PAPER_SCENARIOS"]
 
 PAPER_SCENARIOS = ("insertion_constant_friction", "insertion_friction_jump", "extraction")
-REPORT_CONTROLLERS = ("nominal_rbf", "nominal_rbf@virtual", "rbf", "pd", "ppc", "computed_torque")
+REPORT_CONTROLLERS = ("nominal_rbf", "nominal_rbf@virtual", "rbf", "rbf_ff", "pd", "ppc", "computed_torque")
 
 COMMENTARY = """\
 ## What ground truth shows, against the paper
@@ -22,6 +22,9 @@ COMMENTARY = """\
   partly makes up for it. Measured: it falls centimetres behind X_d during insertion (see ‖e‖Y and
   the final depth in the tables and `runs/report/*/rbf/metrics.json`). The paper's 1e-3 accuracy
   cannot be reproduced with its gains against contact that really resists.
+- **Eq. 28 read as a force feedforward (`rbf_ff`) rescues the paper's task, not its accuracy**: with
+  J_Btᵀ n F_yd added, the paper's gains complete all three insertions/extractions, but the 10 N
+  pushed in free space against 100 N/m of stiffness leaves centimetre position errors.
 - **The RBFNN ablation holds qualitatively**: `pd` (network off) reaches less depth than `rbf`,
   as in the paper's Figure 3 ("insertion fails").
 - **‖e‖Y ≈ 8e-4 m in the paper is the designed compliance offset F_yd/K_Bt = 10/12000**, not a

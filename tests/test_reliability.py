@@ -104,6 +104,13 @@ def test_unknown_controller_and_missing_file(tmp_path):
     assert r.returncode == 2 and "file not found" in r.stderr
 
 
+def test_bad_camera_and_render_dir(tmp_path):
+    r = cli("run", "free_space_tracking", "--video", "--camera", "nosuch", "--no-output")
+    assert r.returncode == 2 and "unknown camera 'nosuch'; the scene has: tracking" in r.stderr, r.stderr
+    r = cli("render", tmp_path)
+    assert r.returncode == 2 and "no trajectory.npz" in r.stderr and "Traceback" not in r.stderr
+
+
 def test_existing_output_needs_force(tmp_path):
     out = tmp_path / "run"
     out.mkdir()

@@ -30,6 +30,11 @@ def _rbf(belief: RobotParams, truth: RobotParams, dt: float, **kw) -> Controller
     return RBFController(params=belief, dt=dt, name="rbf", **kw)
 
 
+def _rbf_ff(belief: RobotParams, truth: RobotParams, dt: float, **kw) -> Controller:
+    kw.setdefault("force_feedforward", True)
+    return RBFController(params=belief, dt=dt, name="rbf_ff", **kw)
+
+
 def _pd(belief: RobotParams, truth: RobotParams, dt: float, **kw) -> Controller:
     return RBFController(params=belief, dt=dt, network=None, name="pd", **kw)
 
@@ -58,6 +63,7 @@ def _ppc(belief: RobotParams, truth: RobotParams, dt: float, **kw) -> Controller
 CONTROLLERS: dict[str, tuple[Callable[..., Controller], str]] = {
     "nominal_rbf": (_nominal_rbf, "default: nominal-model computed torque + adaptive RBF residual + wrist feedforward"),
     "rbf": (_rbf, "the paper's adaptive RBFNN controller, Table 2 gains (Liu & Chen 2023, eq. 11-17)"),
+    "rbf_ff": (_rbf_ff, "the paper's controller plus eq. 28 read as force feedforward J_Bt^T n F_yd"),
     "pd": (_pd, "the paper's controller with the RBFNN off (its ablation)"),
     "ppc": (_ppc, "prescribed-performance baseline, a reconstruction of the paper's ref. [20]"),
     "computed_torque": (_computed_torque, "oracle: computed torque with the TRUE model (upper bound)"),

@@ -9,9 +9,9 @@ from .state import STATE_FIELDS, StateEncoder, StateField, state_message_class
 from .video import VideoRecorder
 
 
-def make_sinks(out, scenario, mcap: bool = True, video: bool = False) -> list:
+def make_sinks(out, scenario, mcap: bool = True, video: bool = False, camera: str = "tracking") -> list:
     """The sinks the CLI attaches to a run: one RunSink for the MCAP and/or the video."""
-    return [RunSink(out, scenario, mcap=mcap, video=video)] if (mcap or video) else []
+    return [RunSink(out, scenario, mcap=mcap, video=video, camera=camera)] if (mcap or video) else []
 
 
 __all__ = [

@@ -24,8 +24,8 @@ VIDEO_FPS = 30
 class RunSink:
     """Writes ``out/run.mcap`` (if ``mcap``) and ``out/video.mp4`` + /camera (if ``video``)."""
 
-    def __init__(self, out: Path, scenario, mcap: bool = True, video: bool = False):
-        self.out, self.scenario, self.mcap, self.video = Path(out), scenario, mcap, video
+    def __init__(self, out: Path, scenario, mcap: bool = True, video: bool = False, camera: str = "tracking"):
+        self.out, self.scenario, self.mcap, self.video, self.camera = Path(out), scenario, mcap, video, camera
         self.log: RunLogger | None = None
         self.rec: VideoRecorder | None = None
         self._n_events = 0
@@ -59,7 +59,7 @@ class RunSink:
                 model=sim.model,
             )
         if self.video:
-            self.rec = VideoRecorder(sim.model, self.out / "video.mp4", fps=VIDEO_FPS)
+            self.rec = VideoRecorder(sim.model, self.out / "video.mp4", fps=VIDEO_FPS, camera=self.camera)
             self._next_frame = 0
         st = sim.controller.state()
         self._has_V, self._has_W = "V" in st, "W_norm" in st

@@ -158,7 +158,9 @@ def annexb_nal_types(data: bytes) -> list[int]:
         i += 3
 
 
-def render_saved_run(run_dir: Path | str, fps: int = 30, width: int = 640, height: int = 480) -> Path:
+def render_saved_run(
+    run_dir: Path | str, fps: int = 30, width: int = 640, height: int = 480, camera: str = "tracking"
+) -> Path:
     """Render ``run_dir/video.mp4`` again from ``trajectory.npz`` and ``scenario.toml`` of a run."""
     import numpy as np
 
@@ -174,7 +176,7 @@ def render_saved_run(run_dir: Path | str, fps: int = 30, width: int = 640, heigh
     qpos, t = traj["qpos"], traj["t"]
     model, _ = load_model(scenario.variant)
     data = mujoco.MjData(model)
-    with VideoRecorder(model, run_dir / "video.mp4", width=width, height=height, fps=fps) as rec:
+    with VideoRecorder(model, run_dir / "video.mp4", width=width, height=height, fps=fps, camera=camera) as rec:
         n = int(np.floor(t[-1] * fps + 1e-9)) + 1
         for j in range(n):
             k = min(int(round(j / fps / scenario.control_dt_s)), len(t) - 1)

@@ -172,6 +172,12 @@ def load_model(variant: str = "insertion", rigid_pads: bool = False) -> tuple[mu
     return model, ModelIndex.build(model, variant)
 
 
+def camera_names(variant: str = "insertion") -> list[str]:
+    """Names of the scene's cameras (for validating a --camera choice)."""
+    model = build_spec(variant).compile()
+    return [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
+
+
 def _inertia_zz(model: mujoco.MjModel, body: int) -> float:
     R = np.zeros(9)
     mujoco.mju_quat2Mat(R, model.body_iquat[body])
