@@ -12,6 +12,8 @@ import sys
 import tomllib
 from pathlib import Path
 
+import numpy as np
+
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
 EXIT_INTERRUPTED = 130
@@ -98,8 +100,6 @@ def run_one(
     if out is not None:
         (out / "scenario.toml").write_text(text, encoding="utf-8")
         write_json_atomic(out / "metrics.json", metrics)
-        import numpy as np
-
         np.savez_compressed(out / "trajectory.npz", qpos=result.qpos, **result.traj.trimmed())
         stage_times = [s.t_start for s in scenario.stages]
         if result.traj.length > 1:

@@ -116,11 +116,7 @@ class Simulation:
             scenario.controller_options if controller in (None, scenario.controller) else {},
         )  # fmt: skip
         self.fixture = FrictionFixture(m, ix, FrictionProfile.from_dict(scenario.friction))
-        self._truth_sets = {
-            (True, "plug_tip"): self.truth,
-            (True, "gripper"): RobotParams(self.truth.carrier, self.truth.links, self.truth.payload, 0.0),
-            (False, "gripper"): self.truth.without_payload(),
-        }
+        self._truth_sets = {(h, t): self.truth.for_task(h, t) for h in (True, False) for t in ("plug_tip", "gripper")}
         self.ctrl_lo = m.actuator_ctrlrange[ix.act_robot, 0].copy()
         self.ctrl_hi = m.actuator_ctrlrange[ix.act_robot, 1].copy()
         self.n_steps = round(scenario.duration_s / scenario.control_dt_s) + 1

@@ -13,7 +13,7 @@ F_ref = F_meas ("measured", the wrist sensor). The inner law tracks X_c.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -173,13 +173,7 @@ class Controller:
     name: str = "base"
 
     def __post_init__(self) -> None:
-        free = self.params.without_payload()
-        self._param_sets = {
-            (True, "plug_tip"): self.params,
-            (True, "gripper"): replace(self.params, tool_length=0.0),
-            (False, "gripper"): free,
-            (False, "plug_tip"): replace(free, tool_length=self.params.tool_length),
-        }
+        self._param_sets = {(h, t): self.params.for_task(h, t) for h in (True, False) for t in ("plug_tip", "gripper")}
         self._models = {key: ReducedModel(p) for key, p in self._param_sets.items()}
         self._mode = "off"
         self.X_c = np.zeros(4)

@@ -108,7 +108,7 @@ class RunSink:
     def _flush_events(self, sim) -> None:
         for t, level, text in sim.events[self._n_events :]:
             t_ns = DEFAULT_T0_NS + round(t / sim.scenario.control_dt_s) * self.dt_ns
-            self.log.log(max(t_ns, self.log._last_ns.get("log", 0)), level.lower(), text)
+            self.log.log(t_ns, level.lower(), text)  # events are appended in time order
         self._n_events = len(sim.events)
 
     def close(self, sim, status: str) -> None:

@@ -23,62 +23,26 @@ __all__ = [
 ]
 
 
+_ZERO4 = (0.0, 0.0, 0.0, 0.0)
+
+
 def _lengths(params: RobotParams) -> tuple[float, float, float]:
     return params.links[0].length, params.links[1].length, params.links[2].length + params.tool_length
 
 
 def plug_pose(params: RobotParams, q_theta: np.ndarray) -> np.ndarray:
     """X of Liu & Chen 2023, eq. 4: [theta0 [rad], x_Bt [m], y_Bt [m], theta_Bt [rad]]."""
-    L1, L2, L3t = _lengths(params)
-    t0, t1, t2, t3 = (float(v) for v in q_theta)
-    a2 = t1 + t2
-    a3 = a2 + t3
-    return np.array(
-        [
-            t0,
-            L1 * math.sin(t1) + L2 * math.sin(a2) + L3t * math.sin(a3),
-            L1 * math.cos(t1) + L2 * math.cos(a2) + L3t * math.cos(a3),
-            a3,
-        ]
-    )
+    return plug_kinematics(params, q_theta, _ZERO4)[0]
 
 
 def plug_jacobian(params: RobotParams, q_theta: np.ndarray) -> np.ndarray:
     """Augmented Jacobian J_Bt of Liu & Chen 2023, eq. 5: X_dot = J_Bt q_theta_dot (4x4)."""
-    L1, L2, L3t = _lengths(params)
-    _, t1, t2, t3 = (float(v) for v in q_theta)
-    a2 = t1 + t2
-    a3 = a2 + t3
-    c1, c2, c3 = L1 * math.cos(t1), L2 * math.cos(a2), L3t * math.cos(a3)
-    s1, s2, s3 = L1 * math.sin(t1), L2 * math.sin(a2), L3t * math.sin(a3)
-    return np.array(
-        [
-            [1.0, 0.0, 0.0, 0.0],
-            [0.0, c1 + c2 + c3, c2 + c3, c3],
-            [0.0, -(s1 + s2 + s3), -(s2 + s3), -s3],
-            [0.0, 1.0, 1.0, 1.0],
-        ]
-    )
+    return plug_kinematics(params, q_theta, _ZERO4)[1]
 
 
 def plug_jacobian_dot(params: RobotParams, q_theta: np.ndarray, q_theta_dot: np.ndarray) -> np.ndarray:
     """Time derivative of J_Bt (Liu & Chen 2023, eq. 8) (4x4)."""
-    L1, L2, L3t = _lengths(params)
-    _, t1, t2, t3 = (float(v) for v in q_theta)
-    _, w1, w2, w3 = (float(v) for v in q_theta_dot)
-    a2 = t1 + t2
-    a3 = a2 + t3
-    w12, w123 = w1 + w2, w1 + w2 + w3
-    s1, s2, s3 = L1 * math.sin(t1) * w1, L2 * math.sin(a2) * w12, L3t * math.sin(a3) * w123
-    c1, c2, c3 = L1 * math.cos(t1) * w1, L2 * math.cos(a2) * w12, L3t * math.cos(a3) * w123
-    return np.array(
-        [
-            [0.0, 0.0, 0.0, 0.0],
-            [0.0, -(s1 + s2 + s3), -(s2 + s3), -s3],
-            [0.0, -(c1 + c2 + c3), -(c2 + c3), -c3],
-            [0.0, 0.0, 0.0, 0.0],
-        ]
-    )
+    return plug_kinematics(params, q_theta, q_theta_dot)[2]
 
 
 def task_space(M_theta: np.ndarray, c_theta: np.ndarray, J: np.ndarray, J_dot: np.ndarray, q_theta_dot: np.ndarray):
@@ -95,7 +59,10 @@ def task_space(M_theta: np.ndarray, c_theta: np.ndarray, J: np.ndarray, J_dot: n
 
 
 def plug_kinematics(params: RobotParams, q_theta, q_theta_dot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(X, J_Bt, J_Bt_dot) of eq. 4, 5, 8 in one pass (shared sines and cosines), for control loops."""
+    """(X, J_Bt, J_Bt_dot) of Liu & Chen 2023, eq. 4, 5, 8 in one pass (shared sines and cosines).
+
+    Eq. 4: x_Bt = L1 sin t1 + L2 sin(t1 + t2) + (L3 + Lt) sin theta_Bt, y_Bt likewise with cos.
+    """
     L1, L2, L3t = _lengths(params)
     t0, t1, t2, t3 = (float(v) for v in q_theta)
     _, w1, w2, w3 = (float(v) for v in q_theta_dot)

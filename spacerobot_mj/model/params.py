@@ -91,6 +91,11 @@ class RobotParams:
             )
         return replace(self, carrier=carrier, links=(self.links[0], self.links[1], link3), payload=payload)
 
+    def for_task(self, holding: bool, tracked: str) -> RobotParams:
+        """This robot with the plug held or not, tracking B_t ("plug_tip") or the "gripper"."""
+        base = self if holding else replace(self, payload=None)
+        return replace(base, tool_length=self.tool_length if tracked == "plug_tip" else 0.0)
+
     def without_payload(self) -> RobotParams:
         """The same robot with an empty gripper, tracking the gripper point (Lt -> 0)."""
         return replace(self, payload=None, tool_length=0.0)

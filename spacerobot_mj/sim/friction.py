@@ -136,11 +136,17 @@ class FixtureIndex:
 
     @classmethod
     def build(cls, model: mujoco.MjModel) -> FixtureIndex:
+        from .model import _id
+
+        counts = {
+            mujoco.mjtObj.mjOBJ_ACTUATOR: ("actuator", model.nu),
+            mujoco.mjtObj.mjOBJ_GEOM: ("geom", model.ngeom),
+            mujoco.mjtObj.mjOBJ_SITE: ("site", model.nsite),
+            mujoco.mjtObj.mjOBJ_SENSOR: ("sensor", model.nsensor),
+        }
+
         def nid(t: mujoco.mjtObj, n: str) -> int:
-            i = mujoco.mj_name2id(model, t, n)
-            if i < 0:
-                raise KeyError(f"no {t.name} named {n!r} in the model")
-            return i
+            return _id(model, t, n, *counts[t])
 
         A, G, S, SN = (
             mujoco.mjtObj.mjOBJ_ACTUATOR,
