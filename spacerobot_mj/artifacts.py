@@ -1,4 +1,5 @@
-"""Run directories and their files: atomic JSON, the resolved scenario, provenance."""
+"""Run directories and their files: running a scenario into one (`run_to_dir`), atomic JSON,
+the resolved scenario, provenance."""
 
 from __future__ import annotations
 
@@ -6,13 +7,21 @@ import hashlib
 import json
 import os
 import subprocess
+import sys
 import tempfile
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["OutputExistsError", "prepare_run_dir", "write_json_atomic", "provenance", "to_jsonable"]
+__all__ = [
+    "OutputExistsError",
+    "prepare_run_dir",
+    "write_json_atomic",
+    "provenance",
+    "to_jsonable",
+    "run_to_dir",
+]
 
 
 class OutputExistsError(FileExistsError):
@@ -85,3 +94,67 @@ def provenance(scenario_text: str) -> dict:
         "git_sha": _git_sha(),
         "scenario_sha256": hashlib.sha256(scenario_text.encode()).hexdigest(),
     }
+
+
+class _Progress:
+    """A one-line progress bar on stderr, only when it is a terminal."""
+
+    def __init__(self, label: str):
+        self.label = label
+        self.on = sys.stderr.isatty()
+        self.last = -1
+
+    def start(self, sim) -> None:
+        self.n = sim.n_steps
+
+    def step(self, sim, k: int) -> None:
+        if not self.on:
+            return
+        pct = (100 * (k + 1)) // self.n
+        if pct != self.last:
+            self.last = pct
+            bar = "#" * (pct // 4)
+            print(f"\r{self.label} [{bar:<25}] {pct:3d}%", end="", file=sys.stderr, flush=True)
+
+    def close(self, sim, status: str) -> None:
+        if self.on:
+            print(file=sys.stderr)
+
+
+def run_to_dir(
+    scenario,
+    controller,
+    seed,
+    out: Path | None,
+    mcap: bool,
+    video: bool,
+    progress: bool = True,
+    camera: str = "tracking",
+):
+    """Run a scenario and write its artifacts into ``out`` (if given): metrics.json (atomic),
+    scenario.toml, trajectory.npz, plots/, and through the sinks run.mcap and video.mp4.
+    Returns (result, metrics)."""
+    from .metrics import compute_metrics
+    from .plots import plot_run
+    from .runner import run
+
+    sinks = []
+    if progress:
+        sinks.append(_Progress(f"{scenario.name}/{controller or scenario.controller}"))
+    if out is not None and (mcap or video):
+        from .logging import make_sinks
+
+        sinks.extend(make_sinks(out, scenario, mcap=mcap, video=video, camera=camera))
+    result = run(scenario, controller, seed, sinks=sinks)
+    metrics = compute_metrics(result)
+    text = Path(scenario.source).read_text(encoding="utf-8") if Path(scenario.source).exists() else ""
+    metrics["provenance"] = provenance(text)
+    if out is not None:
+        (out / "scenario.toml").write_text(text, encoding="utf-8")
+        write_json_atomic(out / "metrics.json", metrics)
+        T = result.traj.trimmed()
+        np.savez_compressed(out / "trajectory.npz", qpos=result.qpos, **T)
+        stage_times = [s.t_start for s in scenario.stages]
+        if result.traj.length > 1:
+            plot_run(T, out / "plots", f"{scenario.name} — {result.controller}", stage_times)
+    return result, metrics

@@ -19,31 +19,6 @@ EXIT_DIVERGED = 3
 EXIT_INTERRUPTED = 130
 
 
-class _Progress:
-    """A one-line progress bar on stderr, only when it is a terminal."""
-
-    def __init__(self, label: str):
-        self.label = label
-        self.on = sys.stderr.isatty()
-        self.last = -1
-
-    def start(self, sim) -> None:
-        self.n = sim.n_steps
-
-    def step(self, sim, k: int) -> None:
-        if not self.on:
-            return
-        pct = (100 * (k + 1)) // self.n
-        if pct != self.last:
-            self.last = pct
-            bar = "#" * (pct // 4)
-            print(f"\r{self.label} [{bar:<25}] {pct:3d}%", end="", file=sys.stderr, flush=True)
-
-    def close(self, sim, status: str) -> None:
-        if self.on:
-            print(file=sys.stderr)
-
-
 def _summary(metrics: dict) -> str:
     rows = [
         f"{'stage':<10} {'|e|th0':>9} {'|e|x':>9} {'|e|y':>9} {'|e|tht':>9} {'|ec|y':>9} {'eF meas':>8} {'eF virt':>8}"
@@ -70,45 +45,8 @@ def _summary(metrics: dict) -> str:
     return "\n".join(rows)
 
 
-def run_one(
-    scenario,
-    controller,
-    seed,
-    out: Path | None,
-    mcap: bool,
-    video: bool,
-    progress: bool = True,
-    camera: str = "tracking",
-):
-    """Run a scenario and write its artifacts into ``out`` (if given). Returns (result, metrics)."""
-    from .artifacts import provenance, write_json_atomic
-    from .metrics import compute_metrics
-    from .plots import plot_run
-    from .runner import run
-
-    sinks = []
-    if progress:
-        sinks.append(_Progress(f"{scenario.name}/{controller or scenario.controller}"))
-    if out is not None and (mcap or video):
-        from .logging import make_sinks
-
-        sinks.extend(make_sinks(out, scenario, mcap=mcap, video=video, camera=camera))
-    result = run(scenario, controller, seed, sinks=sinks)
-    metrics = compute_metrics(result)
-    text = Path(scenario.source).read_text(encoding="utf-8") if Path(scenario.source).exists() else ""
-    metrics["provenance"] = provenance(text)
-    if out is not None:
-        (out / "scenario.toml").write_text(text, encoding="utf-8")
-        write_json_atomic(out / "metrics.json", metrics)
-        np.savez_compressed(out / "trajectory.npz", qpos=result.qpos, **result.traj.trimmed())
-        stage_times = [s.t_start for s in scenario.stages]
-        if result.traj.length > 1:
-            plot_run(result.traj.trimmed(), out / "plots", f"{scenario.name} — {result.controller}", stage_times)
-    return result, metrics
-
-
 def _cmd_run(args) -> int:
-    from .artifacts import prepare_run_dir
+    from .artifacts import prepare_run_dir, run_to_dir
     from .scenario import load_scenario, with_impedance
 
     scenario = with_impedance(load_scenario(args.scenario), args.impedance)
@@ -119,7 +57,7 @@ def _cmd_run(args) -> int:
     out = None
     if args.out or not args.no_output:
         out = prepare_run_dir(Path(args.out or f"runs/{scenario.name}-{controller}"), args.force)
-    result, metrics = run_one(
+    result, metrics = run_to_dir(
         scenario, args.controller, args.seed, out, mcap=not args.no_mcap, video=args.video, camera=args.camera
     )
     print(_summary(metrics))
@@ -225,7 +163,6 @@ def _cmd_render(args) -> int:
 
 def _cmd_smoke(args) -> int:
     import mujoco
-    import numpy as np
 
     from .model import plug_pose
     from .sim import load_model, truth_params
