@@ -107,10 +107,10 @@ class _Progress:
     def start(self, sim) -> None:
         self.n = sim.n_steps
 
-    def step(self, sim, k: int) -> None:
+    def block(self, sim, k0: int, k1: int) -> None:
         if not self.on:
             return
-        pct = (100 * (k + 1)) // self.n
+        pct = (100 * k1) // self.n
         if pct != self.last:
             self.last = pct
             bar = "#" * (pct // 4)

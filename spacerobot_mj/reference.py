@@ -14,7 +14,7 @@ import numpy as np
 from .controllers.base import Reference
 from .scenario import Scenario, Stage
 
-__all__ = ["StageReference", "ReferenceGenerator"]
+__all__ = ["StageReference", "ReferenceGenerator", "ReferenceTable"]
 
 
 @dataclass(frozen=True)
@@ -32,27 +32,43 @@ class StageReference:
     f_v: np.ndarray
     axis: np.ndarray
 
-    def X_d(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(X_d, X_d_dot, X_d_ddot) at time t [s]."""
+    def X_d(self, t):
+        """(X_d, X_d_dot, X_d_ddot) at time t [s]: (4,) arrays for a scalar t, (m, 4) for m times."""
+        scalar = np.ndim(t) == 0
+        t = np.atleast_1d(np.asarray(t, dtype=float))
         s = self.stage
         if self.kind == "quintic":
             T = s.t_end - s.t_start
-            tau = min(max((t - s.t_start) / T, 0.0), 1.0)
+            tau = np.clip((t - s.t_start) / T, 0.0, 1.0)[:, None]
             p = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
             dp = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
             ddp = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
             d = self.end - self.start
-            return self.start + p * d, dp * d, ddp * d
-        if len(self.t_pts) == 1:
-            return self.x_pts[0].copy(), np.zeros(4), np.zeros(4)
-        i = min(max(int(np.searchsorted(self.t_pts, t, side="right")) - 1, 0), len(self.t_pts) - 2)
-        dt = self.t_pts[i + 1] - self.t_pts[i]
-        v = (self.x_pts[i + 1] - self.x_pts[i]) / dt
-        return self.x_pts[i] + v * (t - self.t_pts[i]), v, np.zeros(4)
+            out = self.start + p * d, dp * d, ddp * d
+        elif len(self.t_pts) == 1:
+            out = np.repeat(self.x_pts[:1], t.size, axis=0), np.zeros((t.size, 4)), np.zeros((t.size, 4))
+        else:
+            i = np.clip(np.searchsorted(self.t_pts, t, side="right") - 1, 0, len(self.t_pts) - 2)
+            v = (self.x_pts[i + 1] - self.x_pts[i]) / (self.t_pts[i + 1] - self.t_pts[i])[:, None]
+            out = self.x_pts[i] + v * (t - self.t_pts[i])[:, None], v, np.zeros((t.size, 4))
+        return tuple(a[0] for a in out) if scalar else out
 
-    def F_yd(self, t: float) -> float:
-        """Desired output force along the task axis [N]."""
-        return float(np.interp(t, self.f_t, self.f_v))
+    def F_yd(self, t):
+        """Desired output force along the task axis [N] (a float for a scalar t, else an array)."""
+        f = np.interp(t, self.f_t, self.f_v)
+        return float(f) if np.ndim(t) == 0 else f
+
+
+@dataclass(frozen=True)
+class ReferenceTable:
+    """The whole reference sampled at the control steps: one row per step (the reference is open-loop)."""
+
+    t: np.ndarray
+    stage: np.ndarray  # stage index per step [-]
+    X_d: np.ndarray  # (n, 4)
+    X_d_dot: np.ndarray
+    X_d_ddot: np.ndarray
+    F_yd: np.ndarray  # (n,) [N]
 
 
 class ReferenceGenerator:
@@ -71,7 +87,9 @@ class ReferenceGenerator:
                 t_pts, x_pts = pts[:, 0], pts[:, 1:]
                 start = end = np.zeros(4)
             f = np.array(s.F_yd)
-            sr = StageReference(s, i, s.X_d.kind, start, end, t_pts, x_pts, f[:, 0], f[:, 1], np.array(s.axis))
+            sr = StageReference(
+                s, i, s.X_d.kind, start, end, t_pts, x_pts, f[:, 0], f[:, 1], np.array(s.axis, dtype=float)
+            )
             self.stages.append(sr)
             prev_end = sr.X_d(s.t_end)[0]
         self._i = 0
@@ -80,15 +98,27 @@ class ReferenceGenerator:
         i = self._i = self.scenario.stage_at(t, self._i)
         sr = self.stages[i]
         X_d, X_d_dot, X_d_ddot = sr.X_d(t)
-        s = sr.stage
-        return Reference(
-            X_d=X_d,
-            X_d_dot=X_d_dot,
-            X_d_ddot=X_d_ddot,
-            F_yd=sr.F_yd(t),
-            axis=sr.axis,
-            impedance=s.impedance,
-            holding=s.holding,
-            stage_index=i,
-            tracked=s.tracked,
-        )
+        ref = self.stage_reference(i)
+        ref.X_d, ref.X_d_dot, ref.X_d_ddot, ref.F_yd = X_d, X_d_dot, X_d_ddot, sr.F_yd(t)
+        return ref
+
+    def stage_reference(self, i: int) -> Reference:
+        """A new :class:`Reference` with stage ``i``'s constant fields (X_d and F_yd still zero)."""
+        s = self.stages[i].stage
+        z = np.zeros(4)
+        return Reference(X_d=z, X_d_dot=z, X_d_ddot=z, F_yd=0.0, axis=self.stages[i].axis, impedance=s.impedance,
+                         holding=s.holding, stage_index=i, tracked=s.tracked)  # fmt: skip
+
+    def table(self, t: np.ndarray) -> ReferenceTable:
+        """The reference at the (increasing) times ``t`` [s], vectorised."""
+        t = np.asarray(t, dtype=float)
+        ends = np.array([s.t_end for s in self.scenario.stages[:-1]])
+        stage = np.searchsorted(ends, t, side="right")  # == Scenario.stage_at
+        X = np.zeros((3, t.size, 4))
+        F = np.zeros(t.size)
+        for i, sr in enumerate(self.stages):
+            rows = stage == i
+            if rows.any():
+                X[:, rows] = sr.X_d(t[rows])
+                F[rows] = sr.F_yd(t[rows])
+        return ReferenceTable(t, stage, *(np.ascontiguousarray(x) for x in X), F)

@@ -1,8 +1,10 @@
 """The run loop: scenario -> ground truth + controller -> a recorded trajectory (STYLE.md rule 3).
 
 observe (sensors a real robot has) -> reference -> controller -> actuators -> friction fixture ->
-``mj_step(model, data, substeps)``. Sinks (MCAP, video) are fed by the loop; nothing is computed
-in them. Divergence raises :class:`PhysicsError` with the step and time.
+raw ground truth into preallocated rows -> ``mj_step`` (split so that its first forward pass is
+not done twice). The recorded channels are derived from the raw rows in blocks, vectorised
+(:meth:`Simulation.flush`); sinks (MCAP, video) are fed with those blocks and compute nothing.
+Divergence raises :class:`PhysicsError` with the step and time.
 """
 
 from __future__ import annotations
@@ -15,15 +17,17 @@ import mujoco
 import numpy as np
 
 from .controllers import make_controller
-from .controllers.base import Observation, wrist_force_in_carrier
-from .model import TABLE1, plug_kinematics, plug_pose
+from .controllers.base import Observation
+from .model import TABLE1, plug_pose
+from .model._jit import njit
+from .model.kinematics import _lengths, plug_motion_rows
 from .model.params import RobotParams
 from .reference import ReferenceGenerator
 from .scenario import Scenario
 from .sim import load_model, truth_params
-from .sim.friction import FULL_ENGAGEMENT_DEPTH_M, FrictionFixture, FrictionProfile, axial_contact_force
+from .sim.friction import FULL_ENGAGEMENT_DEPTH_M, FrictionFixture, FrictionProfile
 
-__all__ = ["PhysicsError", "Trajectory", "RunResult", "Simulation", "run"]
+__all__ = ["BLOCK_STEPS", "PhysicsError", "Trajectory", "RunResult", "Simulation", "run"]
 
 
 class PhysicsError(RuntimeError):
@@ -31,6 +35,7 @@ class PhysicsError(RuntimeError):
 
 
 CLAMP_WARN_S = 0.05  # an engaged clamp below its target for longer than this is reported [s]
+BLOCK_STEPS = 250  # rows derived and handed to the sinks at a time (0.25 s at 1 kHz), and the raw ring size
 JAM_S = 0.05  # contact force above the scenario's force limit for longer than this stops the run [s]
 
 #: recorded channels: name -> width
@@ -92,8 +97,39 @@ def _plug_release_qpos(model, data, ix, scenario: Scenario) -> np.ndarray:
     return np.array([d[0], d[1], -ang])
 
 
+def _as_index(idx) -> slice | np.ndarray:
+    """A contiguous index array as a slice (views, cheaper per step), else the array."""
+    a = np.asarray(idx, dtype=int)
+    if a.size and np.array_equal(a, np.arange(a[0], a[0] + a.size)):
+        return slice(int(a[0]), int(a[0]) + a.size)
+    return a
+
+
+@njit
+def _clip_kernel(tau_cmd: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau: np.ndarray) -> bool:
+    """tau = clip(tau_cmd, lo, hi); True if any channel was clipped (or is not finite)."""
+    hit = False
+    for i in range(tau_cmd.size):
+        v = tau_cmd[i]
+        if not math.isfinite(v):
+            return True
+        if v < lo[i]:
+            v, hit = lo[i], True
+        elif v > hi[i]:
+            v, hit = hi[i], True
+        tau[i] = v
+    return hit
+
+
 class Simulation:
-    """One scenario on the ground truth with one controller. ``step()`` advances a control step."""
+    """One scenario on the ground truth with one controller. ``step()`` advances a control step.
+
+    Per step the loop does only what must happen in time: sense, control, actuate, the friction
+    fixture, the divergence checks, and a copy of the raw ground truth (MuJoCo's qpos, qvel,
+    qacc, sensordata, the mouth frame, the carrier's momentum) into preallocated rows. The
+    recorded channels (:data:`CHANNELS`) are derived from those rows, vectorised, by
+    :meth:`flush`; :attr:`traj` is always complete up to the last step taken.
+    """
 
     def __init__(self, scenario: Scenario, controller: str | None = None, seed: int | None = None):
         self.scenario = scenario
@@ -120,10 +156,30 @@ class Simulation:
         self.ctrl_lo = m.actuator_ctrlrange[ix.act_robot, 0].copy()
         self.ctrl_hi = m.actuator_ctrlrange[ix.act_robot, 1].copy()
         self.n_steps = round(scenario.duration_s / scenario.control_dt_s) + 1
-        self.traj = Trajectory(self.n_steps)
-        self.qpos_log = np.full((self.n_steps, m.nq), np.nan)  # full ground-truth state, for re-rendering
         self.events: list[tuple[float, str, str]] = []
+        self._q_ix, self._dof_ix = _as_index(ix.qpos_theta), _as_index(ix.dof_theta)
+        self._act_ix = _as_index(ix.act_robot)
+        n = self.n_steps
+        self._traj = Trajectory(n)
+        self.qpos_log = np.full((n, m.nq), np.nan)  # full ground-truth state, for re-rendering
+        # Raw ground truth as MuJoCo holds it before integrating a step: a ring of BLOCK_STEPS rows
+        # (step k in row k % BLOCK_STEPS), derived into the trajectory by flush() before it wraps.
+        B = BLOCK_STEPS
+        self._qvel = np.full((B, m.nv), np.nan)
+        self._qacc = np.full((B, m.nv), np.nan)
+        self._sens = np.full((B, m.nsensordata), np.nan)
+        self._mouth = np.full((B, 9), np.nan)  # hole mouth frame (world rotation, row-major)
+        self._sublin = np.full((B, 3), np.nan)  # carrier subtree linear velocity [m/s]
+        self._tau_cmd = np.full((B, 4), np.nan)
+        self._X_c = np.full((B, 4), np.nan)
+        self._V = np.full(B, np.nan)
+        self._fix = np.full((B, 3), np.nan)  # friction target [N], tip depth [m], engaged [-]
+        self._net = getattr(self.controller, "network", None)
+        self._W = np.full((B, *self._net.W_hat.shape), np.nan) if self._net is not None else None
+        self._tau = np.zeros(4)
         self.k = 0
+        self._rows = 0  # raw rows recorded
+        self._flushed = 0  # rows whose channels are derived
         self._grasped = False
         self._saturated = 0
         self._clamp_warned = False
@@ -142,10 +198,26 @@ class Simulation:
         self.controller.reset()
         self.fixture.reset(d)
         self.P0 = self._momentum().copy()
+        # The hole is fixed on the carrier: its outward axis in the carrier frame is a constant.
+        R0 = d.xmat[ix.body_carrier].reshape(3, 3)
+        self._hole_out_carrier = (R0.T @ d.site_xmat[ix.site_mouth].reshape(3, 3)[:, 1])[:2]
         s0 = self.scenario.stages[0]
         X0 = plug_pose(self._truth_sets[(s0.holding, s0.tracked)], d.qpos[ix.qpos_theta])
         self.reference = ReferenceGenerator(self.scenario, X0)
+        self.ref_table = self.reference.table(np.arange(self.n_steps) * self.scenario.control_dt_s)
+        self._stage_of = self.ref_table.stage.tolist()
+        self._F_yd = self.ref_table.F_yd.tolist()
+        self._refs = [self.reference.stage_reference(i) for i in range(len(self.scenario.stages))]
+        self._obs = Observation(t=0.0, q_theta=np.zeros(4), q_theta_dot=np.zeros(4), wrist_force=np.zeros(2))
         self._stage = -1
+        # Views of data's arrays (MjData buffers never move), read or written every step.
+        self._v_qpos, self._v_qvel, self._v_qacc, self._v_sens = d.qpos, d.qvel, d.qacc, d.sensordata
+        self._v_mouth = d.site_xmat[ix.site_mouth]
+        self._v_sublin = d.subtree_linvel[ix.body_carrier]
+        self._v_ctrl = d.ctrl[self._act_ix]
+        if not np.shares_memory(self._v_ctrl, d.ctrl):
+            raise ValueError("the robot's actuators must be contiguous in the model (ctrl is written through a view)")
+        self._v_warning = d.warning
 
     def _hole_out(self, d) -> np.ndarray:
         return d.site_xmat[self.ix.site_mouth].reshape(3, 3)[:2, 1]
@@ -162,92 +234,168 @@ class Simulation:
     def done(self) -> bool:
         return self.k >= self.n_steps
 
+    @property
+    def traj(self) -> Trajectory:
+        """The recorded channels, derived up to the last step taken."""
+        self.flush()
+        return self._traj
+
     def step(self) -> int:
         """One control step; returns the index of the recorded row."""
-        m, d, ix, sc = self.model, self.data, self.ix, self.scenario
+        d, ix, sc = self.data, self.ix, self.scenario
         k = self.k
         t = k * sc.control_dt_s
-        ref = self.reference(t)
-        stage = sc.stages[ref.stage_index]
-        if ref.stage_index != self._stage:
-            self._stage = ref.stage_index
-            self.event(t, "INFO", f"stage {ref.stage_index} '{stage.name}' starts")
+        i = self._stage_of[k]
+        if i != self._stage:
+            self._stage = i
+            stage = sc.stages[i]
+            self.event(t, "INFO", f"stage {i} '{stage.name}' starts")
             if stage.grasp and not self._grasped:
                 self._grasp(t)
-        q = d.qpos[ix.qpos_theta].copy()
-        qd = d.qvel[ix.dof_theta].copy()
-        fw = d.sensordata[ix.sensor_wrist_force : ix.sensor_wrist_force + 2].copy()
-        mw = float(d.sensordata[ix.sensor_wrist_torque + 2])
-        sensed = fw + (self.rng.normal(0.0, sc.wrist_noise_n, 2) if sc.wrist_noise_n > 0 else 0.0)
-        obs = Observation(t=t, q_theta=q, q_theta_dot=qd, wrist_force=sensed, wrist_torque=mw)
-        tau_cmd = self.controller.compute(obs, ref)
-        if not math.isfinite(float(tau_cmd.sum())):
-            raise PhysicsError(f"controller returned non-finite torque at step {k}, t = {t:.3f} s")
-        tau = np.minimum(np.maximum(tau_cmd, self.ctrl_lo), self.ctrl_hi)
-        self._saturated = self._saturated + 1 if (tau != tau_cmd).any() else 0
-        d.ctrl[ix.act_robot] = tau
+        ref = self._refs[i]
+        R = self.ref_table
+        ref.X_d, ref.X_d_dot, ref.X_d_ddot, ref.F_yd = R.X_d[k], R.X_d_dot[k], R.X_d_ddot[k], self._F_yd[k]
+        obs = self._obs
+        obs.t = t
+        obs.q_theta = self._v_qpos[self._q_ix].copy()
+        obs.q_theta_dot = self._v_qvel[self._dof_ix].copy()
+        sd = self._v_sens
+        a = ix.sensor_wrist_force
+        fw = sd[a : a + 2].copy()
+        obs.wrist_force = fw + self.rng.normal(0.0, sc.wrist_noise_n, 2) if sc.wrist_noise_n > 0 else fw
+        obs.wrist_torque = float(sd[ix.sensor_wrist_torque + 2])
+        ctrl = self.controller
+        tau_cmd = ctrl.compute(obs, ref)
+        if _clip_kernel(tau_cmd, self.ctrl_lo, self.ctrl_hi, self._v_ctrl):
+            if not math.isfinite(float(tau_cmd.sum())):
+                raise PhysicsError(f"controller returned non-finite torque at step {k}, t = {t:.3f} s")
+            self._saturated += 1
+        else:
+            self._saturated = 0
         fr = self.fixture.update(d, t)
-        for e in fr.events:
-            self.event(t, "INFO", e)
+        if fr.events:
+            for e in fr.events:
+                self.event(t, "INFO", e)
         # Below target while fully engaged (the nose ramp-in at entry and exit is expected).
-        short = not fr.clamp_saturated and fr.depth_m >= FULL_ENGAGEMENT_DEPTH_M
-        self._unsat = self._unsat + 1 if short else 0
-        if self._unsat * sc.control_dt_s > CLAMP_WARN_S and not self._clamp_warned:
-            self._clamp_warned = True
-            self.event(t, "WARNING", "hole clamp not saturated: friction below its target (docs/contact.md)")
+        if not fr.clamp_saturated and fr.depth_m >= FULL_ENGAGEMENT_DEPTH_M:
+            self._unsat += 1
+            if self._unsat * sc.control_dt_s > CLAMP_WARN_S and not self._clamp_warned:
+                self._clamp_warned = True
+                self.event(t, "WARNING", "hole clamp not saturated: friction below its target (docs/contact.md)")
+        else:
+            self._unsat = 0
+        c = ix.sensor_contact
+        f2 = float(sd[c + 1]) ** 2 + float(sd[c + 2]) ** 2 + float(sd[c + 3]) ** 2
+        self._over = self._over + 1 if f2 > sc.force_limit_n**2 else 0
 
-        # Record ground truth at this step (before integrating it).
-        tp = self._truth_sets[(ref.holding, ref.tracked)]
-        X, J, J_dot = plug_kinematics(tp, q, qd)
-        X_dot = J @ qd
-        X_ddot = J @ d.qacc[ix.dof_theta] + J_dot @ qd
-        n = ref.axis
-        f_c = wrist_force_in_carrier(fw, X[3])
-        adm = self.controller.admittance
-        F_virtual = float(n @ (adm.M_Bt * (X_ddot - ref.X_d_ddot) + adm.B_Bt * (X_dot - ref.X_d_dot)
-                               + adm.K_Bt * (X - ref.X_d)))  # fmt: skip
-        R0 = d.xmat[ix.body_carrier].reshape(3, 3)
-        axis_world = R0[:, :2] @ np.array([n[1], n[2]])  # carrier x, y in MuJoCo == paper axes
-        st = self.controller.state()
-        T = self.traj.data
-        T["t"][k] = t
-        T["stage"][k] = ref.stage_index
-        T["X"][k] = X
-        T["X_dot"][k] = X_dot
-        T["X_d"][k] = ref.X_d
-        T["X_d_dot"][k] = ref.X_d_dot
-        T["X_c"][k] = self.controller.X_c
-        T["F_yd"][k] = ref.F_yd
-        T["F_meas"][k] = f_c @ n[1:3]
-        # Contact force on the plug along the task axis n (the sensor's hole axis is outward = -n for insertion).
-        T["F_contact"][k] = axial_contact_force(m, d, ix) * float(axis_world[:2] @ self._hole_out(d))
-        f_norm = float(np.linalg.norm(d.sensordata[ix.sensor_contact + 1 : ix.sensor_contact + 4]))
-        T["contact_norm"][k] = f_norm
-        self._over = self._over + 1 if f_norm > sc.force_limit_n else 0
-        T["F_virtual"][k] = F_virtual
-        T["F_friction_target"][k] = fr.target_n if fr.engaged else 0.0  # what the hole resists with now
-        T["plug_depth"][k] = fr.depth_m
-        T["engaged"][k] = fr.engaged
-        T["plug_speed"][k] = X_dot @ n
-        T["tau"][k] = tau
-        T["tau_cmd"][k] = tau_cmd
-        if "W_norm" in st:
-            T["W_norm"][k] = st["W_norm"]
-        if "V" in st:
-            T["V"][k] = st["V"]
-        T["momentum"][k] = self._momentum() - self.P0
-        T["q"][k] = q
-        T["qd"][k] = qd
-        self.qpos_log[k] = d.qpos
-        self.traj.length = k + 1
+        # Raw ground truth at this step (before integrating it); channels are derived in flush().
+        if k - self._flushed >= BLOCK_STEPS:
+            self.flush()
+        r = k % BLOCK_STEPS
+        self.qpos_log[k] = self._v_qpos
+        self._qvel[r] = self._v_qvel
+        self._qacc[r] = self._v_qacc
+        self._sens[r] = sd
+        self._mouth[r] = self._v_mouth
+        self._sublin[r] = self._v_sublin
+        self._tau_cmd[r] = tau_cmd
+        self._X_c[r] = ctrl.X_c
+        self._V[r] = getattr(ctrl, "V", np.nan)
+        if self._W is not None:
+            self._W[r] = self._net.W_hat
+        self._fix[r] = (fr.target_n if fr.engaged else 0.0, fr.depth_m, fr.engaged)
+        self._rows = k + 1
         self.k += 1
         if k + 1 < self.n_steps:
-            mujoco.mj_step(m, d, sc.substeps)
-            # After an RK4 step, data holds stage quantities; forward once so that sensors, qacc and
-            # momentum describe the new state (sampled with the torque just applied).
-            mujoco.mj_forward(m, d)
+            self._integrate(sc.substeps)
             self._check(k, t)
         return k
+
+    def _integrate(self, substeps: int) -> None:
+        """``mj_step(m, d, substeps)`` without its first ``mj_forward``, which the loop already did.
+
+        data holds the full forward pass of this state (with the previous torque: what the sensors
+        read); only the acceleration stage depends on the torque just written, so it is redone
+        (``mj_forwardSkip`` past the velocity stage) before MuJoCo's own RK4. Bit-identical to
+        ``mj_step`` (tests/test_reliability.py), with the checks mj_step makes. After the step, a full
+        ``mj_forward`` makes sensors, qacc and momentum describe the new state.
+        """
+        m, d = self.model, self.data
+        mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 1)
+        mujoco.mj_checkAcc(m, d)
+        mujoco.mj_RungeKutta(m, d, 4)
+        if substeps > 1:
+            mujoco.mj_step(m, d, substeps - 1)
+        mujoco.mj_checkPos(m, d)
+        mujoco.mj_checkVel(m, d)
+        mujoco.mj_forward(m, d)
+
+    def flush(self) -> tuple[int, int]:
+        """Derive the recorded channels of the rows not yet derived; returns that row range."""
+        k0, k1 = self._flushed, self._rows
+        if k1 <= k0:
+            return k0, k0
+        ix, sc, T, R = self.ix, self.scenario, self._traj.data, self.ref_table
+        rows = slice(k0, k1)
+        ring = np.arange(k0, k1) % BLOCK_STEPS
+        n = k1 - k0
+        q = np.ascontiguousarray(self.qpos_log[rows][:, self._q_ix])
+        qd = np.ascontiguousarray(self._qvel[ring][:, self._dof_ix])
+        qdd = np.ascontiguousarray(self._qacc[ring][:, self._dof_ix])
+        stage = R.stage[rows]
+        st = [(s.holding, s.tracked) for s in sc.stages]
+        lengths = np.array([_lengths(self._truth_sets[key]) for key in st])[stage]
+        axes = np.array([s.axis for s in sc.stages], dtype=float)[stage]
+        X, X_dot, X_ddot = np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4))
+        plug_motion_rows(lengths, q, qd, qdd, X, X_dot, X_ddot)
+        sens = self._sens[ring]
+        a = ix.sensor_wrist_force
+        fx, fy = sens[:, a], sens[:, a + 1]
+        cth, sth = np.cos(X[:, 3]), np.sin(X[:, 3])
+        adm = self.controller.admittance
+        dot = lambda u, v: np.einsum("ij,ij->i", u, v)  # noqa: E731
+        c = ix.sensor_contact
+        f_contact = sens[:, c + 1 : c + 4]
+        hole_out = self._mouth[ring][:, [1, 4, 7]]  # world hole axis (the mouth frame's +y)
+        axial = np.where(sens[:, c] > 0, dot(f_contact, hole_out), 0.0)
+        out = {
+            "t": R.t[rows],
+            "stage": stage,
+            "X": X,
+            "X_dot": X_dot,
+            "X_d": R.X_d[rows],
+            "X_d_dot": R.X_d_dot[rows],
+            "X_c": self._X_c[ring],
+            "F_yd": R.F_yd[rows],
+            # The true wrist force (no sensor noise) in the carrier frame, along n.
+            "F_meas": (cth * fx + sth * fy) * axes[:, 1] + (-sth * fx + cth * fy) * axes[:, 2],
+            # Contact force on the plug along n (the hole's outward axis is -n for insertion).
+            "F_contact": axial * (axes[:, 1:3] @ self._hole_out_carrier),
+            "contact_norm": np.linalg.norm(f_contact, axis=1),
+            "F_virtual": dot(
+                axes,
+                adm.M_Bt * (X_ddot - R.X_d_ddot[rows])
+                + adm.B_Bt * (X_dot - R.X_d_dot[rows])
+                + adm.K_Bt * (X - R.X_d[rows]),
+            ),  # fmt: skip
+            "F_friction_target": self._fix[ring, 0],
+            "plug_depth": self._fix[ring, 1],
+            "engaged": self._fix[ring, 2],
+            "plug_speed": dot(X_dot, axes),
+            "tau": np.clip(self._tau_cmd[ring], self.ctrl_lo, self.ctrl_hi),
+            "tau_cmd": self._tau_cmd[ring],
+            "V": self._V[ring],
+            "momentum": self.model.body_subtreemass[ix.body_carrier] * self._sublin[ring, :2] - self.P0,
+            "q": q,
+            "qd": qd,
+        }
+        if self._W is not None:
+            out["W_norm"] = np.linalg.norm(self._W[ring], axis=2)
+        for key, v in out.items():
+            T[key][rows] = v
+        self._traj.length = k1
+        self._flushed = k1
+        return k0, k1
 
     def _grasp(self, t: float) -> None:
         m, d, ix = self.model, self.data, self.ix
@@ -258,13 +406,12 @@ class Simulation:
         self.event(t, "INFO", "grasp closed")
 
     def _check(self, k: int, t: float) -> None:
-        d = self.data
-        if not math.isfinite(float(d.qvel.sum() + d.qpos.sum())):
-            raise PhysicsError(f"simulation diverged (NaN/inf state) at step {k}, t = {t:.3f} s")
-        counts = d.warning.number
+        counts = self._v_warning.number
         if counts.any():
             name = mujoco.mjtWarning(int(np.flatnonzero(counts)[0])).name
-            raise PhysicsError(f"MuJoCo warning {name} at step {k}, t = {t:.3f} s")
+            bad_state = name in ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
+            detail = " (NaN/inf or huge state)" if bad_state else ""
+            raise PhysicsError(f"simulation diverged: MuJoCo warning {name}{detail} at step {k}, t = {t:.3f} s")
         if self._over * self.scenario.control_dt_s > JAM_S:
             raise PhysicsError(
                 f"jam: contact force above the force limit {self.scenario.force_limit_n} N for more than "
@@ -274,24 +421,43 @@ class Simulation:
             raise PhysicsError(f"torques saturated for more than 1 s at step {k}, t = {t:.3f} s")
 
 
+def _emit(sim: Simulation, sinks) -> None:
+    k0, k1 = sim.flush()
+    if k1 > k0:
+        for s in sinks:
+            s.block(sim, k0, k1)
+
+
 def run(scenario: Scenario, controller: str | None = None, seed: int | None = None, sinks=()) -> RunResult:
-    """Run a scenario to the end (or to a failure) and return its trajectory."""
+    """Run a scenario to the end (or to a failure) and return its trajectory.
+
+    Sinks (:class:`~spacerobot_mj.logging.RunSink`) get ``start(sim)``; ``step(sim, k)`` after every
+    step if they have one (live MuJoCo state, e.g. video); ``block(sim, k0, k1)`` with the derived
+    rows [k0, k1) of ``sim.traj`` every :data:`BLOCK_STEPS` steps and at the end, however the run
+    ends; then ``close(sim, status)``.
+    """
     t_wall = time.perf_counter()
     sim = Simulation(scenario, controller, seed)
     status, message = "ok", ""
     for s in sinks:
         s.start(sim)
+    live = [s for s in sinks if hasattr(s, "step")]
     try:
-        while not sim.done:
-            k = sim.step()
-            for s in sinks:
-                s.step(sim, k)
-    except PhysicsError as exc:
-        status, message = "diverged", str(exc)
-        sim.event(sim.k * scenario.control_dt_s, "ERROR", message)
-    except (KeyboardInterrupt, SystemExit):  # SystemExit: SIGTERM as raised by the signal guard
-        status, message = "interrupted", f"interrupted at t = {sim.k * scenario.control_dt_s:.3f} s"
-        sim.event(sim.k * scenario.control_dt_s, "WARNING", message)
+        try:
+            while not sim.done:
+                k = sim.step()
+                for s in live:
+                    s.step(sim, k)
+                if sim.k % BLOCK_STEPS == 0:
+                    _emit(sim, sinks)
+        except PhysicsError as exc:
+            status, message = "diverged", str(exc)
+            sim.event(sim.k * scenario.control_dt_s, "ERROR", message)
+        except (KeyboardInterrupt, SystemExit):  # SystemExit: SIGTERM as raised by the signal guard
+            status, message = "interrupted", f"interrupted at t = {sim.k * scenario.control_dt_s:.3f} s"
+            sim.event(sim.k * scenario.control_dt_s, "WARNING", message)
+        finally:
+            _emit(sim, sinks)
     finally:
         for s in sinks:
             s.close(sim, status)

@@ -18,6 +18,8 @@ from mcap.reader import make_reader
 
 from spacerobot_mj.scenario import SCENARIOS_DIR, ScenarioError, parse_scenario
 
+from .scenarios_util import hold_scenario
+
 BASE = tomllib.loads((SCENARIOS_DIR / "insertion_constant_friction.toml").read_text())
 ENV = {**os.environ, "MUJOCO_GL": "egl"}
 
@@ -149,9 +151,11 @@ def test_jam_beyond_the_force_limit_exit_3(tmp_path):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupt_exit_130_partial_results(tmp_path, sig):
+    # 5.1 runs in about a second now: a 300 s hold is long enough to be interrupted mid-run.
+    long = write(tmp_path, to_toml(hold_scenario("nominal_rbf", duration=300.0)), "long.toml")
     out = tmp_path / "out"
     p = subprocess.Popen(
-        [sys.executable, "-m", "spacerobot_mj.cli", "run", "insertion_constant_friction", "--out", str(out)],
+        [sys.executable, "-m", "spacerobot_mj.cli", "run", str(long), "--out", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
     )  # fmt: skip
     deadline = time.time() + 120

@@ -17,10 +17,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model import ReducedModel, plug_kinematics
+from ..model import TaskModel
+from ..model._jit import njit
 from ..model.params import RobotParams
 
-__all__ = ["Observation", "Reference", "Kinematics", "Admittance", "Controller", "wrist_force_in_carrier"]
+__all__ = [
+    "Observation",
+    "Reference",
+    "Kinematics",
+    "Admittance",
+    "Controller",
+    "compose_kernel",
+    "wrench_in_X",
+    "wrist_force_in_carrier",
+]
 
 IMPEDANCE_MODES = ("off", "virtual", "measured")
 STUCK_FORCE_N = 1.0  # wrist force along n above which the plug is taken to be in contact [N]
@@ -74,42 +84,47 @@ class Reference:
     tracked: str = "plug_tip"
 
 
-@dataclass
-class Kinematics:
-    """The controller's own kinematics at one step (Liu & Chen 2023, eq. 4, 5, 8)."""
-
-    X: np.ndarray
-    X_dot: np.ndarray
-    J: np.ndarray
-    J_dot: np.ndarray
-    params: RobotParams
-    dynamics: ReducedModel
+#: The controller's own kinematics and dynamics at one step (Liu & Chen 2023, eq. 3-5, 8-9):
+#: X, X_dot, J, J_dot, J_inv, M_theta, c_theta, M_X, c_X, params.
+Kinematics = TaskModel
 
 
 def wrist_wrench_in_X(obs: Observation, theta_Bt: float, tool_length: float) -> np.ndarray:
-    """The wrist wrench as a generalized force in X = [theta0, x_Bt, y_Bt, theta_Bt] coordinates.
-
-    Force (carrier frame) at B_t, and the moment about B_t conjugate to the clockwise theta_Bt:
-    -(m_z + ((r_wrist - r_Bt) x f)_z), r_wrist - r_Bt = -Lt u with u the plug axis [N, N·m].
-    """
+    """The wrist wrench as a generalized force in X = [theta0, x_Bt, y_Bt, theta_Bt] coordinates [N, N·m]."""
     f = wrist_force_in_carrier(obs.wrist_force, theta_Bt)
     return wrench_in_X(f, obs.wrist_torque, theta_Bt, tool_length)
 
 
+@njit
 def wrench_in_X(f_carrier: np.ndarray, m_wrist: float, theta_Bt: float, tool_length: float) -> np.ndarray:
     """A wrench on the plug (force in the carrier frame [N], counter-clockwise moment about the
-    wrist [N·m]) as a generalized force in X coordinates (force at B_t, clockwise moment)."""
+    wrist [N·m]) as a generalized force in X coordinates (force at B_t, clockwise moment).
+
+    The moment about B_t conjugate to the clockwise theta_Bt is -(m_z + ((r_wrist - r_Bt) x f)_z),
+    r_wrist - r_Bt = -Lt u with u = (sin theta_Bt, cos theta_Bt) the plug axis.
+    """
     ux, uy = math.sin(theta_Bt), math.cos(theta_Bt)
-    # r_wrist - r_Bt = -Lt u; z moment is counter-clockwise (MuJoCo's), carrier x, y as the paper's.
     m_B = m_wrist + (-tool_length * ux) * f_carrier[1] - (-tool_length * uy) * f_carrier[0]
     return np.array([0.0, f_carrier[0], f_carrier[1], -m_B])
 
 
+@njit
 def wrist_force_in_carrier(wrist_force: np.ndarray, theta_Bt: float) -> np.ndarray:
     """Rotate a wrist-frame force (fx, fy) into the carrier frame [N] (paper angle convention)."""
     c, s = math.cos(theta_Bt), math.sin(theta_Bt)
-    fx, fy = float(wrist_force[0]), float(wrist_force[1])
+    fx, fy = wrist_force[0], wrist_force[1]
     return np.array([c * fx + s * fy, -s * fx + c * fy])
+
+
+@njit
+def compose_kernel(X_d: np.ndarray, X_d_dot: np.ndarray, X_d_ddot: np.ndarray, n: np.ndarray, s: float,
+                   s_dot: float, s_ddot: float, X_c: np.ndarray, X_c_dot: np.ndarray,
+                   X_c_ddot: np.ndarray) -> None:  # fmt: skip
+    """X_c = X_d + n s and its derivatives (Liu & Chen 2023, eq. 6-7 as an admittance)."""
+    for i in range(4):
+        X_c[i] = X_d[i] + n[i] * s
+        X_c_dot[i] = X_d_dot[i] + n[i] * s_dot
+        X_c_ddot[i] = X_d_ddot[i] + n[i] * s_ddot
 
 
 @dataclass
@@ -174,7 +189,7 @@ class Controller:
 
     def __post_init__(self) -> None:
         self._param_sets = {(h, t): self.params.for_task(h, t) for h in (True, False) for t in ("plug_tip", "gripper")}
-        self._models = {key: ReducedModel(p) for key, p in self._param_sets.items()}
+        self._models = {key: TaskModel(p) for key, p in self._param_sets.items()}
         self._mode = "off"
         self.X_c = np.zeros(4)
         self.X_c_dot = np.zeros(4)
@@ -189,18 +204,18 @@ class Controller:
 
     def compute(self, obs: Observation, ref: Reference) -> np.ndarray:
         """Torques tau = [tau0..tau3] [N·m] for this control step."""
-        key = (ref.holding, ref.tracked)
-        params = self._param_sets[key]
-        q, qd = obs.q_theta, obs.q_theta_dot
-        X, J, J_dot = plug_kinematics(params, q, qd)
-        kin = Kinematics(X=X, X_dot=J @ qd, J=J, J_dot=J_dot, params=params, dynamics=self._models[key])
-        f = wrist_force_in_carrier(obs.wrist_force, kin.X[3])
-        self.F_meas = float(f @ ref.axis[1:3])
+        kin = self._models[(ref.holding, ref.tracked)].update(obs.q_theta, obs.q_theta_dot)
+        th = float(kin.X[3])
+        c, s = math.cos(th), math.sin(th)
+        fx, fy = float(obs.wrist_force[0]), float(obs.wrist_force[1])
+        n = ref.axis
+        # Wrist force in the carrier frame (wrist_force_in_carrier), along n.
+        self.F_meas = (c * fx + s * fy) * float(n[1]) + (-s * fx + c * fy) * float(n[2])
         self._outer(ref, kin)
         tau_X = self.law(obs, ref, kin)
         if self.force_feedforward and ref.impedance != "off":
             tau_X = tau_X + ref.axis * ref.F_yd
-        return J.T @ tau_X
+        return kin.J.T @ tau_X
 
     def state(self) -> dict[str, float | np.ndarray]:
         """Internal state for logging."""
@@ -208,23 +223,24 @@ class Controller:
 
     # -- pieces ----------------------------------------------------------------------------
     def _outer(self, ref: Reference, kin: Kinematics) -> None:
-        if ref.impedance not in IMPEDANCE_MODES:
-            raise ValueError(f"unknown impedance mode {ref.impedance!r}; valid: {', '.join(IMPEDANCE_MODES)}")
-        if ref.impedance != self._mode:
+        mode = ref.impedance
+        if mode != self._mode:
+            if mode not in IMPEDANCE_MODES:
+                raise ValueError(f"unknown impedance mode {mode!r}; valid: {', '.join(IMPEDANCE_MODES)}")
             self.admittance.reset()
-            self._mode = ref.impedance
-        if ref.impedance == "off":
+            self._mode = mode
+        if mode == "off":
             s = sd = sdd = 0.0
         else:
-            f_ref = self.F_meas if ref.impedance == "measured" else 0.0
+            f_ref = self.F_meas if mode == "measured" else 0.0
             # Stuck, as the robot senses it: pushing (wrist force along n) yet not moving along n.
-            stuck = abs(self.F_meas) > STUCK_FORCE_N and abs(float(kin.X_dot @ ref.axis)) < STUCK_SPEED_M_S
-            self.admittance.step(self.dt, ref.F_yd - f_ref, stuck)
+            n, v = ref.axis, kin.X_dot
+            speed = float(n[0] * v[0] + n[1] * v[1] + n[2] * v[2] + n[3] * v[3])
+            stuck = abs(self.F_meas) > STUCK_FORCE_N and abs(speed) < STUCK_SPEED_M_S
             a = self.admittance
+            a.step(self.dt, ref.F_yd - f_ref, stuck)
             s, sd, sdd = a.s, a.s_dot, a.s_ddot
-        self.X_c = ref.X_d + ref.axis * s
-        self.X_c_dot = ref.X_d_dot + ref.axis * sd
-        self.X_c_ddot = ref.X_d_ddot + ref.axis * sdd
+        compose_kernel(ref.X_d, ref.X_d_dot, ref.X_d_ddot, ref.axis, s, sd, sdd, self.X_c, self.X_c_dot, self.X_c_ddot)
 
     def law(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
         """Inner law: the task-space force tau_X [N, N·m] tracking X_c."""

@@ -21,11 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model import payload_motion, task_space
+from ..model import payload_motion
+from ..model._jit import njit
 from .base import Controller, Kinematics, Observation, Reference, wrench_in_X, wrist_wrench_in_X
-from .rbf import RBFNetwork
+from .rbf import RBFNetwork, rbf_output_kernel, rbf_update_kernel
 
-__all__ = ["ModelBasedController"]
+__all__ = ["ModelBasedController", "computed_torque_kernel", "nominal_rbf_kernel"]
 
 
 @dataclass
@@ -62,6 +63,8 @@ class ModelBasedController(Controller):
         self.V = 0.0
         self._prev = None
         self._scale = np.asarray(self.input_scale, dtype=float)
+        self._W = np.zeros(4)
+        self._tau_X = np.zeros(4)
 
     def reset(self) -> None:
         super().reset()
@@ -70,29 +73,24 @@ class ModelBasedController(Controller):
             self.network.reset()
 
     def law(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
-        e = self.X_c - kin.X
-        e_dot = self.X_c_dot - kin.X_dot
-        K_P, K_D = self.omega**2, 2.0 * self.zeta * self.omega
-        a = self.X_c_ddot + K_D * e_dot + K_P * e
         q, qd = obs.q_theta, obs.q_theta_dot
-        use_wrist = self.wrist_feedforward and ref.holding
-        M_X, c_X = task_space(*kin.dynamics(q, qd), kin.J, kin.J_dot, qd)
-        tau_X = M_X @ a + c_X
-        if use_wrist:
-            W = wrist_wrench_in_X(obs, kin.X[3], kin.params.tool_length)
+        W = self._W
+        if self.wrist_feedforward and ref.holding:
+            W = wrist_wrench_in_X(obs, float(kin.X[3]), kin.params.tool_length)
             if self.delay_compensation:
                 W = W - self._payload_inertia(kin, q, qd)
-            tau_X = tau_X + W
         else:
             self._prev = None
-        if self.network is not None:
-            self.S = e_dot + self.lam * e
-            y = np.stack([e, e_dot, self.X_c, self.X_c_dot, self.X_c_ddot], axis=1) / self._scale
-            self.f_hat = self.network.output(y)
-            tau_X = tau_X + M_X @ self.f_hat
-            self.network.update(self.S, self.dt)
-            self.V = 0.5 * float(self.S @ M_X @ self.S)
-        return tau_X
+        net = self.network
+        if net is None:
+            computed_torque_kernel(self.X_c, self.X_c_dot, self.X_c_ddot, kin.X, kin.X_dot, kin.M_X, kin.c_X, W,
+                                   self.omega, self.zeta, self._tau_X)  # fmt: skip
+        else:
+            self.V = nominal_rbf_kernel(self.X_c, self.X_c_dot, self.X_c_ddot, kin.X, kin.X_dot, kin.M_X, kin.c_X, W,
+                                        self.omega, self.zeta, self.lam, self._scale, net.W_hat, net.Phi, net.centres,
+                                        net.width, net.gamma, net.sigma, self.dt, self._tau_X, self.S,
+                                        self.f_hat)  # fmt: skip
+        return self._tau_X
 
     def _payload_inertia(self, kin: Kinematics, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The plug's inertial wrench the wrist reading holds, in X coordinates [N, N·m]."""
@@ -117,3 +115,54 @@ class ModelBasedController(Controller):
             out["f_hat"] = self.f_hat.copy()
             out["V"] = self.V
         return out
+
+
+@njit
+def computed_torque_kernel(X_c: np.ndarray, X_c_dot: np.ndarray, X_c_ddot: np.ndarray, X: np.ndarray,
+                           X_dot: np.ndarray, M_X: np.ndarray, c_X: np.ndarray, W: np.ndarray, omega: float,
+                           zeta: float, tau_X: np.ndarray) -> None:  # fmt: skip
+    """tau_X = M_X a + c_X + W, a = X_c_ddot + K_D (X_c_dot - X_dot) + K_P (X_c - X) (eq. 3, 9 inverted)."""
+    K_P, K_D = omega * omega, 2.0 * zeta * omega
+    a = np.empty(4)
+    for i in range(4):
+        a[i] = X_c_ddot[i] + K_D * (X_c_dot[i] - X_dot[i]) + K_P * (X_c[i] - X[i])
+    for i in range(4):
+        acc = c_X[i] + W[i]
+        for k in range(4):
+            acc += M_X[i, k] * a[k]
+        tau_X[i] = acc
+
+
+@njit
+def nominal_rbf_kernel(X_c: np.ndarray, X_c_dot: np.ndarray, X_c_ddot: np.ndarray, X: np.ndarray,
+                       X_dot: np.ndarray, M_X: np.ndarray, c_X: np.ndarray, W: np.ndarray, omega: float,
+                       zeta: float, lam: float, scale: np.ndarray, W_hat: np.ndarray, Phi: np.ndarray,
+                       centres: np.ndarray, width: float, gamma: float, sigma: float, dt: float,
+                       tau_X: np.ndarray, S: np.ndarray, f_hat: np.ndarray) -> float:  # fmt: skip
+    """Computed torque plus the adaptive residual M_X f_hat; returns V = 1/2 S^T M_X S.
+
+    S = e_dot + lam e; network inputs y_i = [e_i, e_dot_i, X_c_i, X_c_dot_i, X_c_ddot_i] / scale
+    (eq. 14), f_hat = W_hat^T Phi (eq. 15) with the weights before this step's update (eq. 16).
+    """
+    computed_torque_kernel(X_c, X_c_dot, X_c_ddot, X, X_dot, M_X, c_X, W, omega, zeta, tau_X)
+    y = np.empty((4, 5))
+    for i in range(4):
+        e, e_dot = X_c[i] - X[i], X_c_dot[i] - X_dot[i]
+        S[i] = e_dot + lam * e
+        y[i, 0] = e / scale[0]
+        y[i, 1] = e_dot / scale[1]
+        y[i, 2] = X_c[i] / scale[2]
+        y[i, 3] = X_c_dot[i] / scale[3]
+        y[i, 4] = X_c_ddot[i] / scale[4]
+    rbf_output_kernel(W_hat, y, centres, width, Phi, f_hat)
+    V = 0.0
+    for i in range(4):
+        acc = 0.0
+        accS = 0.0
+        for k in range(4):
+            acc += M_X[i, k] * f_hat[k]
+            accS += M_X[i, k] * S[k]
+        tau_X[i] += acc
+        V += 0.5 * S[i] * accS
+    rbf_update_kernel(W_hat, Phi, S, dt, gamma, sigma)
+    return V

@@ -11,14 +11,15 @@ tau_X = W_hat^T Phi + K_v S (eq. 17 with the K_v K_d X_delta_dot reading), tau_t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model import task_space
+from ..model._jit import njit
 from .base import Controller, Kinematics, Observation, Reference
 
-__all__ = ["RBFNetwork", "RBFController"]
+__all__ = ["RBFNetwork", "RBFController", "rbf_basis_kernel", "rbf_output_kernel", "rbf_update_kernel"]
 
 #: Table 2 of Liu & Chen 2023 (c: one shared list over all input dimensions, 9 nodes).
 CENTRES = np.linspace(-0.8, 0.8, 9)
@@ -41,6 +42,8 @@ class RBFNetwork:
     sigma: float = 0.3
 
     def __post_init__(self) -> None:
+        self.centres = np.asarray(self.centres, dtype=float)
+        self.width, self.gamma, self.sigma = float(self.width), float(self.gamma), float(self.sigma)
         self.W_hat = np.zeros((4, self.centres.size))
         self.Phi = np.zeros((4, self.centres.size))
 
@@ -48,22 +51,59 @@ class RBFNetwork:
         self.W_hat[:] = 0.0
 
     def basis(self, y: np.ndarray) -> np.ndarray:
-        """Phi (4 x p) for the inputs y (4 channels x n) (Liu & Chen 2023, eq. 14).
-
-        ||y_i - c_j 1||² = sum(y_i²) - 2 c_j sum(y_i) + n c_j², evaluated from per-channel sums.
-        """
-        c = self.centres
-        d2 = (y * y).sum(axis=1)[:, None] - 2.0 * y.sum(axis=1)[:, None] * c[None, :] + y.shape[1] * (c * c)[None, :]
-        return np.exp(-d2 * (0.5 / self.width**2))
+        """Phi (4 x p) for the inputs y (4 channels x n) (Liu & Chen 2023, eq. 14)."""
+        Phi = np.empty_like(self.Phi)
+        rbf_basis_kernel(np.ascontiguousarray(y, dtype=float), self.centres, self.width, Phi)
+        return Phi
 
     def output(self, y: np.ndarray) -> np.ndarray:
-        """f_hat = W_hat^T Phi per channel (Liu & Chen 2023, eq. 15)."""
-        self.Phi = self.basis(y)
-        return (self.W_hat * self.Phi).sum(axis=1)
+        """f_hat = W_hat^T Phi per channel (Liu & Chen 2023, eq. 15); keeps Phi for :meth:`update`."""
+        f = np.empty(4)
+        rbf_output_kernel(self.W_hat, np.ascontiguousarray(y, dtype=float), self.centres, self.width, self.Phi, f)
+        return f
 
     def update(self, S: np.ndarray, dt: float) -> None:
         """W_hat_i += dt Gamma (S_i Phi_i - sigma W_hat_i) (Liu & Chen 2023, eq. 16)."""
-        self.W_hat += dt * self.gamma * (S[:, None] * self.Phi - self.sigma * self.W_hat)
+        rbf_update_kernel(self.W_hat, self.Phi, np.asarray(S, dtype=float), dt, self.gamma, self.sigma)
+
+
+@njit
+def rbf_basis_kernel(y: np.ndarray, c: np.ndarray, b: float, Phi: np.ndarray) -> None:
+    """Phi_ij = exp(-||y_i - c_j 1||^2 / (2 b^2)) (Liu & Chen 2023, eq. 14), y: 4 channels x n inputs.
+
+    ||y_i - c_j 1||^2 = sum(y_i^2) - 2 c_j sum(y_i) + n c_j^2, from per-channel sums.
+    """
+    n = y.shape[1]
+    k = 0.5 / (b * b)
+    for i in range(y.shape[0]):
+        s1 = 0.0
+        s2 = 0.0
+        for m in range(n):
+            s1 += y[i, m]
+            s2 += y[i, m] * y[i, m]
+        for j in range(c.size):
+            Phi[i, j] = math.exp(-(s2 - 2.0 * c[j] * s1 + n * c[j] * c[j]) * k)
+
+
+@njit
+def rbf_output_kernel(W_hat: np.ndarray, y: np.ndarray, c: np.ndarray, b: float, Phi: np.ndarray,
+                      f_hat: np.ndarray) -> None:  # fmt: skip
+    """Phi (eq. 14) into ``Phi`` and f_hat_i = W_hat_i^T Phi_i (Liu & Chen 2023, eq. 15) into ``f_hat``."""
+    rbf_basis_kernel(y, c, b, Phi)
+    for i in range(W_hat.shape[0]):
+        acc = 0.0
+        for j in range(W_hat.shape[1]):
+            acc += W_hat[i, j] * Phi[i, j]
+        f_hat[i] = acc
+
+
+@njit
+def rbf_update_kernel(W_hat: np.ndarray, Phi: np.ndarray, S: np.ndarray, dt: float, gamma: float,
+                      sigma: float) -> None:  # fmt: skip
+    """W_hat_i += dt Gamma (S_i Phi_i - sigma W_hat_i) (Liu & Chen 2023, eq. 16, explicit Euler)."""
+    for i in range(W_hat.shape[0]):
+        for j in range(W_hat.shape[1]):
+            W_hat[i, j] += dt * gamma * (S[i] * Phi[i, j] - sigma * W_hat[i, j])
 
 
 @dataclass
@@ -105,9 +145,7 @@ class RBFController(Controller):
             self.network.update(self.S, self.dt)  # eq. 16
         if self.log_lyapunov:
             # First term of eq. 19, V_S = 1/2 S^T M_X K_d^-1 S, with the controller's own M_X (logging only).
-            M_theta, c_theta = kin.dynamics(obs.q_theta, obs.q_theta_dot)
-            M_X, _ = task_space(M_theta, c_theta, kin.J, kin.J_dot, obs.q_theta_dot)
-            self.V = 0.5 * float(self.S @ M_X @ self.S) / self.K_d
+            self.V = 0.5 * float(self.S @ kin.M_X @ self.S) / self.K_d
         return tau_X
 
     def state(self) -> dict[str, float | np.ndarray]:

@@ -1,7 +1,8 @@
 """The run loop's sink: MCAP (/state, /tf, /scene, /log, /camera) and video.mp4 of a run.
 
-It is fed by :func:`spacerobot_mj.runner.run` (``start``, ``step``, ``close``) and reads the
-trajectory row the loop just recorded; it computes nothing about the run. Log times come from the
+It is fed by :func:`spacerobot_mj.runner.run` (``start``, ``block``, ``step``, ``close``): ``block``
+gets rows of the recorded trajectory as they become final, ``step`` the live state for video frames;
+it computes nothing about the run. Log times come from the
 integer control-step counter: t_ns = T0 + k * dt_ns.
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from .mcap_log import DEFAULT_T0_NS, RunLogger
@@ -19,6 +21,7 @@ __all__ = ["RunSink", "TF_RATE_HZ", "VIDEO_FPS"]
 
 TF_RATE_HZ = 100  # /tf rate [Hz]; /scene is republished from it about once a second
 VIDEO_FPS = 30
+SCALARS = ("t", "F_yd", "F_meas", "F_virtual", "F_friction_target", "F_contact", "plug_depth")
 
 
 class RunSink:
@@ -63,47 +66,58 @@ class RunSink:
             self._next_frame = 0
         st = sim.controller.state()
         self._has_V, self._has_W = "V" in st, "W_norm" in st
-        self._zeros4 = np.zeros(4)
+        self._scratch = mujoco.MjData(sim.model)  # kinematics of recorded states, for /tf
 
     def _t_ns(self, k: int) -> int:
         return DEFAULT_T0_NS + k * self.dt_ns
 
-    def step(self, sim, k: int) -> None:
+    def block(self, sim, k0: int, k1: int) -> None:
+        """Rows [k0, k1) of ``sim.traj`` are final: write /state, /tf (from the recorded qpos) and /log."""
+        if self.log is None:
+            return
         T = sim.traj.data
-        t_ns = self._t_ns(k)
-        if self.log is not None:
-            X, X_d, X_c = T["X"][k], T["X_d"][k], T["X_c"][k]
+        names = [s.name for s in sim.scenario.stages]
+        W_norm = T["W_norm"] if self._has_W else np.zeros((k1, 4))
+        V = T["V"] if self._has_V else np.zeros(k1)
+        e, e_c = T["X_d"][k0:k1] - T["X"][k0:k1], T["X_c"][k0:k1] - T["X"][k0:k1]
+        scalars = {key: T[key][k0:k1].tolist() for key in SCALARS}
+        for j, k in enumerate(range(k0, k1)):
             stage = int(T["stage"][k])
             self.log.write_state(
-                t_ns,
+                self._t_ns(k),
                 {
-                    "t": float(T["t"][k]),
-                    "stage": sim.scenario.stages[stage].name,
+                    "t": scalars["t"][j],
+                    "stage": names[stage],
                     "stage_index": stage,
-                    "X_d": X_d, "X_c": X_c, "X": X, "e": X_d - X, "e_c": X_c - X,
-                    "F_yd": float(T["F_yd"][k]),
-                    "F_meas": float(T["F_meas"][k]),
-                    "F_virtual": float(T["F_virtual"][k]),
-                    "F_friction_target": float(T["F_friction_target"][k]),
-                    "F_contact": float(T["F_contact"][k]),
-                    "plug_depth": float(T["plug_depth"][k]),
-                    "V": float(T["V"][k]) if self._has_V else 0.0,
-                    "W_norm": T["W_norm"][k] if self._has_W else self._zeros4,
+                    "X_d": T["X_d"][k], "X_c": T["X_c"][k], "X": T["X"][k], "e": e[j], "e_c": e_c[j],
+                    "F_yd": scalars["F_yd"][j],
+                    "F_meas": scalars["F_meas"][j],
+                    "F_virtual": scalars["F_virtual"][j],
+                    "F_friction_target": scalars["F_friction_target"][j],
+                    "F_contact": scalars["F_contact"][j],
+                    "plug_depth": scalars["plug_depth"][j],
+                    "V": float(V[k]),
+                    "W_norm": W_norm[k],
                     "tau": T["tau"][k], "q": T["q"][k], "qd": T["qd"][k],
                 },
             )  # fmt: skip
-            self._flush_events(sim)
-        # After step k the data holds the state at step k + 1 (the last step is not integrated).
+            if k % self.tf_every == 0:
+                self._scratch.qpos[:] = sim.qpos_log[k]
+                mujoco.mj_kinematics(sim.model, self._scratch)
+                self.log.write_tf(self._t_ns(k), self._scratch)
+        self._flush_events(sim)
+
+    def step(self, sim, k: int) -> None:
+        """Video frames from the live state: after step k the data holds the state at step k + 1."""
+        if self.rec is None:
+            return
         kd = min(k + 1, sim.n_steps - 1)
-        if self.log is not None and kd % self.tf_every == 0:
-            self.log.write_tf(self._t_ns(kd), sim.data)
-        if self.rec is not None:
-            t = kd * sim.scenario.control_dt_s
-            while self._next_frame / VIDEO_FPS <= t + 1e-9 and self._next_frame / VIDEO_FPS <= sim.scenario.duration_s:
-                packet = self.rec.frame(sim.data)
-                if self.log is not None:
-                    self.log.write_video(DEFAULT_T0_NS + round(self._next_frame / VIDEO_FPS * 1e9), packet)
-                self._next_frame += 1
+        t = kd * sim.scenario.control_dt_s
+        while self._next_frame / VIDEO_FPS <= t + 1e-9 and self._next_frame / VIDEO_FPS <= sim.scenario.duration_s:
+            packet = self.rec.frame(sim.data)
+            if self.log is not None:
+                self.log.write_video(DEFAULT_T0_NS + round(self._next_frame / VIDEO_FPS * 1e9), packet)
+            self._next_frame += 1
 
     def _flush_events(self, sim) -> None:
         for t, level, text in sim.events[self._n_events :]:

@@ -21,11 +21,13 @@ from .kinematics import (
     task_space_coriolis,
 )
 from .params import TABLE1, BodyParams, RobotParams
+from .task import TaskModel
 
 __all__ = [
     "TABLE1",
     "BodyParams",
     "RobotParams",
+    "TaskModel",
     "ReducedDynamics",
     "ReducedModel",
     "base_velocity",

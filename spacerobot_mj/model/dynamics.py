@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._jit import njit
 from .params import RobotParams
 
 __all__ = [
@@ -254,12 +255,9 @@ class ReducedModel:
     """Fast evaluator of M_theta and c_theta (Liu & Chen 2023, eq. 3) for one parameter set.
 
     Same mathematics as :func:`reduced_dynamics` (``form="exact"``), by the planar composite-body
-    recursion in scalar arithmetic, for use inside control loops. With o_j the hinge centres, p_k
-    the CoMs, D_j = sum_{k>=j} m_k (p_k - o_j) and K_j = sum_{k>=j} I_k + m_k |p_k - o_j|^2:
-    M22[i, j] = K_j + (o_j - o_i) . D_j (i <= j), M12[:, j] = perp(D_j), M11 = m_tot I, so
-    M_theta = M22 - D_i . D_j / m_tot; c2_j = sum_{k>=j} m_k perp(p_k - o_j) . a_k with a_k the
-    centripetal CoM accelerations, c1 = sum m_k a_k, c_theta = c2 - M21 c1 / m_tot.
-    The payload is lumped into link 3 (rigidly held) at construction.
+    recursion in compiled scalar arithmetic (:func:`reduced_kernel`), for use inside control loops.
+    The payload is lumped into link 3 (rigidly held) at construction; :attr:`packed` holds the
+    parameters in the kernel's layout.
     """
 
     def __init__(self, params: RobotParams):
@@ -281,72 +279,84 @@ class ReducedModel:
         self.inertia = tuple(inertia)
         self.L = tuple(b.length for b in bodies[:3])
         self.m_tot = float(sum(m))
+        #: [m0..m3, (cx, cy) x 4, I0..I3, L0..L2, m_tot]: the layout of :func:`reduced_kernel`
+        self.packed = np.array([*m, *(v for c in com for v in c), *inertia, *self.L, self.m_tot], dtype=float)
 
     def __call__(self, q_theta, q_theta_dot) -> tuple[np.ndarray, np.ndarray]:
         """(M_theta [kg·m²], c_theta [N·m]) at q_theta [rad], q_theta_dot [rad/s]."""
-        cos, sin = math.cos, math.sin
-        m, com, inertia, L = self.m, self.com, self.inertia, self.L
-        phi = 0.0
-        w = 0.0
-        ox = [0.0] * 4
-        oy = [0.0] * 4
-        px = [0.0] * 4
-        py = [0.0] * 4
-        rx = [0.0] * 4
-        ry = [0.0] * 4
-        w2 = [0.0] * 4
-        ax_c = [0.0] * 4  # cumulative centripetal acceleration of o_j
-        ay_c = [0.0] * 4
-        for j in range(4):
-            phi += float(q_theta[j])
-            w += float(q_theta_dot[j])
-            c, s = cos(phi), sin(phi)
-            a, b = com[j]
-            rx[j] = c * a + s * b
-            ry[j] = c * b - s * a
-            px[j] = ox[j] + rx[j]
-            py[j] = oy[j] + ry[j]
-            w2[j] = w * w
-            if j < 3:
-                sx, sy = L[j] * s, L[j] * c
-                ox[j + 1] = ox[j] + sx
-                oy[j + 1] = oy[j] + sy
-                ax_c[j + 1] = ax_c[j] - w2[j] * sx
-                ay_c[j + 1] = ay_c[j] - w2[j] * sy
-        # Composites from the tip.
-        Mc = Sx = Sy = Q = Ic = Fx = Fy = T = 0.0
-        D = [(0.0, 0.0)] * 4
-        K = [0.0] * 4
-        c2 = [0.0] * 4
-        c1x = c1y = 0.0
-        for j in (3, 2, 1, 0):
-            mj = m[j]
-            Mc += mj
-            Sx += mj * px[j]
-            Sy += mj * py[j]
-            Q += mj * (px[j] * px[j] + py[j] * py[j])
-            Ic += inertia[j]
-            fx = mj * (ax_c[j] - w2[j] * rx[j])
-            fy = mj * (ay_c[j] - w2[j] * ry[j])
-            Fx += fx
-            Fy += fy
-            T += py[j] * fx - px[j] * fy
-            o_x, o_y = ox[j], oy[j]
-            D[j] = (Sx - Mc * o_x, Sy - Mc * o_y)
-            K[j] = Ic + Q - 2.0 * (o_x * Sx + o_y * Sy) + Mc * (o_x * o_x + o_y * o_y)
-            c2[j] = T - (o_y * Fx - o_x * Fy)
-        c1x, c1y = Fx, Fy
-        inv_m = 1.0 / self.m_tot
-        M = np.empty((4, 4))
-        for i in range(4):
-            Dix, Diy = D[i]
-            for j in range(i, 4):
-                Djx, Djy = D[j]
-                v = K[j] + (ox[j] - ox[i]) * Djx + (oy[j] - oy[i]) * Djy - (Dix * Djx + Diy * Djy) * inv_m
-                M[i, j] = v
-                M[j, i] = v
-        cth = np.array([c2[j] - (D[j][1] * c1x - D[j][0] * c1y) * inv_m for j in range(4)])
-        return M, cth
+        M, c = np.empty((4, 4)), np.empty(4)
+        reduced_kernel(self.packed, np.asarray(q_theta, dtype=float), np.asarray(q_theta_dot, dtype=float), M, c)
+        return M, c
+
+
+@njit
+def reduced_kernel(p: np.ndarray, q: np.ndarray, qd: np.ndarray, M: np.ndarray, c: np.ndarray) -> None:
+    """M_theta into ``M`` (4x4) and c_theta into ``c`` (4) (Liu & Chen 2023, eq. 3), exact form.
+
+    Planar composite-body recursion, ``p`` as :attr:`ReducedModel.packed`. With o_j the hinge
+    centres, p_k the CoMs, D_j = sum_{k>=j} m_k (p_k - o_j) and K_j = sum_{k>=j} I_k + m_k |p_k - o_j|^2:
+    M22[i, j] = K_j + (o_j - o_i) . D_j (i <= j), M12[:, j] = perp(D_j), M11 = m_tot I, so
+    M_theta = M22 - D_i . D_j / m_tot; c2_j = sum_{k>=j} m_k perp(p_k - o_j) . a_k with a_k the
+    centripetal CoM accelerations, c1 = sum m_k a_k, c_theta = c2 - M21 c1 / m_tot.
+    """
+    ox = np.zeros(4)
+    oy = np.zeros(4)
+    px = np.empty(4)
+    py = np.empty(4)
+    rx = np.empty(4)
+    ry = np.empty(4)
+    w2 = np.empty(4)
+    ax_c = np.zeros(4)  # cumulative centripetal acceleration of o_j
+    ay_c = np.zeros(4)
+    phi = 0.0
+    w = 0.0
+    for j in range(4):
+        phi += q[j]
+        w += qd[j]
+        cs, sn = math.cos(phi), math.sin(phi)
+        a, b = p[4 + 2 * j], p[5 + 2 * j]
+        rx[j] = cs * a + sn * b
+        ry[j] = cs * b - sn * a
+        px[j] = ox[j] + rx[j]
+        py[j] = oy[j] + ry[j]
+        w2[j] = w * w
+        if j < 3:
+            sx, sy = p[16 + j] * sn, p[16 + j] * cs
+            ox[j + 1] = ox[j] + sx
+            oy[j + 1] = oy[j] + sy
+            ax_c[j + 1] = ax_c[j] - w2[j] * sx
+            ay_c[j + 1] = ay_c[j] - w2[j] * sy
+    # Composites from the tip.
+    Mc = Sx = Sy = Q = Ic = Fx = Fy = T = 0.0
+    Dx = np.empty(4)
+    Dy = np.empty(4)
+    K = np.empty(4)
+    c2 = np.empty(4)
+    for j in range(3, -1, -1):
+        mj = p[j]
+        Mc += mj
+        Sx += mj * px[j]
+        Sy += mj * py[j]
+        Q += mj * (px[j] * px[j] + py[j] * py[j])
+        Ic += p[12 + j]
+        fx = mj * (ax_c[j] - w2[j] * rx[j])
+        fy = mj * (ay_c[j] - w2[j] * ry[j])
+        Fx += fx
+        Fy += fy
+        T += py[j] * fx - px[j] * fy
+        o_x, o_y = ox[j], oy[j]
+        Dx[j] = Sx - Mc * o_x
+        Dy[j] = Sy - Mc * o_y
+        K[j] = Ic + Q - 2.0 * (o_x * Sx + o_y * Sy) + Mc * (o_x * o_x + o_y * o_y)
+        c2[j] = T - (o_y * Fx - o_x * Fy)
+    inv_m = 1.0 / p[19]
+    for i in range(4):
+        for j in range(i, 4):
+            v = K[j] + (ox[j] - ox[i]) * Dx[j] + (oy[j] - oy[i]) * Dy[j] - (Dx[i] * Dx[j] + Dy[i] * Dy[j]) * inv_m
+            M[i, j] = v
+            M[j, i] = v
+    for j in range(4):
+        c[j] = c2[j] - (Dy[j] * Fx - Dx[j] * Fy) * inv_m
 
 
 def payload_motion(params: RobotParams, q_theta: np.ndarray, q_theta_dot: np.ndarray):

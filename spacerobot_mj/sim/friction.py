@@ -233,6 +233,8 @@ class FrictionFixture:
         self._pads = np.asarray(ix.geom_pads, dtype=int)
         self._sensor = int(ix.sensor_contact)
         self._forcerange = model.actuator_forcerange  # a view: writes act on the next step
+        self._act0, self._act1 = int(self._act[0]), int(self._act[1])
+        self._data: mujoco.MjData | None = None
         self.reset_flags()
 
     # -- state -------------------------------------------------------------------------------
@@ -254,14 +256,29 @@ class FrictionFixture:
         self._depth0 = self.depth(data)
         self._set_target(self._target(self._depth0))
 
+    def _views(self, data: mujoco.MjData) -> tuple:
+        """Views of ``data``'s arrays this fixture reads (MjData buffers never move: built once per data)."""
+        if self._data is not data:
+            self._data = data
+            self._v = (
+                data.site_xpos[self._tip],
+                data.site_xpos[self._mouth],
+                data.site_xmat[self._mouth],
+                data.sensordata,
+                data.actuator_force,
+                data.contact,
+            )
+        return self._v
+
     def depth(self, data: mujoco.MjData) -> float:
         """Plug-tip depth below the mouth [m], > 0 inside (hole axis is hole frame -y)."""
-        r = data.site_xpos[self._tip] - data.site_xpos[self._mouth]
-        return float(-(r @ _hole_axis_out(data, self._mouth)))
+        tip, mouth, R, *_ = self._views(data)
+        # -(tip - mouth) . (hole frame +y in world) = -(r . R[:, 1]); R row-major 3x3.
+        return float(-((tip[0] - mouth[0]) * R[1] + (tip[1] - mouth[1]) * R[4] + (tip[2] - mouth[2]) * R[7]))
 
     def _engaged(self, data: mujoco.MjData) -> bool:
         n = data.ncon
-        if n == 0:
+        if n == 0 or self._views(data)[3][self._sensor] <= 0:  # no contact on the plug at all
             return False
         g = data.contact.geom[:n]
         a, b = g[:, 0], g[:, 1]
@@ -288,7 +305,9 @@ class FrictionFixture:
 
     def _set_target(self, target: float) -> None:
         self.target_n = target
-        self._forcerange[self._act, 1] = target / (2.0 * self.mu)
+        limit = target / (2.0 * self.mu)
+        self._forcerange[self._act0, 1] = limit
+        self._forcerange[self._act1, 1] = limit
 
     def update(self, data: mujoco.MjData, t: float) -> FrictionState:
         """Advance the event logic on ``data`` at time ``t`` [s] and write the clamp force limit."""
@@ -301,7 +320,7 @@ class FrictionFixture:
         engaged = self._engaged(data)
         stuck = engaged and abs(speed) < self.breakaway_speed
         events: list[str] = []
-        if not self._touched and data.sensordata[self._sensor] > 0:
+        if not self._touched and self._views(data)[3][self._sensor] > 0:
             self._touched = True
             events.append("first contact")
         if self.profile.kind == "jam" and not self._jammed and depth >= self.profile.jam_depth_m:
@@ -316,7 +335,10 @@ class FrictionFixture:
             self._out = True
             events.append("plug out")
         self._was_engaged, self._was_stuck = engaged, stuck
-        n_prev = self._forcerange[self._act[0], 1]
-        sat = (not engaged) or bool(np.all(data.actuator_force[self._act] >= n_prev * (1.0 - 1e-6)))
+        sat = True
+        if engaged:
+            n_prev = self._forcerange[self._act0, 1] * (1.0 - 1e-6)
+            force = self._views(data)[4]
+            sat = force[self._act0] >= n_prev and force[self._act1] >= n_prev
         self._set_target(self._target(depth))
-        return FrictionState(self.target_n, depth, engaged, stuck, speed, events, sat)
+        return FrictionState(self.target_n, depth, engaged, stuck, speed, events, bool(sat))
