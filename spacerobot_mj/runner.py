@@ -432,16 +432,16 @@ def run(scenario: Scenario, controller: str | None = None, seed: int | None = No
     """Run a scenario to the end (or to a failure) and return its trajectory.
 
     Sinks (:class:`~spacerobot_mj.logging.RunSink`) get ``start(sim)``; ``step(sim, k)`` after every
-    step if they have one (live MuJoCo state, e.g. video); ``block(sim, k0, k1)`` with the derived
-    rows [k0, k1) of ``sim.traj`` every :data:`BLOCK_STEPS` steps and at the end, however the run
-    ends; then ``close(sim, status)``.
+    step if their ``live`` attribute is true (they need the live MuJoCo state, e.g. video);
+    ``block(sim, k0, k1)`` with the derived rows [k0, k1) of ``sim.traj`` every :data:`BLOCK_STEPS`
+    steps and at the end, however the run ends; then ``close(sim, status)``.
     """
     t_wall = time.perf_counter()
     sim = Simulation(scenario, controller, seed)
     status, message = "ok", ""
     for s in sinks:
         s.start(sim)
-    live = [s for s in sinks if hasattr(s, "step")]
+    live = [s for s in sinks if getattr(s, "live", False)]
     try:
         try:
             while not sim.done:

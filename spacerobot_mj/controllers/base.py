@@ -20,6 +20,7 @@ import numpy as np
 from ..model import TaskModel
 from ..model._jit import njit
 from ..model.params import RobotParams
+from ..model.task import SINGULAR, task_model_kernel
 
 __all__ = [
     "Observation",
@@ -27,7 +28,9 @@ __all__ = [
     "Kinematics",
     "Admittance",
     "Controller",
+    "admittance_kernel",
     "compose_kernel",
+    "front_kernel",
     "wrench_in_X",
     "wrist_force_in_carrier",
 ]
@@ -133,6 +136,9 @@ class Admittance:
 
     Attributes:
         M_Bt, B_Bt, K_Bt: impedance inertia [kg], damping [N·s/m], stiffness [N/m] (Table 2).
+        force_integral: k_i [1/s] of the static-force integral (0 = the paper's law).
+        integral_leak: decay rate of that integral while sliding [1/s].
+        x: the state [s [m], s_dot [m/s], s_ddot [m/s²], F_i [N]] (also as the properties s, s_dot, s_ddot, F_i).
     """
 
     M_Bt: float = 5.0
@@ -140,34 +146,73 @@ class Admittance:
     K_Bt: float = 12000.0
     force_integral: float = 0.0
     integral_leak: float = 5.0
-    s: float = 0.0
-    s_dot: float = 0.0
-    s_ddot: float = 0.0
-    F_i: float = 0.0
+    x: np.ndarray = field(default_factory=lambda: np.zeros(4))
+
+    s = property(lambda self: float(self.x[0]))
+    s_dot = property(lambda self: float(self.x[1]))
+    s_ddot = property(lambda self: float(self.x[2]))
+    F_i = property(lambda self: float(self.x[3]))
 
     def reset(self) -> None:
-        self.s = self.s_dot = self.s_ddot = self.F_i = 0.0
+        self.x[:] = 0.0
 
     def step(self, dt: float, force_error: float, stuck: bool = False) -> None:
-        """Advance s by dt [s] under F_yd - F_ref [N] (semi-implicit Euler, stable for these gains).
+        """Advance s by dt [s] under F_yd - F_ref [N] (:func:`admittance_kernel`)."""
+        admittance_kernel(self.x, self.M_Bt, self.B_Bt, self.K_Bt, self.force_integral, self.integral_leak, dt,
+                          force_error, stuck)  # fmt: skip
 
-        ``force_integral`` k_i [1/s] (0 = the paper's law): while ``stuck`` (the plug held by
-        static friction, as the controller senses it) F_i += dt k_i (F_yd - F_ref) is added to the
-        force error, so the static output force converges to F_yd whatever the stuck offset; once
-        sliding, F_i decays at ``integral_leak`` [1/s] (a project extension, docs/controllers.md).
-        """
-        if self.force_integral > 0.0:
-            if stuck:
-                self.F_i += dt * self.force_integral * force_error
-            else:
-                self.F_i -= dt * self.integral_leak * self.F_i
-            force_error = force_error + self.F_i
-        # Implicit in the stiffness and damping terms: unconditionally stable at any dt.
-        a = self.M_Bt / dt**2 + self.B_Bt / dt + self.K_Bt
-        s_new = (force_error + self.M_Bt / dt**2 * (self.s + dt * self.s_dot) + self.B_Bt / dt * self.s) / a
-        s_dot_new = (s_new - self.s) / dt
-        self.s_ddot = (s_dot_new - self.s_dot) / dt
-        self.s, self.s_dot = s_new, s_dot_new
+
+@njit
+def admittance_kernel(x: np.ndarray, M: float, B: float, K: float, k_i: float, leak: float, dt: float,
+                      force_error: float, stuck: bool) -> None:  # fmt: skip
+    """One step of M s_ddot + B s_dot + K s = F_yd - F_ref (Liu & Chen 2023, eq. 6), x = [s, s_dot, s_ddot, F_i].
+
+    Implicit in the stiffness and damping terms: unconditionally stable at any dt. With k_i > 0, while
+    ``stuck`` (the plug held by static friction, as the controller senses it) F_i += dt k_i (F_yd - F_ref) is
+    added to the force error, so the static output force converges to F_yd whatever the stuck offset; once
+    sliding, F_i decays at ``leak`` [1/s] (a project extension, docs/controllers.md).
+    """
+    if k_i > 0.0:
+        if stuck:
+            x[3] += dt * k_i * force_error
+        else:
+            x[3] -= dt * leak * x[3]
+        force_error = force_error + x[3]
+    a = M / dt**2 + B / dt + K
+    s_new = (force_error + M / dt**2 * (x[0] + dt * x[1]) + B / dt * x[0]) / a
+    s_dot_new = (s_new - x[0]) / dt
+    x[2] = (s_dot_new - x[1]) / dt
+    x[0] = s_new
+    x[1] = s_dot_new
+
+
+@njit
+def front_kernel(p: np.ndarray, L: np.ndarray, q: np.ndarray, qd: np.ndarray, kin: np.ndarray, fw: np.ndarray,
+                 mode: int, x: np.ndarray, M: float, B: float, K: float, k_i: float, leak: float, dt: float,
+                 F_yd: float, n: np.ndarray, X_d: np.ndarray, X_d_dot: np.ndarray, X_d_ddot: np.ndarray,
+                 ref_c: np.ndarray) -> tuple[float, float]:  # fmt: skip
+    """What every controller does first: its model at (q, qd) into ``kin`` (task_model_kernel), the wrist force
+    along n, and the impedance outer loop (eq. 6-7 as an admittance; ``mode`` 0 off, 1 virtual F_ref = 0,
+    2 measured F_ref = F_meas) giving X_c, X_c_dot, X_c_ddot into ``ref_c`` (12). Returns (det, F_meas).
+    """
+    det = task_model_kernel(p, L, q, qd, kin)
+    if det == 0.0:
+        return 0.0, 0.0
+    th = kin[3]
+    c, s = math.cos(th), math.sin(th)
+    # Wrist force in the carrier frame (wrist_force_in_carrier), along n.
+    F_meas = (c * fw[0] + s * fw[1]) * n[1] + (-s * fw[0] + c * fw[1]) * n[2]
+    if mode == 0:
+        s_, sd, sdd = 0.0, 0.0, 0.0
+    else:
+        f_ref = F_meas if mode == 2 else 0.0
+        # Stuck, as the robot senses it: pushing (wrist force along n) yet not moving along n.
+        speed = n[0] * kin[4] + n[1] * kin[5] + n[2] * kin[6] + n[3] * kin[7]
+        stuck = abs(F_meas) > STUCK_FORCE_N and abs(speed) < STUCK_SPEED_M_S
+        admittance_kernel(x, M, B, K, k_i, leak, dt, F_yd - f_ref, stuck)
+        s_, sd, sdd = x[0], x[1], x[2]
+    compose_kernel(X_d, X_d_dot, X_d_ddot, n, s_, sd, sdd, ref_c[0:4], ref_c[4:8], ref_c[8:12])
+    return det, F_meas
 
 
 @dataclass
@@ -191,9 +236,8 @@ class Controller:
         self._param_sets = {(h, t): self.params.for_task(h, t) for h in (True, False) for t in ("plug_tip", "gripper")}
         self._models = {key: TaskModel(p) for key, p in self._param_sets.items()}
         self._mode = "off"
-        self.X_c = np.zeros(4)
-        self.X_c_dot = np.zeros(4)
-        self.X_c_ddot = np.zeros(4)
+        self._ref_c = np.zeros(12)  # X_c, X_c_dot, X_c_ddot
+        self.X_c, self.X_c_dot, self.X_c_ddot = self._ref_c[0:4], self._ref_c[4:8], self._ref_c[8:12]
         self.F_meas = 0.0
 
     # -- interface -------------------------------------------------------------------------
@@ -204,14 +248,25 @@ class Controller:
 
     def compute(self, obs: Observation, ref: Reference) -> np.ndarray:
         """Torques tau = [tau0..tau3] [N·m] for this control step."""
-        kin = self._models[(ref.holding, ref.tracked)].update(obs.q_theta, obs.q_theta_dot)
-        th = float(kin.X[3])
-        c, s = math.cos(th), math.sin(th)
-        fx, fy = float(obs.wrist_force[0]), float(obs.wrist_force[1])
-        n = ref.axis
-        # Wrist force in the carrier frame (wrist_force_in_carrier), along n.
-        self.F_meas = (c * fx + s * fy) * float(n[1]) + (-s * fx + c * fy) * float(n[2])
-        self._outer(ref, kin)
+        kin = self._models[(ref.holding, ref.tracked)]
+        mode = ref.impedance
+        if mode != self._mode:
+            if mode not in IMPEDANCE_MODES:
+                raise ValueError(f"unknown impedance mode {mode!r}; valid: {', '.join(IMPEDANCE_MODES)}")
+            self.admittance.reset()
+            self._mode = mode
+        a = self.admittance
+        det, self.F_meas = front_kernel(
+            kin.packed, kin.lengths, obs.q_theta, obs.q_theta_dot, kin.buf, obs.wrist_force,
+            IMPEDANCE_MODES.index(mode), a.x, a.M_Bt, a.B_Bt, a.K_Bt, a.force_integral, a.integral_leak, self.dt,
+            ref.F_yd, ref.axis, ref.X_d, ref.X_d_dot, ref.X_d_ddot, self._ref_c,
+        )  # fmt: skip
+        if det == 0.0:
+            raise np.linalg.LinAlgError(SINGULAR)
+        return self.torque(obs, ref, kin)
+
+    def torque(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
+        """tau_theta = J_Bt^T tau_X (Liu & Chen 2023, eq. 9) from the inner law, plus the eq. 28 feedforward."""
         tau_X = self.law(obs, ref, kin)
         if self.force_feedforward and ref.impedance != "off":
             tau_X = tau_X + ref.axis * ref.F_yd
@@ -220,27 +275,6 @@ class Controller:
     def state(self) -> dict[str, float | np.ndarray]:
         """Internal state for logging."""
         return {"s": self.admittance.s, "F_i": self.admittance.F_i, "F_meas": self.F_meas}
-
-    # -- pieces ----------------------------------------------------------------------------
-    def _outer(self, ref: Reference, kin: Kinematics) -> None:
-        mode = ref.impedance
-        if mode != self._mode:
-            if mode not in IMPEDANCE_MODES:
-                raise ValueError(f"unknown impedance mode {mode!r}; valid: {', '.join(IMPEDANCE_MODES)}")
-            self.admittance.reset()
-            self._mode = mode
-        if mode == "off":
-            s = sd = sdd = 0.0
-        else:
-            f_ref = self.F_meas if mode == "measured" else 0.0
-            # Stuck, as the robot senses it: pushing (wrist force along n) yet not moving along n.
-            n, v = ref.axis, kin.X_dot
-            speed = float(n[0] * v[0] + n[1] * v[1] + n[2] * v[2] + n[3] * v[3])
-            stuck = abs(self.F_meas) > STUCK_FORCE_N and abs(speed) < STUCK_SPEED_M_S
-            a = self.admittance
-            a.step(self.dt, ref.F_yd - f_ref, stuck)
-            s, sd, sdd = a.s, a.s_dot, a.s_ddot
-        compose_kernel(ref.X_d, ref.X_d_dot, ref.X_d_ddot, ref.axis, s, sd, sdd, self.X_c, self.X_c_dot, self.X_c_ddot)
 
     def law(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
         """Inner law: the task-space force tau_X [N, N·m] tracking X_c."""

@@ -23,10 +23,18 @@ import numpy as np
 
 from ..model import payload_motion
 from ..model._jit import njit
-from .base import Controller, Kinematics, Observation, Reference, wrench_in_X, wrist_wrench_in_X
+from .base import (
+    Controller,
+    Kinematics,
+    Observation,
+    Reference,
+    wrench_in_X,
+    wrist_force_in_carrier,
+    wrist_wrench_in_X,
+)
 from .rbf import RBFNetwork, rbf_output_kernel, rbf_update_kernel
 
-__all__ = ["ModelBasedController", "computed_torque_kernel", "nominal_rbf_kernel"]
+__all__ = ["ModelBasedController", "computed_torque_kernel", "model_based_torque_kernel", "nominal_rbf_kernel"]
 
 
 @dataclass
@@ -58,13 +66,17 @@ class ModelBasedController(Controller):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.S = np.zeros(4)
-        self.f_hat = np.zeros(4)
         self.V = 0.0
         self._prev = None
         self._scale = np.asarray(self.input_scale, dtype=float)
-        self._W = np.zeros(4)
-        self._tau_X = np.zeros(4)
+        self._out = np.zeros(16)  # tau_X, S, f_hat, tau_theta
+        self.S, self.f_hat = self._out[4:8], self._out[8:12]
+        self._p = np.zeros(7)  # omega, zeta, lam, dt, network width, gamma, sigma
+        net = self.network
+        empty = np.zeros((4, 0))
+        self._W_hat = net.W_hat if net is not None else empty
+        self._Phi = net.Phi if net is not None else empty
+        self._centres = net.centres if net is not None else np.zeros(0)
 
     def reset(self) -> None:
         super().reset()
@@ -72,9 +84,25 @@ class ModelBasedController(Controller):
         if self.network is not None:
             self.network.reset()
 
+    def torque(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
+        if self.delay_compensation:  # the oracle's payload-inertia estimate is Python (law below)
+            return super().torque(obs, ref, kin)
+        net = self.network
+        wrist = self.wrist_feedforward and ref.holding
+        F_ff = ref.F_yd if self.force_feedforward and ref.impedance != "off" else 0.0
+        p = self._p
+        p[0], p[1], p[2], p[3] = self.omega, self.zeta, self.lam, self.dt
+        if net is not None:
+            p[4], p[5], p[6] = net.width, net.gamma, net.sigma
+        self.V = model_based_torque_kernel(
+            kin.buf, self._ref_c, obs.wrist_force, obs.wrist_torque, kin.params.tool_length, wrist, F_ff, ref.axis,
+            p, self._scale, net is not None, self._W_hat, self._Phi, self._centres, self._out,
+        )  # fmt: skip
+        return self._out[12:16].copy()
+
     def law(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
         q, qd = obs.q_theta, obs.q_theta_dot
-        W = self._W
+        W = np.zeros(4)
         if self.wrist_feedforward and ref.holding:
             W = wrist_wrench_in_X(obs, float(kin.X[3]), kin.params.tool_length)
             if self.delay_compensation:
@@ -82,15 +110,16 @@ class ModelBasedController(Controller):
         else:
             self._prev = None
         net = self.network
+        tau_X = self._out[0:4]
         if net is None:
             computed_torque_kernel(self.X_c, self.X_c_dot, self.X_c_ddot, kin.X, kin.X_dot, kin.M_X, kin.c_X, W,
-                                   self.omega, self.zeta, self._tau_X)  # fmt: skip
+                                   self.omega, self.zeta, tau_X)  # fmt: skip
         else:
             self.V = nominal_rbf_kernel(self.X_c, self.X_c_dot, self.X_c_ddot, kin.X, kin.X_dot, kin.M_X, kin.c_X, W,
                                         self.omega, self.zeta, self.lam, self._scale, net.W_hat, net.Phi, net.centres,
-                                        net.width, net.gamma, net.sigma, self.dt, self._tau_X, self.S,
+                                        net.width, net.gamma, net.sigma, self.dt, tau_X, self.S,
                                         self.f_hat)  # fmt: skip
-        return self._tau_X
+        return tau_X.copy()
 
     def _payload_inertia(self, kin: Kinematics, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The plug's inertial wrench the wrist reading holds, in X coordinates [N, N·m]."""
@@ -165,4 +194,38 @@ def nominal_rbf_kernel(X_c: np.ndarray, X_c_dot: np.ndarray, X_c_ddot: np.ndarra
         tau_X[i] += acc
         V += 0.5 * S[i] * accS
     rbf_update_kernel(W_hat, Phi, S, dt, gamma, sigma)
+    return V
+
+
+@njit
+def model_based_torque_kernel(kin: np.ndarray, ref_c: np.ndarray, fw: np.ndarray, mw: float, tool_length: float,
+                              wrist: bool, F_ff: float, n: np.ndarray, p: np.ndarray, scale: np.ndarray,
+                              use_net: bool, W_hat: np.ndarray, Phi: np.ndarray, centres: np.ndarray,
+                              out: np.ndarray) -> float:  # fmt: skip
+    """The whole inner law in one call: W = the wrist wrench in X (if ``wrist``), computed torque (and the
+    adaptive residual if ``use_net``), + n F_ff (eq. 28 feedforward), tau_theta = J_Bt^T tau_X (eq. 9).
+
+    ``kin``: task_model_kernel's buffer; ``ref_c``: X_c, X_c_dot, X_c_ddot; p = [omega, zeta, lam, dt, width,
+    gamma, sigma]; ``out`` = [tau_X, S, f_hat, tau_theta] (16). Returns V (0 without the network).
+    """
+    X, X_dot, c_X = kin[0:4], kin[4:8], kin[12:16]
+    J, M_X = kin[16:32].reshape(4, 4), kin[80:96].reshape(4, 4)
+    X_c, X_c_dot, X_c_ddot = ref_c[0:4], ref_c[4:8], ref_c[8:12]
+    tau_X, S, f_hat, tau = out[0:4], out[4:8], out[8:12], out[12:16]
+    W = np.zeros(4)
+    if wrist:
+        W = wrench_in_X(wrist_force_in_carrier(fw, X[3]), mw, X[3], tool_length)
+    V = 0.0
+    if use_net:
+        V = nominal_rbf_kernel(X_c, X_c_dot, X_c_ddot, X, X_dot, M_X, c_X, W, p[0], p[1], p[2], scale, W_hat, Phi,
+                               centres, p[4], p[5], p[6], p[3], tau_X, S, f_hat)  # fmt: skip
+    else:
+        computed_torque_kernel(X_c, X_c_dot, X_c_ddot, X, X_dot, M_X, c_X, W, p[0], p[1], tau_X)
+    for i in range(4):
+        tau_X[i] += n[i] * F_ff
+    for j in range(4):
+        acc = 0.0
+        for i in range(4):
+            acc += J[i, j] * tau_X[i]
+        tau[j] = acc
     return V

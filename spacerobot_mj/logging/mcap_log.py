@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import IO, Any
 
 import mujoco
+import numpy as np
 from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.Log_pb2 import Log
@@ -44,7 +45,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from .interrupts import GUARD, SignalGuard, Terminated
 from .scene import WORLD_FRAME, BodyFrames, scene_entities
-from .state import STATE_FIELDS, StateEncoder, StateField
+from .state import STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
 
 __all__ = ["DEFAULT_T0_NS", "LOG_LEVELS", "TOPICS", "RunLogger", "Terminated"]
 
@@ -135,6 +136,7 @@ class RunLogger:
         self._closed = False
         self._part = self.path.with_name(self.path.name + ".part")
         self._state = StateEncoder(state_fields)  # schema errors raise before any file is created
+        self._state_block: StateBlockEncoder | None = None
         self._frames = BodyFrames(model) if model is not None else None
         self._scene = SceneUpdate(entities=scene_entities(model)) if model is not None else None
         guarded = handle_signals and GUARD.acquire()
@@ -178,6 +180,9 @@ class RunLogger:
     @property
     def closed(self) -> bool:
         return self._closed
+
+    def flush(self) -> None:
+        """Nothing to do in process (the :class:`~.process.LoggerProcess` interface)."""
 
     def close(self) -> None:
         """Finish the file (summary, indexes, footer), close it and rename it to ``path``. Idempotent."""
@@ -235,6 +240,23 @@ class RunLogger:
             cid = self._register("state", self._state.schema_name, self._state.schema_data())
         self._add("state", cid, t_ns, self._state.encode(t_ns, values))
 
+    def write_states(self, t_ns: Sequence[int], columns: Mapping[str, Any]) -> None:
+        """Log a block of ``/state`` messages at once (:class:`~.state.StateBlockEncoder`); the same bytes on the
+        wire decode to the same messages as :meth:`write_state`, per-message cost a fraction.
+
+        Args:
+            t_ns: log times [ns], one per message, not decreasing.
+            columns: field name -> a column of ``len(t_ns)`` values (repeated fields of length 4).
+        """
+        cid = self._channels.get("state")
+        if cid is None:
+            cid = self._register("state", self._state.schema_name, self._state.schema_data())
+        if self._state_block is None:
+            lengths = {f.name: 4 for f in self._state.fields if f.kind == "repeated"}
+            self._state_block = StateBlockEncoder(self._state.fields, lengths)
+        for t, payload in zip(t_ns, self._state_block.encode(t_ns, columns), strict=True):
+            self._add("state", cid, int(t), payload)
+
     def _tf_message(self) -> tuple[FrameTransforms | None, list[tuple[Any, Any, Any]]]:
         """The reused /tf message and its per-body (timestamp, translation, rotation) handles."""
         if self._frames is None:
@@ -254,10 +276,17 @@ class RunLogger:
         """
         if self._frames is None or self._tf is None:
             raise ValueError("RunLogger needs model= to write /tf")
+        self.write_tf_poses(t_ns, *self._frames.poses(data))
+
+    def write_tf_poses(self, t_ns: int, pos: Any, quat: Any) -> None:
+        """:meth:`write_tf` from the bodies' world positions ``(n, 3)`` [m] and orientations ``(n, 4)`` (w, x, y,
+        z), in :class:`~.scene.BodyFrames` order (what ``BodyFrames.poses`` returns)."""
+        if self._frames is None or self._tf is None:
+            raise ValueError("RunLogger needs model= to write /tf")
         if self.scene_period_ns > 0 and (self._next_scene_ns is None or t_ns >= self._next_scene_ns):
             self.write_scene(t_ns)
         sec, nsec = divmod(t_ns, _NS)
-        pos, quat = self._frames.poses(data)
+        pos, quat = np.asarray(pos), np.asarray(quat)
         for (stamp, tr, rot), p, q in zip(self._tf_slots, pos.tolist(), quat.tolist(), strict=True):
             stamp.seconds = sec
             stamp.nanos = nsec

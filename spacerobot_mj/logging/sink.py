@@ -15,13 +15,15 @@ import mujoco
 import numpy as np
 
 from .mcap_log import DEFAULT_T0_NS, RunLogger
+from .process import LoggerProcess, open_logger
+from .scene import BodyFrames
 from .video import VideoRecorder
 
 __all__ = ["RunSink", "TF_RATE_HZ", "VIDEO_FPS"]
 
 TF_RATE_HZ = 100  # /tf rate [Hz]; /scene is republished from it about once a second
 VIDEO_FPS = 30
-SCALARS = ("t", "F_yd", "F_meas", "F_virtual", "F_friction_target", "F_contact", "plug_depth")
+SCALARS = ("F_yd", "F_meas", "F_virtual", "F_friction_target", "F_contact", "plug_depth")
 
 
 class RunSink:
@@ -29,8 +31,9 @@ class RunSink:
 
     def __init__(self, out: Path, scenario, mcap: bool = True, video: bool = False, camera: str = "tracking"):
         self.out, self.scenario, self.mcap, self.video, self.camera = Path(out), scenario, mcap, video, camera
-        self.log: RunLogger | None = None
+        self.log: RunLogger | LoggerProcess | None = None
         self.rec: VideoRecorder | None = None
+        self.live = video  # the run loop calls step() only for video frames
         self._n_events = 0
 
     # -- loop hooks -----------------------------------------------------------------------------
@@ -52,7 +55,7 @@ class RunSink:
                 "provenance": provenance(text),
             }
             xml = build_spec(sc.variant).to_xml().encode()
-            self.log = RunLogger(
+            self.log = open_logger(
                 self.out / "run.mcap",
                 metadata=meta,
                 attachments=[
@@ -67,6 +70,7 @@ class RunSink:
         st = sim.controller.state()
         self._has_V, self._has_W = "V" in st, "W_norm" in st
         self._scratch = mujoco.MjData(sim.model)  # kinematics of recorded states, for /tf
+        self._frames = BodyFrames(sim.model)
 
     def _t_ns(self, k: int) -> int:
         return DEFAULT_T0_NS + k * self.dt_ns
@@ -76,36 +80,27 @@ class RunSink:
         if self.log is None:
             return
         T = sim.traj.data
+        rows = slice(k0, k1)
+        X = T["X"][rows]
+        stage = T["stage"][rows].astype(int)
         names = [s.name for s in sim.scenario.stages]
-        W_norm = T["W_norm"] if self._has_W else np.zeros((k1, 4))
-        V = T["V"] if self._has_V else np.zeros(k1)
-        e, e_c = T["X_d"][k0:k1] - T["X"][k0:k1], T["X_c"][k0:k1] - T["X"][k0:k1]
-        scalars = {key: T[key][k0:k1].tolist() for key in SCALARS}
-        for j, k in enumerate(range(k0, k1)):
-            stage = int(T["stage"][k])
-            self.log.write_state(
-                self._t_ns(k),
-                {
-                    "t": scalars["t"][j],
-                    "stage": names[stage],
-                    "stage_index": stage,
-                    "X_d": T["X_d"][k], "X_c": T["X_c"][k], "X": T["X"][k], "e": e[j], "e_c": e_c[j],
-                    "F_yd": scalars["F_yd"][j],
-                    "F_meas": scalars["F_meas"][j],
-                    "F_virtual": scalars["F_virtual"][j],
-                    "F_friction_target": scalars["F_friction_target"][j],
-                    "F_contact": scalars["F_contact"][j],
-                    "plug_depth": scalars["plug_depth"][j],
-                    "V": float(V[k]),
-                    "W_norm": W_norm[k],
-                    "tau": T["tau"][k], "q": T["q"][k], "qd": T["qd"][k],
-                },
-            )  # fmt: skip
-            if k % self.tf_every == 0:
-                self._scratch.qpos[:] = sim.qpos_log[k]
-                mujoco.mj_kinematics(sim.model, self._scratch)
-                self.log.write_tf(self._t_ns(k), self._scratch)
+        columns = {key: T[key][rows] for key in ("t", "X_d", "X_c", "tau", "q", "qd", *SCALARS)}
+        columns.update(
+            stage=[names[i] for i in stage],
+            stage_index=stage.tolist(),
+            X=X,
+            e=T["X_d"][rows] - X,
+            e_c=T["X_c"][rows] - X,
+            V=T["V"][rows] if self._has_V else np.zeros(k1 - k0),
+            W_norm=T["W_norm"][rows] if self._has_W else np.zeros((k1 - k0, 4)),
+        )
+        self.log.write_states([self._t_ns(k) for k in range(k0, k1)], columns)
+        for k in range(k0 + (-k0) % self.tf_every, k1, self.tf_every):
+            self._scratch.qpos[:] = sim.qpos_log[k]
+            mujoco.mj_kinematics(sim.model, self._scratch)
+            self.log.write_tf_poses(self._t_ns(k), *self._frames.poses(self._scratch))
         self._flush_events(sim)
+        self.log.flush()
 
     def step(self, sim, k: int) -> None:
         """Video frames from the live state: after step k the data holds the state at step k + 1."""

@@ -34,6 +34,7 @@ __all__ = [
     "STATE_FIELDS",
     "STATE_MESSAGE",
     "STATE_PACKAGE",
+    "StateBlockEncoder",
     "StateEncoder",
     "StateField",
     "state_file_descriptor",
@@ -198,3 +199,121 @@ class StateEncoder:
         missing = sorted(self._names - set(values))
         unknown = sorted(set(values) - self._names)
         raise KeyError(f"state values do not match the schema: missing {missing}, unknown {unknown}")
+
+
+def _varint(v: int) -> bytes:
+    """Protobuf base-128 varint of a non-negative int (int32 negatives take the 10-byte form)."""
+    if v < 0:
+        v += 1 << 64
+    out = bytearray()
+    while True:
+        b, v = v & 0x7F, v >> 7
+        if not v:
+            out.append(b)
+            return bytes(out)
+        out.append(b | 0x80)
+
+
+def _key(number: int, wire_type: int) -> bytes:
+    return _varint(number << 3 | wire_type)
+
+
+class StateBlockEncoder:
+    """Serialises a block of states at once: the same ``spacerobot.State`` wire format as :class:`StateEncoder`.
+
+    The numeric fields of a block (doubles, ``pose4``, packed ``repeated``) have a fixed size, so they are laid
+    out as one numpy record array with the protobuf keys as constant bytes and filled column by column;
+    per message only the timestamp, the ints and the strings (memoised per value) are appended. Unlike the
+    official serialiser it writes zero-valued numbers too (a proto3 reader takes an explicit zero as the
+    default, so the decoded messages are equal), and it puts the timestamp and the variable fields after the
+    fixed ones (protobuf readers accept fields in any order). ``tests/test_logging.py`` checks both encoders
+    decode to equal messages.
+
+    Args:
+        fields: the schema (default :data:`STATE_FIELDS`).
+        lengths: the fixed length of every ``repeated`` field.
+    """
+
+    def __init__(self, fields: Sequence[StateField] = STATE_FIELDS, lengths: Mapping[str, int] | None = None) -> None:
+        _validate(fields)
+        self.fields = tuple(fields)
+        lengths = dict(lengths or {})
+        names: list[str] = []
+        formats: list[Any] = []
+        self._consts: list[tuple[str, np.ndarray]] = []
+        self._cols: list[tuple[str, str, int | None]] = []  # (dtype field, state field, column or None)
+        self._var: list[tuple[str, str, dict]] = []  # (state field, kind, memo)
+
+        def const(b: bytes) -> None:
+            name = f"_k{len(names)}"
+            names.append(name)
+            formats.append(("u1", (len(b),)))
+            self._consts.append((name, np.frombuffer(b, dtype=np.uint8)))
+
+        def value(field: str, col: int | None, count: int = 1) -> None:
+            name = f"_v{len(names)}"
+            names.append(name)
+            formats.append(("<f8", (count,)) if count > 1 else "<f8")
+            self._cols.append((name, field, col))
+
+        for number, f in enumerate(self.fields, start=2):
+            if f.kind == "double":
+                const(_key(number, 1))
+                value(f.name, None)
+            elif f.kind == "pose4":
+                const(_key(number, 2) + _varint(4 * 9))
+                for j in range(4):
+                    const(_key(j + 1, 1))
+                    value(f.name, j)
+            elif f.kind == "repeated":
+                if f.name not in lengths:
+                    raise ValueError(f"repeated state field {f.name!r} needs a fixed length for block encoding")
+                n = int(lengths[f.name])
+                const(_key(number, 2) + _varint(8 * n))
+                value(f.name, -1, n)
+            else:
+                self._var.append((f.name, f.kind, {"key": _key(number, 0 if f.kind == "int" else 2)}))
+        self.dtype = np.dtype({"names": names, "formats": formats})
+        self._ts_key = _key(1, 2)
+        self._sec_memo: dict[int, bytes] = {}
+
+    def _timestamp(self, t_ns: int) -> bytes:
+        sec, nanos = divmod(t_ns, 1_000_000_000)
+        s = self._sec_memo.get(sec)
+        if s is None:
+            s = self._sec_memo[sec] = b"\x08" + _varint(sec) if sec else b""
+        body = s + (b"\x10" + _varint(nanos) if nanos else b"")
+        return self._ts_key + _varint(len(body)) + body
+
+    def encode(self, t_ns: Sequence[int], columns: Mapping[str, Any]) -> list[bytes]:
+        """One payload per time stamp; ``columns`` holds every schema field as a column of ``len(t_ns)`` values
+        (scalars: (n,); pose4: (n, 4); repeated: (n, length); int and string: any sequence)."""
+        n = len(t_ns)
+        rec = np.empty(n, dtype=self.dtype)
+        for name, b in self._consts:
+            rec[name] = b
+        for name, field, col in self._cols:
+            v = np.asarray(columns[field], dtype=float)
+            rec[name] = v if col is None or col < 0 else v[:, col]
+        raw = rec.tobytes()
+        size = self.dtype.itemsize
+        var = []
+        for field, kind, memo in self._var:
+            key = memo["key"]
+            parts = []
+            for v in columns[field]:
+                b = memo.get(v)
+                if b is None:
+                    if kind == "int":
+                        b = key + _varint(int(v)) if int(v) else b""
+                    else:
+                        data = str(v).encode()
+                        b = key + _varint(len(data)) + data if data else b""
+                    memo[v] = b
+                parts.append(b)
+            var.append(parts)
+        ts = self._timestamp
+        if var:
+            tails = [b"".join(p) for p in zip(*var)]
+            return [raw[i * size : (i + 1) * size] + ts(int(t)) + tails[i] for i, t in enumerate(t_ns)]
+        return [raw[i * size : (i + 1) * size] + ts(int(t)) for i, t in enumerate(t_ns)]

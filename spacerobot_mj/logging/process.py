@@ -1,0 +1,150 @@
+"""A :class:`~.mcap_log.RunLogger` in a child process, so that a run does not wait for MCAP encoding.
+
+The mcap writer is pure Python: about 5 µs per message, 15 000 ``/state`` messages in a 15 s run at
+1 kHz. :class:`LoggerProcess` forks a child that owns the RunLogger; the run's process sends it whole
+blocks (columns of 250 rows, one pipe message each) and goes on stepping while the child encodes, indexes
+and compresses on the other core. The file is byte-for-byte the one an in-process RunLogger writes
+(``tests/test_logging.py``).
+
+Failure behaviour:
+
+- The child ignores SIGINT and SIGTERM: a Ctrl-C reaches the whole process group, and the run's
+  process is the one that decides (it hands over what it has, then closes the log).
+- If the run's process dies (even SIGKILL), the pipe closes and the child finishes the file itself:
+  ``run.mcap`` is then complete up to the last block received.
+- An error in the child (disk full, a bad log time) comes back as the same exception at the next call.
+- Where ``fork`` is not available, :func:`open_logger` returns an in-process RunLogger instead.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+from pathlib import Path
+from typing import Any
+
+from .interrupts import GUARD
+from .mcap_log import RunLogger
+
+__all__ = ["LoggerProcess", "open_logger"]
+
+
+def _serve(conn: Any, path: Path, kwargs: dict) -> None:
+    """The child: build the logger, then run the calls that arrive until ``close`` or the pipe's end."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        log = RunLogger(path, handle_signals=False, **kwargs)
+    except BaseException as exc:  # noqa: BLE001 (reported to the parent, which raises it)
+        conn.send(("error", exc))
+        return
+    conn.send(("ready", None))
+    try:
+        while True:
+            try:
+                calls = conn.recv()
+            except Exception:  # noqa: BLE001 (EOF: the run's process is gone) finish what was received
+                return
+            try:
+                for name, args in calls:
+                    if name == "close":
+                        log.close()
+                        conn.send(("closed", None))
+                        return
+                    getattr(log, name)(*args)
+            except BaseException as exc:  # noqa: BLE001
+                conn.send(("error", exc))
+                return
+    finally:
+        log.close()
+
+
+class LoggerProcess:
+    """The RunLogger methods the run sink uses, carried out in a forked child (same arguments).
+
+    Calls are queued and sent by :meth:`flush` as one pipe message (the pipe's buffer gives back-pressure if
+    the child falls behind); :meth:`close` sends the rest and waits until the file is finished and renamed.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], **kwargs: Any) -> None:
+        self.path = Path(path)
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, self.path, kwargs), name="spacerobot-mcap")
+        self._proc.start()
+        child.close()
+        self._closed = False
+        self._pending: list[tuple[str, tuple]] = []
+        self._expect("ready")
+
+    def _expect(self, what: str) -> None:
+        try:
+            kind, value = self._conn.recv()
+        except EOFError:
+            self._proc.join()
+            raise RuntimeError(f"the MCAP writer process died (exit code {self._proc.exitcode})") from None
+        if kind == "error":
+            self._proc.join()
+            self._closed = True
+            raise value
+        if kind != what:
+            raise RuntimeError(f"the MCAP writer process sent {kind!r}, expected {what!r}")
+
+    def _call(self, name: str, *args: Any) -> None:
+        if self._closed:
+            raise ValueError(f"{name} after the logger was closed")
+        self._pending.append((name, args))
+
+    def flush(self) -> None:
+        """Send the calls made since the last flush, as one pipe message (the run sink flushes per block)."""
+        if self._conn.poll():  # the child only speaks to report an error
+            self._expect("ok")
+        if self._pending:
+            calls, self._pending = self._pending, []
+            with GUARD.critical():  # a Ctrl-C must not cut a pipe message in half
+                self._conn.send(calls)
+
+    def write_states(self, t_ns, columns) -> None:
+        self._call("write_states", list(t_ns), dict(columns))
+
+    def write_tf_poses(self, t_ns: int, pos, quat) -> None:
+        self._call("write_tf_poses", t_ns, pos, quat)
+
+    def log(self, t_ns: int, level: str, message: str) -> None:
+        self._call("log", t_ns, level, message)
+
+    def write_video(self, t_ns: int, annexb: bytes) -> None:
+        self._call("write_video", t_ns, bytes(annexb))
+
+    def attach(self, name: str, media_type: str, data: bytes) -> None:
+        self._call("attach", name, media_type, bytes(data))
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def close(self) -> None:
+        """Finish the file in the child and wait for it. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._pending.append(("close", ()))
+            with GUARD.critical():
+                self._conn.send(self._pending)
+            kind, value = self._conn.recv()  # "closed", or an error the child reported earlier
+            if kind == "error":
+                raise value
+        except (BrokenPipeError, EOFError):
+            pass  # the child is gone; it finished the file on its way out
+        finally:
+            self._proc.join()
+            self._conn.close()
+
+
+def open_logger(path: str | os.PathLike[str], **kwargs: Any) -> LoggerProcess | RunLogger:
+    """A :class:`LoggerProcess` where ``fork`` exists (Linux), else an in-process :class:`RunLogger`."""
+    if "fork" in mp.get_all_start_methods():
+        return LoggerProcess(path, **kwargs)
+    return RunLogger(path, **kwargs)
