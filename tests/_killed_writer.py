@@ -4,6 +4,8 @@ usage: python _killed_writer.py OUT.mcap MODE N
 MODE raise: raise RuntimeError after N /state messages; MODE wait: print "ready" after N messages and keep
 writing flat out (so the signal lands inside a record write as often as not) until the parent sends SIGTERM,
 SIGINT or SIGKILL. MODE unguarded: like wait, but with RunLogger(handle_signals=False) (for experiments).
+MODE process: N /state messages through a LoggerProcess (blocks of 100, flushed), print "ready", then sleep
+until killed: the forked writer must finish the file on its own.
 """
 
 import sys
@@ -29,7 +31,30 @@ def values(k: int) -> dict:
     return out
 
 
+def columns(k0: int, k1: int) -> dict:
+    ks = np.arange(k0, k1, dtype=float)
+    kinds = {"double": ks, "int": ks.astype(int).tolist(), "string": ["s"] * len(ks)}
+    kinds.update(pose4=np.repeat(ks[:, None], 4, axis=1), repeated=np.repeat(ks[:, None], 4, axis=1))
+    return {f.name: kinds[f.kind] for f in STATE_FIELDS}
+
+
+def main_process(path: str, n: int) -> None:
+    from spacerobot_mj.logging.process import LoggerProcess
+
+    model, _ = load_model()
+    log = LoggerProcess(path, model=model, metadata={"mode": "process"})
+    for k0 in range(0, n, 100):
+        k1 = min(k0 + 100, n)
+        log.write_states([DEFAULT_T0_NS + k * 1_000_000 for k in range(k0, k1)], columns(k0, k1))
+        log.flush()
+    print("ready", flush=True)
+    time.sleep(600)
+
+
 def main(path: str, mode: str, n: int) -> None:
+    if mode == "process":
+        main_process(path, n)
+        return
     model, _ = load_model()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)

@@ -200,8 +200,8 @@ def test_linear_momentum_conserved_under_random_torques():
 
 
 def test_fast_evaluators_match_the_reference_ones():
-    """ReducedModel (composite-body, scalar) vs the reference implementation; closed-form J^-1."""
-    from spacerobot_mj.model import TABLE1, ReducedModel, plug_jacobian_inverse, plug_kinematics
+    """ReducedModel (composite-body, compiled) and TaskModel vs the reference implementations; closed-form J^-1."""
+    from spacerobot_mj.model import TABLE1, ReducedModel, TaskModel, plug_jacobian_inverse, plug_kinematics
 
     rng = np.random.default_rng(7)
     for params in (TABLE1.perturbed(0.9, 1.2, 0.02), TABLE1.without_payload()):
@@ -213,6 +213,15 @@ def test_fast_evaluators_match_the_reference_ones():
             assert np.abs(M - ref.M_theta).max() <= M_REL_TOL * np.abs(ref.M_theta).max()
             assert np.abs(c - ref.c_theta).max() <= BIAS_REL_TOL * max(1.0, np.abs(ref.c_theta).max())
             # plug_kinematics itself is checked against sites and finite differences above.
-            _, J, _ = plug_kinematics(params, q, qd)
+            X, J, J_dot = plug_kinematics(params, q, qd)
             if abs(np.linalg.det(J)) > 1e-3:
                 np.testing.assert_allclose(plug_jacobian_inverse(J) @ J, np.eye(4), atol=1e-9)
+                # The one-call evaluator of the control loop against the numpy forms of eq. 3, 5, 9.
+                tm = TaskModel(params).update(q, qd)
+                J_inv = np.linalg.inv(J)
+                M_X = J_inv.T @ ref.M_theta @ J_inv
+                c_X = J_inv.T @ ref.c_theta - M_X @ J_dot @ qd
+                pairs = [(tm.X, X), (tm.X_dot, J @ qd), (tm.J, J), (tm.J_dot, J_dot), (tm.J_inv, J_inv)]
+                pairs += [(tm.M_theta, ref.M_theta), (tm.c_theta, ref.c_theta), (tm.M_X, M_X), (tm.c_X, c_X)]
+                for got, want in pairs:
+                    assert np.abs(got - want).max() <= 1e-9 * max(1.0, np.abs(want).max())

@@ -13,6 +13,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import av
@@ -25,7 +26,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from spacerobot_mj.logging.mcap_log import DEFAULT_T0_NS, TOPICS, RunLogger
 from spacerobot_mj.logging.scene import BodyFrames, body_transforms, scene_entities
-from spacerobot_mj.logging.state import POSE4_FIELDS, STATE_FIELDS, StateEncoder, StateField
+from spacerobot_mj.logging.state import POSE4_FIELDS, STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
 from spacerobot_mj.logging.video import VideoRecorder, annexb_nal_types
 from spacerobot_mj.sim.model import SCENE_XML, load_model
 
@@ -257,8 +258,9 @@ def test_same_run_same_bytes(tmp_path):
 
 def _child(tmp_path: Path, mode: str, n: int = 500) -> tuple[subprocess.Popen, Path]:
     out = tmp_path / f"{mode}.mcap"
+    how = mode if mode in ("raise", "process") else "wait"
     proc = subprocess.Popen(
-        [sys.executable, str(HERE / "_killed_writer.py"), str(out), "raise" if mode == "raise" else "wait", str(n)],
+        [sys.executable, str(HERE / "_killed_writer.py"), str(out), how, str(n)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -505,3 +507,90 @@ def test_scene_primitives_land_on_mujoco_geoms():
         np.testing.assert_allclose(R_body @ R_prim.reshape(3, 3), data.geom_xmat[g].reshape(3, 3), atol=GEOM_POSE_TOL)
         checked += 1
     assert checked == 16  # carrier 3 boxes; links 3 cylinders + 3 capsules + 1 box; plug; hole 3 boxes; 2 pads
+
+
+def test_killed_run_leaves_a_finished_file_when_a_process_writes_it(tmp_path):
+    """SIGKILL of the run's process: the forked writer sees the pipe close and finishes the file itself."""
+    n = 1000
+    proc, out = _child(tmp_path, "process", n)
+    _wait_ready(proc)
+    proc.kill()
+    proc.communicate(timeout=CHILD_TIMEOUT_S)
+    deadline = time.time() + CHILD_TIMEOUT_S
+    while not out.exists() and time.time() < deadline:
+        time.sleep(0.05)
+    read, summary = read_run(out)
+    assert summary is not None and not out.with_name(out.name + ".part").exists()
+    states = read["messages"]["/state"]
+    assert len(states) == n and states[-1][3].t == n - 1
+
+
+def _block_columns(rng: np.random.Generator, n: int) -> dict:
+    cols: dict = {}
+    for f in STATE_FIELDS:
+        if f.kind == "double":
+            cols[f.name] = rng.normal(size=n)
+        elif f.kind in ("pose4", "repeated"):
+            cols[f.name] = rng.normal(size=(n, 4))
+        elif f.kind == "int":
+            cols[f.name] = rng.integers(0, 3, n).tolist()
+        else:
+            cols[f.name] = [("prepare", "close", "")[i % 3] for i in range(n)]
+    for f in STATE_FIELDS:  # zeros are what proto3 leaves out: the block encoder writes them
+        if f.kind in ("double", "pose4", "repeated"):
+            cols[f.name][:7] = 0.0
+    return cols
+
+
+def test_block_encoder_decodes_to_the_official_messages():
+    enc, blk = StateEncoder(), StateBlockEncoder(lengths={f.name: 4 for f in STATE_FIELDS if f.kind == "repeated"})
+    n = 300
+    cols = _block_columns(np.random.default_rng(3), n)
+    t_ns = [0, 1_000_000_000, *(DEFAULT_T0_NS + k * 1_000_000 for k in range(2, n))]
+    payloads = blk.encode(t_ns, cols)
+    for i, (t, payload) in enumerate(zip(t_ns, payloads, strict=True)):
+        official = enc.encode(t, {k: v[i] for k, v in cols.items()})
+        assert enc.message_class.FromString(payload) == enc.message_class.FromString(official), i
+
+
+def _logger_calls(log, model) -> None:
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_forward(model, data)
+    frames = BodyFrames(model)
+    rng = np.random.default_rng(5)
+    log.log(DEFAULT_T0_NS, "info", "stage approach")
+    for b in range(4):
+        ks = range(b * 50, (b + 1) * 50)
+        log.write_states([DEFAULT_T0_NS + k * DT_NS for k in ks], _block_columns(rng, 50))
+        for k in ks[::10]:
+            mujoco.mj_step(model, data, 10)
+            log.write_tf_poses(DEFAULT_T0_NS + k * DT_NS, *frames.poses(data))
+        log.flush()
+    log.log(DEFAULT_T0_NS + 200 * DT_NS, "warning", "first contact")
+    log.attach("status.json", "application/json", b"{}")
+    log.close()
+
+
+def test_logger_process_writes_the_same_bytes_as_in_process(tmp_path):
+    from spacerobot_mj.logging.process import LoggerProcess
+
+    model, _ = load_model()
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    _logger_calls(RunLogger(a, metadata=METADATA, attachments=ATTACHMENTS, model=model), model)
+    _logger_calls(LoggerProcess(b, metadata=METADATA, attachments=ATTACHMENTS, model=model), model)
+    assert a.read_bytes() == b.read_bytes()
+    assert len(read_run(b)[0]["messages"]["/state"]) == 200
+
+
+def test_logger_process_reports_the_childs_errors(tmp_path):
+    from spacerobot_mj.logging.process import LoggerProcess
+
+    model, _ = load_model()
+    log = LoggerProcess(tmp_path / "e.mcap", model=model)
+    cols = _block_columns(np.random.default_rng(0), 2)
+    log.write_states([DEFAULT_T0_NS + 10, DEFAULT_T0_NS + 5], cols)  # log time goes backwards
+    log.flush()
+    with pytest.raises(ValueError, match="before the previous"):
+        log.close()
+    assert read_run(tmp_path / "e.mcap")[1] is not None  # the file was still finished

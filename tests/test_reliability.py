@@ -207,3 +207,29 @@ def test_fuzzed_scenarios_raise_only_scenario_error(changes, stage_i, stage_key)
         parse_scenario(raw, "fuzz.toml")
     except ScenarioError as exc:
         assert str(exc).startswith("fuzz.toml") and "\n" not in str(exc)
+
+
+def test_split_step_is_bit_identical_to_mj_step():
+    """The runner's mj_step without its first forward pass (that the loop already did) changes nothing."""
+    import copy
+
+    import mujoco
+    import numpy as np
+
+    from spacerobot_mj.runner import Simulation
+    from spacerobot_mj.scenario import load_scenario
+
+    sim = Simulation(load_scenario("insertion_constant_friction"))
+    while sim.k < 12_000:  # the plug is between the pads: contacts, the clamp servo, the solver's warm start
+        sim.step()
+    assert sim.data.ncon > 0
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        ref = copy.copy(sim.data)
+        ref.ctrl[sim.ix.act_robot] += rng.normal(0.0, 0.5, 4)  # a torque written after the forward pass
+        sim.data.ctrl[:] = ref.ctrl
+        mujoco.mj_step(sim.model, ref)
+        sim._integrate(1)
+        mujoco.mj_forward(sim.model, ref)
+        for name in ("qpos", "qvel", "qacc", "sensordata", "time"):
+            assert np.array_equal(getattr(sim.data, name), getattr(ref, name)), name

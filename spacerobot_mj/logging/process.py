@@ -30,10 +30,11 @@ from .mcap_log import RunLogger
 __all__ = ["LoggerProcess", "open_logger"]
 
 
-def _serve(conn: Any, path: Path, kwargs: dict) -> None:
+def _serve(conn: Any, parent_end: Any, path: Path, kwargs: dict) -> None:
     """The child: build the logger, then run the calls that arrive until ``close`` or the pipe's end."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    parent_end.close()  # the fork copied it: held open here, the pipe would never end when the parent dies
     try:
         log = RunLogger(path, handle_signals=False, **kwargs)
     except BaseException as exc:  # noqa: BLE001 (reported to the parent, which raises it)
@@ -71,7 +72,7 @@ class LoggerProcess:
         self.path = Path(path)
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, self.path, kwargs), name="spacerobot-mcap")
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, self.path, kwargs), name="spacerobot-mcap")
         self._proc.start()
         child.close()
         self._closed = False
