@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -22,8 +23,8 @@ import numpy as np  # noqa: E402
 
 from spacerobot_mj.controllers import CONTROLLERS, DEFAULT_CONTROLLER  # noqa: E402
 from spacerobot_mj.logging import RunSink, VideoRecorder  # noqa: E402
-from spacerobot_mj.model import ReducedModel, plug_jacobian, plug_jacobian_dot, plug_pose, task_space  # noqa: E402
-from spacerobot_mj.runner import run  # noqa: E402
+from spacerobot_mj.model import TaskModel  # noqa: E402
+from spacerobot_mj.runner import Simulation, run  # noqa: E402
 from spacerobot_mj.scenario import load_scenario  # noqa: E402
 from spacerobot_mj.sim import load_model, truth_params  # noqa: E402
 
@@ -40,6 +41,12 @@ def best(fn, repeat: int) -> float:
     return min(times)
 
 
+def cpu_s() -> float:
+    """CPU time of this process and of its finished children (the MCAP writer) [s]."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def raw_physics(steps: int) -> float:
     model, _ = load_model()
     data = mujoco.MjData(model)
@@ -51,39 +58,46 @@ def raw_physics(steps: int) -> float:
     return best(go, 3)
 
 
-def replay_physics() -> float:
-    """mj_step driven open-loop by the torques a default 5.1 run recorded: physics with its contacts."""
-    sc = load_scenario(SCENARIO)
-    r = run(sc)
-    model, ix = load_model()
-    data = mujoco.MjData(model)
-    tau = r.traj["tau"]
+class _TimedSimulation(Simulation):
+    """The run's own physics calls, timed: what MuJoCo costs inside the loop (contacts, clamp, solver)."""
 
-    def go():
-        mujoco.mj_resetDataKeyframe(model, data, 0)
-        for k in range(len(tau) - 1):
-            data.ctrl[ix.act_robot] = tau[k]
-            mujoco.mj_step(model, data)
+    physics_s = 0.0
 
-    return best(go, 3)
-
-
-def full_run(controller: str, mcap: bool) -> float:
-    sc = load_scenario(SCENARIO)
-    with tempfile.TemporaryDirectory() as tmp:
-        sinks = [RunSink(Path(tmp), sc, mcap=True)] if mcap else []
+    def _integrate(self, substeps: int) -> None:
         t = time.perf_counter()
-        r = run(sc, controller, sinks=sinks)
-        dt = time.perf_counter() - t
-    assert r.status == "ok", r.message
-    return dt
+        super()._integrate(substeps)
+        self.physics_s += time.perf_counter() - t
+
+
+def in_loop_physics() -> float:
+    sim = _TimedSimulation(load_scenario(SCENARIO))
+    while not sim.done:
+        sim.step()
+    return sim.physics_s
+
+
+def full_run(controller: str, mcap: str, repeat: int) -> tuple[float, float]:
+    """(best wall time, its CPU time incl. the writer process) of one 5.1 run; mcap: "none", "process", "inline"."""
+    sc = load_scenario(SCENARIO)
+    best_wall, best_cpu = float("inf"), float("inf")
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as tmp:
+            sinks = [] if mcap == "none" else [RunSink(Path(tmp), sc, mcap=True, writer_process=mcap == "process")]
+            c, t = cpu_s(), time.perf_counter()
+            r = run(sc, controller, sinks=sinks)
+            wall, cpu = time.perf_counter() - t, cpu_s() - c
+        assert r.status == "ok", r.message
+        if wall < best_wall:
+            best_wall, best_cpu = wall, cpu
+    return best_wall, best_cpu
 
 
 def model_calls(n: int) -> tuple[float, float]:
+    """(TaskModel.update, mj_fullM + Schur complement) per call [µs] on the same state."""
     model, ix = load_model(rigid_pads=True)
     data = mujoco.MjData(model)
     params = truth_params(model)
-    rm = ReducedModel(params)
+    tm = TaskModel(params.for_task(True, "plug_tip"))
     q = np.array([0.01, 0.4, 1.6, 1.1])
     qd = np.array([0.01, 0.2, -0.1, 0.3])
     data.qpos[ix.qpos_theta] = q
@@ -92,10 +106,7 @@ def model_calls(n: int) -> tuple[float, float]:
 
     def analytic():
         for _ in range(n):
-            M, c = rm(q, qd)
-            J = plug_jacobian(params, q)
-            task_space(M, c, J, plug_jacobian_dot(params, q, qd), qd)
-            plug_pose(params, q)
+            tm.update(q, qd)  # X, J_Bt, J_Bt_dot, J_Bt^-1, M_theta, c_theta, M_X, c_X
 
     M = np.zeros((model.nv, model.nv))
 
@@ -105,7 +116,7 @@ def model_calls(n: int) -> tuple[float, float]:
             M11, M12 = M[:2, :2], M[:2, 2:]
             M[2:, 2:] - M12.T @ np.linalg.solve(M11, M12)
 
-    return best(analytic, 3) / n * 1e6, best(mj, 3) / n * 1e6
+    return best(analytic, 5) / n * 1e6, best(mj, 5) / n * 1e6
 
 
 def video_fps(frames: int) -> float:
@@ -124,25 +135,33 @@ def video_fps(frames: int) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="only the default controller")
+    ap.add_argument("--quick", action="store_true", help="only the default controller, fewer repeats")
     args = ap.parse_args()
+    repeat = 2 if args.quick else 3
     sc = load_scenario(SCENARIO)
     steps = round(sc.duration_s / sc.physics_dt_s)
+    run(sc)  # warm-up: loads the compiled kernels (compiles them on a fresh checkout)
     raw = raw_physics(steps)
+    physics = in_loop_physics()
     per = {}
     for name in [DEFAULT_CONTROLLER] if args.quick else list(CONTROLLERS):
-        per[name] = {"no_mcap_s": full_run(name, False), "mcap_s": full_run(name, True)}
+        no_w, no_c = full_run(name, "none", repeat)
+        mc_w, mc_c = full_run(name, "process", repeat)
+        per[name] = {"no_mcap_s": no_w, "mcap_s": mc_w, "no_mcap_cpu_s": no_c, "mcap_cpu_s": mc_c}
+    inline_w, inline_c = full_run(DEFAULT_CONTROLLER, "inline", repeat)
     full = per[DEFAULT_CONTROLLER]["mcap_s"]
-    replay = replay_physics()
-    a_us, m_us = model_calls(2000)
+    a_us, m_us = model_calls(5000)
     res = {
         "scenario": SCENARIO,
         "steps": steps,
         "raw_physics_s": raw,
+        "in_loop_physics_s": physics,
         "full_run_s": full,
+        "full_run_cpu_s": per[DEFAULT_CONTROLLER]["mcap_cpu_s"],
         "full_over_raw": full / raw,
-        "replay_physics_s": replay,
-        "full_over_replay": full / replay,
+        "full_no_mcap_s": per[DEFAULT_CONTROLLER]["no_mcap_s"],
+        "full_inline_mcap_s": inline_w,
+        "full_inline_mcap_cpu_s": inline_c,
         "real_time_factor": sc.duration_s / full,
         "model_call_us": a_us,
         "mujoco_call_us": m_us,
@@ -153,25 +172,34 @@ def main() -> None:
         "mujoco": mujoco.__version__,
     }
     (HERE / "results.json").write_text(json.dumps(res, indent=2) + "\n")
+    nd = per[DEFAULT_CONTROLLER]["no_mcap_s"]
     lines = [
-        f"Measured by `python benchmarks/run.py` ({SCENARIO}, {steps} steps of 1 ms, RK4; {os.cpu_count()} cores).",
+        f"Measured by `python benchmarks/run.py` ({SCENARIO}, {steps} steps of 1 ms, RK4, control at 1 kHz; "
+        f"{os.cpu_count()} cores). Best of {repeat} runs; CPU time includes the MCAP writer process.",
         "",
         "| what | figure | target |",
         "|---|---|---|",
-        f"| raw physics: `mj_step(m, d, {steps})`, zero torques | {raw:.3f} s | the limit |",
-        f"| physics replay: the run's torques open-loop, a Python loop of `mj_step` (contacts included) "
-        f"| {replay:.3f} s | |",
-        f"| full 5.1 run, {DEFAULT_CONTROLLER}, with MCAP | {full:.2f} s ({full / raw:.1f}× raw, "
-        f"{full / replay:.1f}× replay) | ≤ 5× raw (goal 3×) |",
+        f"| raw physics: `mj_step(m, d, {steps})`, zero torques, no contact | {raw:.3f} s | the limit |",
+        f"| MuJoCo's share of the full run: its physics calls, with contacts and the clamp | {physics:.3f} s "
+        f"({physics / raw:.1f}× raw) | |",
+        f"| full 5.1 run, {DEFAULT_CONTROLLER}, no MCAP | {nd:.3f} s ({nd / raw:.1f}× raw) | |",
+        f"| **full 5.1 run, {DEFAULT_CONTROLLER}, with MCAP** (writer process) | **{full:.3f} s "
+        f"({full / raw:.1f}× raw)**, CPU {res['full_run_cpu_s']:.2f} s | ≤ 5× raw (goal 3×) |",
+        f"| the same, MCAP written in the run's process | {inline_w:.3f} s ({inline_w / raw:.1f}× raw), "
+        f"CPU {inline_c:.2f} s | |",
         f"| real-time factor | {sc.duration_s / full:.1f} | ≥ 30 |",
-        f"| analytic model call (M_θ, c_θ, J_Bt, J̇_Bt, M_X, X) | {a_us:.1f} µs | ≤ 2× MuJoCo |",
-        f"| MuJoCo reference (`mj_fullM` + Schur complement) | {m_us:.1f} µs ({a_us / m_us:.1f}×) | |",
+        f"| analytic model call (`TaskModel.update`: X, J_Bt, J̇_Bt, J_Bt⁻¹, M_θ, c_θ, M_X, c_X) | {a_us:.2f} µs "
+        f"({a_us / m_us:.2f}× MuJoCo) | ≤ 2× MuJoCo |",
+        f"| MuJoCo reference (`mj_fullM` + Schur complement, numpy) | {m_us:.2f} µs | |",
         f"| video render + encode, 640×480 | {res['video_fps']:.0f} frames/s | ≥ 100 |",
         "",
-        "| controller | run, no MCAP [s] | run, with MCAP [s] |",
-        "|---|---|---|",
+        "| controller | run, no MCAP [s] | run, with MCAP [s] | ×raw with MCAP | CPU with MCAP [s] |",
+        "|---|---|---|---|---|",
     ]
-    lines += [f"| {k} | {v['no_mcap_s']:.2f} | {v['mcap_s']:.2f} |" for k, v in per.items()]
+    lines += [
+        f"| {k} | {v['no_mcap_s']:.3f} | {v['mcap_s']:.3f} | {v['mcap_s'] / raw:.1f} | {v['mcap_cpu_s']:.2f} |"
+        for k, v in per.items()
+    ]
     (HERE / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -3,6 +3,8 @@
 The pad contact width (solimp 0.2 mm) is in the MJCF; docs/contact.md has the measurements.
 """
 
+import numpy as np
+
 from spacerobot_mj.sim import momentum as MOM
 
 KINETIC_REL_TOL = 0.02  # the bar: kinetic friction within +-2 % of target
@@ -22,3 +24,31 @@ def test_momentum_conserved_while_sliding():
     p_slide, p_settle, travel, _ = MOM.slide_momentum(dt=0.001, T=1.0, push_n=9.5, friction_n=9.5)
     assert travel > 0.009
     assert p_slide <= MOMENTUM_MAX
+
+
+def _engaged_from_contacts(data, ix) -> bool:
+    g = data.contact.geom[: data.ncon]
+    with_plug = (g == ix.geom_plug).any(axis=1)
+    with_pad = np.isin(g, ix.geom_pads).any(axis=1)
+    return bool((with_plug & with_pad).any())
+
+
+def test_fixture_sensors_agree_with_the_contact_list_and_the_sites():
+    """The fixture reads the pad contact sensors and the tip-in-mouth sensor: the same as the contact list and
+    the site frames, every step of an insertion and an extraction (entry, sliding, breakaway, exit)."""
+    from spacerobot_mj.runner import Simulation
+    from spacerobot_mj.scenario import load_scenario
+
+    for name in ("insertion_constant_friction", "extraction"):
+        sim = Simulation(load_scenario(name))
+        d, ix, fx = sim.data, sim.ix, sim.fixture
+        n_engaged = 0
+        while not sim.done:
+            engaged = fx._engaged(d.sensordata)
+            assert engaged == _engaged_from_contacts(d, ix), (name, sim.k)
+            r = d.site_xpos[ix.site_tip] - d.site_xpos[ix.site_mouth]
+            depth = -(r @ d.site_xmat[ix.site_mouth].reshape(3, 3)[:, 1])
+            assert abs(fx.depth(d) - depth) <= 1e-12
+            n_engaged += engaged
+            sim.step()
+        assert n_engaged > 1000  # the plug spent seconds between the pads

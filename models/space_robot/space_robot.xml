@@ -153,6 +153,10 @@
     <!-- Ground truth only (never given to a controller). -->
     <framepos name="plug_tip_in_carrier" objtype="site" objname="plug_tip" reftype="site" refname="o1"/>
     <contact name="plug_contact" geom2="plug" data="found force" reduce="netforce"/>
+    <!-- The hole fixture's state (spacerobot_mj/sim/friction.py): plug between the pads, tip depth. -->
+    <contact name="pad_left_contact" geom1="pad_left" geom2="plug" data="found"/>
+    <contact name="pad_right_contact" geom1="pad_right" geom2="plug" data="found"/>
+    <framepos name="plug_tip_in_mouth" objtype="site" objname="plug_tip" reftype="site" refname="hole_mouth"/>
     <subtreelinvel name="system_com_vel" body="carrier"/>
   </sensor>
 

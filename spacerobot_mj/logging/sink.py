@@ -27,10 +27,20 @@ SCALARS = ("F_yd", "F_meas", "F_virtual", "F_friction_target", "F_contact", "plu
 
 
 class RunSink:
-    """Writes ``out/run.mcap`` (if ``mcap``) and ``out/video.mp4`` + /camera (if ``video``)."""
+    """Writes ``out/run.mcap`` (if ``mcap``) and ``out/video.mp4`` + /camera (if ``video``); the MCAP through a
+    writer process unless ``writer_process`` is false (the same bytes either way)."""
 
-    def __init__(self, out: Path, scenario, mcap: bool = True, video: bool = False, camera: str = "tracking"):
+    def __init__(
+        self,
+        out: Path,
+        scenario,
+        mcap: bool = True,
+        video: bool = False,
+        camera: str = "tracking",
+        writer_process: bool = True,
+    ):
         self.out, self.scenario, self.mcap, self.video, self.camera = Path(out), scenario, mcap, video, camera
+        self.writer_process = writer_process  # MCAP written by a forked child (logging/process.py)
         self.log: RunLogger | LoggerProcess | None = None
         self.rec: VideoRecorder | None = None
         self.live = video  # the run loop calls step() only for video frames
@@ -55,7 +65,7 @@ class RunSink:
                 "provenance": provenance(text),
             }
             xml = build_spec(sc.variant).to_xml().encode()
-            self.log = open_logger(
+            self.log = (open_logger if self.writer_process else RunLogger)(
                 self.out / "run.mcap",
                 metadata=meta,
                 attachments=[

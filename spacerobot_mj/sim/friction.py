@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
-from typing import Any
+from dataclasses import dataclass, fields
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -101,9 +101,8 @@ class FrictionProfile:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
-@dataclass(frozen=True)
-class FrictionState:
-    """What the fixture did in one :meth:`FrictionFixture.update`."""
+class FrictionState(NamedTuple):
+    """What the fixture did in one :meth:`FrictionFixture.update` (a tuple: built every step)."""
 
     target_n: float
     """Commanded sliding/static friction 2 mu N [N] from now on."""
@@ -115,7 +114,7 @@ class FrictionState:
     """Engaged and slipping slower than ``breakaway_speed`` along the hole axis."""
     slip_speed_m_s: float
     """Plug-tip speed along the hole axis relative to the hole [m/s], > 0 going in."""
-    events: list[str] = field(default_factory=list)
+    events: list[str]
     """Events that fired in this update, in ``EVENTS`` order."""
     clamp_saturated: bool = True
     """Both clamps deliver their full limit N (False while engaged means the soft stop was reached:
@@ -133,6 +132,8 @@ class FixtureIndex:
     site_tip: int
     site_mouth: int
     sensor_contact: int
+    sensor_pads: np.ndarray
+    sensor_tip_in_mouth: int
 
     @classmethod
     def build(cls, model: mujoco.MjModel) -> FixtureIndex:
@@ -161,6 +162,8 @@ class FixtureIndex:
             site_tip=nid(S, "plug_tip"),
             site_mouth=nid(S, "hole_mouth"),
             sensor_contact=int(model.sensor_adr[nid(SN, "plug_contact")]),
+            sensor_pads=np.array([int(model.sensor_adr[nid(SN, f"pad_{s}_contact")]) for s in ("left", "right")]),
+            sensor_tip_in_mouth=int(model.sensor_adr[nid(SN, "plug_tip_in_mouth")]),
         )
 
 
@@ -227,14 +230,11 @@ class FrictionFixture:
         self.mu = effective_pad_mu(model, ix)
         self.breakaway_speed = float(breakaway_speed)
         self._act = np.asarray(ix.act_clamp, dtype=int)
-        self._tip = int(ix.site_tip)
-        self._mouth = int(ix.site_mouth)
-        self._plug = int(ix.geom_plug)
-        self._pads = np.asarray(ix.geom_pads, dtype=int)
         self._sensor = int(ix.sensor_contact)
         self._forcerange = model.actuator_forcerange  # a view: writes act on the next step
         self._act0, self._act1 = int(self._act[0]), int(self._act[1])
-        self._data: mujoco.MjData | None = None
+        self._pad_sensors = (int(ix.sensor_pads[0]), int(ix.sensor_pads[1]))
+        self._tip_sensor = int(ix.sensor_tip_in_mouth)
         self.reset_flags()
 
     # -- state -------------------------------------------------------------------------------
@@ -248,6 +248,7 @@ class FrictionFixture:
         self._depth0 = 0.0
         self._prev: tuple[float, float] | None = None
         self.target_n = 0.0
+        self._limit_set = False
 
     def reset(self, data: mujoco.MjData) -> None:
         """Start a scenario from ``data``'s current state (forwarded here once)."""
@@ -256,36 +257,14 @@ class FrictionFixture:
         self._depth0 = self.depth(data)
         self._set_target(self._target(self._depth0))
 
-    def _views(self, data: mujoco.MjData) -> tuple:
-        """Views of ``data``'s arrays this fixture reads (MjData buffers never move: built once per data)."""
-        if self._data is not data:
-            self._data = data
-            self._v = (
-                data.site_xpos[self._tip],
-                data.site_xpos[self._mouth],
-                data.site_xmat[self._mouth],
-                data.sensordata,
-                data.actuator_force,
-                data.contact,
-            )
-        return self._v
-
     def depth(self, data: mujoco.MjData) -> float:
-        """Plug-tip depth below the mouth [m], > 0 inside (hole axis is hole frame -y)."""
-        tip, mouth, R, *_ = self._views(data)
-        # -(tip - mouth) . (hole frame +y in world) = -(r . R[:, 1]); R row-major 3x3.
-        return float(-((tip[0] - mouth[0]) * R[1] + (tip[1] - mouth[1]) * R[4] + (tip[2] - mouth[2]) * R[7]))
+        """Plug-tip depth below the mouth [m], > 0 inside (the ``plug_tip_in_mouth`` sensor: -y in the mouth frame)."""
+        return -float(data.sensordata[self._tip_sensor + 1])
 
-    def _engaged(self, data: mujoco.MjData) -> bool:
-        n = data.ncon
-        if n == 0 or self._views(data)[3][self._sensor] <= 0:  # no contact on the plug at all
-            return False
-        g = data.contact.geom[:n]
-        a, b = g[:, 0], g[:, 1]
-        p0, p1 = self._pads[0], self._pads[1]
-        with_plug = (a == self._plug) | (b == self._plug)
-        with_pad = (a == p0) | (a == p1) | (b == p0) | (b == p1)
-        return bool((with_plug & with_pad).any())
+    def _engaged(self, sd: np.ndarray) -> bool:
+        """The plug touches a pad (the ``pad_*_contact`` sensors; tests/test_friction.py checks them against the
+        contact list)."""
+        return bool(sd[self._pad_sensors[0]] > 0 or sd[self._pad_sensors[1]] > 0)
 
     def _target(self, depth: float) -> float:
         p = self.profile
@@ -304,23 +283,28 @@ class FrictionFixture:
         return p.kinetic_n + p.slope_n_per_m * s
 
     def _set_target(self, target: float) -> None:
+        if target == self.target_n and self._limit_set:
+            return
         self.target_n = target
         limit = target / (2.0 * self.mu)
         self._forcerange[self._act0, 1] = limit
         self._forcerange[self._act1, 1] = limit
+        self._limit_set = True
 
     def update(self, data: mujoco.MjData, t: float) -> FrictionState:
-        """Advance the event logic on ``data`` at time ``t`` [s] and write the clamp force limit."""
-        depth = self.depth(data)
-        if self._prev is None or t <= self._prev[1]:
-            speed = 0.0
-        else:
-            speed = (depth - self._prev[0]) / (t - self._prev[1])
+        """Advance the event logic on ``data`` at time ``t`` [s] and write the clamp force limit.
+
+        Reads sensors: call it after ``mj_forward`` (under RK4, ``mj_step`` leaves them one step old).
+        """
+        sd = data.sensordata
+        depth = -float(sd[self._tip_sensor + 1])
+        prev = self._prev
+        speed = 0.0 if prev is None or t <= prev[1] else (depth - prev[0]) / (t - prev[1])
         self._prev = (depth, t)
-        engaged = self._engaged(data)
+        engaged = self._engaged(sd)
         stuck = engaged and abs(speed) < self.breakaway_speed
         events: list[str] = []
-        if not self._touched and self._views(data)[3][self._sensor] > 0:
+        if not self._touched and sd[self._sensor] > 0:
             self._touched = True
             events.append("first contact")
         if self.profile.kind == "jam" and not self._jammed and depth >= self.profile.jam_depth_m:
@@ -338,7 +322,7 @@ class FrictionFixture:
         sat = True
         if engaged:
             n_prev = self._forcerange[self._act0, 1] * (1.0 - 1e-6)
-            force = self._views(data)[4]
-            sat = force[self._act0] >= n_prev and force[self._act1] >= n_prev
+            force = data.actuator_force
+            sat = bool(force[self._act0] >= n_prev and force[self._act1] >= n_prev)
         self._set_target(self._target(depth))
-        return FrictionState(self.target_n, depth, engaged, stuck, speed, events, bool(sat))
+        return FrictionState(self.target_n, depth, engaged, stuck, speed, events, sat)

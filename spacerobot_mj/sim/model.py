@@ -77,6 +77,8 @@ class ModelIndex:
     sensor_wrist_torque: int
     sensor_contact: int  # address: found, then net force (3, world frame)
     sensor_tip_in_carrier: int
+    sensor_pads: np.ndarray  # addresses: plug-pad contact found, left and right
+    sensor_tip_in_mouth: int  # address: plug tip in the hole mouth frame (3)
 
     @classmethod
     def build(cls, model: mujoco.MjModel, variant: str) -> ModelIndex:
@@ -133,6 +135,8 @@ class ModelIndex:
             sensor_wrist_torque=sadr("wrist_torque"),
             sensor_contact=sadr("plug_contact"),
             sensor_tip_in_carrier=sadr("plug_tip_in_carrier"),
+            sensor_pads=np.array([sadr("pad_left_contact"), sadr("pad_right_contact")]),
+            sensor_tip_in_mouth=sadr("plug_tip_in_mouth"),
         )
 
 
