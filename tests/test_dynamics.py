@@ -225,3 +225,20 @@ def test_fast_evaluators_match_the_reference_ones():
                 pairs += [(tm.M_theta, ref.M_theta), (tm.c_theta, ref.c_theta), (tm.M_X, M_X), (tm.c_X, c_X)]
                 for got, want in pairs:
                     assert np.abs(got - want).max() <= 1e-9 * max(1.0, np.abs(want).max())
+
+
+def test_payload_motion_matches_the_com_jacobian():
+    """The compiled payload motion (the oracle's plug-inertia estimate) vs J_v [xb_dot, qd], xb_dot from P = 0."""
+    from spacerobot_mj.model import TABLE1, payload_motion
+    from spacerobot_mj.model.dynamics import _com_jacobians, _rot, chain_state
+
+    params = TABLE1.perturbed(0.9, 1.2, 0.02)
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        q, qd = rng.uniform(-np.pi, np.pi, 4), rng.uniform(-1.5, 1.5, 4)
+        cs = chain_state(params, q)
+        v_ref = _com_jacobians(cs)[-1] @ np.concatenate([base_velocity(params, q, qd), qd])
+        wrist = cs.o[3] + _rot(cs.phi[3:4], np.array([[0.0, params.links[2].length]]))[0]
+        v, w, r = payload_motion(params, q, qd)
+        assert np.abs(v - v_ref).max() <= 1e-12 and abs(w - qd.sum()) <= 1e-15
+        assert np.abs(r - (cs.p[-1] - wrist)).max() <= 1e-15

@@ -17,12 +17,13 @@ of the plug's inertial wrench. tau_theta = J_Bt^T tau_X.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..model import payload_motion
 from ..model._jit import njit
+from ..model.dynamics import payload_motion_kernel
 from .base import (
     Controller,
     Kinematics,
@@ -123,18 +124,19 @@ class ModelBasedController(Controller):
 
     def _payload_inertia(self, kin: Kinematics, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The plug's inertial wrench the wrist reading holds, in X coordinates [N, N·m]."""
-        v, w, r = payload_motion(kin.params, q, qd)
-        prev, self._prev = self._prev, (v, w)
+        m = np.empty(5)
+        payload_motion_kernel(kin.packed, kin.payload, q, qd, m)  # v_com (2), omega (clockwise), r (2)
+        prev, self._prev = self._prev, m
         if prev is None:
             return np.zeros(4)
         p = kin.params.payload
-        a = (v - prev[0]) / self.dt
-        alpha_ccw = -(w - prev[1]) / self.dt
-        f_world = p.mass * a
-        m_wrist = p.inertia * alpha_ccw + (r[0] * f_world[1] - r[1] * f_world[0])
-        c0, s0 = np.cos(q[0]), np.sin(q[0])
-        f_carrier = np.array([c0 * f_world[0] - s0 * f_world[1], s0 * f_world[0] + c0 * f_world[1]])
-        return wrench_in_X(f_carrier, m_wrist, kin.X[3], kin.params.tool_length)
+        ax, ay = (m[0] - prev[0]) / self.dt, (m[1] - prev[1]) / self.dt
+        alpha_ccw = -(m[2] - prev[2]) / self.dt
+        fx, fy = p.mass * ax, p.mass * ay
+        m_wrist = p.inertia * alpha_ccw + (m[3] * fy - m[4] * fx)
+        c0, s0 = math.cos(q[0]), math.sin(q[0])
+        f_carrier = np.array([c0 * fx - s0 * fy, s0 * fx + c0 * fy])
+        return wrench_in_X(f_carrier, m_wrist, float(kin.X[3]), kin.params.tool_length)
 
     def state(self) -> dict[str, float | np.ndarray]:
         out = super().state()

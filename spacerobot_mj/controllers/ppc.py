@@ -68,8 +68,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from spacerobot_mj.controllers.base import Controller, Kinematics, Observation, Reference
-from spacerobot_mj.model import mass_matrix
-from spacerobot_mj.model.params import RobotParams
 
 __all__ = ["PPCController", "BANDWIDTH_RATIO", "SAMPLED_RATE_LIMIT", "barrier", "barrier_knee"]
 
@@ -100,17 +98,6 @@ def barrier_knee(a_max: float) -> float:
         else:
             hi = mid
     return lo
-
-
-def task_inertia(params: RobotParams, q_theta: np.ndarray, J: np.ndarray) -> np.ndarray:
-    """M_X = J^-T M_theta J^-1, M_theta = M22 - M21 M11^-1 M12 (Liu & Chen 2023, eq. 3, 9) [kg, kg·m²].
-
-    Built from the inertia matrix alone: no Coriolis term is evaluated.
-    """
-    M = mass_matrix(params, q_theta)
-    M_theta = M[2:, 2:] - M[2:, :2] @ np.linalg.solve(M[:2, :2], M[:2, 2:])
-    J_inv = np.linalg.inv(J)
-    return J_inv.T @ M_theta @ J_inv
 
 
 @dataclass
@@ -238,7 +225,7 @@ class PPCController(Controller):
     def law(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
         jump = self._holding is not None and ref.holding != self._holding
         self._holding = ref.holding
-        M_X = task_inertia(kin.params, obs.q_theta, kin.J)
+        M_X = kin.M_X.copy()  # J^-T M_theta J^-1 (Liu & Chen 2023, eq. 3, 9), from the controller's TaskModel
         if self._M_X_prev is None or jump:
             M_X_dot = np.zeros((4, 4))
         else:

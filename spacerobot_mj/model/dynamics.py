@@ -43,7 +43,9 @@ __all__ = [
     "ReducedModel",
     "reduced_dynamics",
     "base_velocity",
+    "payload_geometry",
     "payload_motion",
+    "payload_motion_kernel",
 ]
 
 
@@ -362,12 +364,61 @@ def reduced_kernel(p: np.ndarray, q: np.ndarray, qd: np.ndarray, M: np.ndarray, 
 def payload_motion(params: RobotParams, q_theta: np.ndarray, q_theta_dot: np.ndarray):
     """World-frame motion of the held payload, carrier velocity from zero momentum (sec. 2.1).
 
-    Returns (v_com [m/s] (2,), omega [rad/s] clockwise, r_com_from_wrist [m] (2,)), world axes.
+    Returns (v_com [m/s] (2,), omega [rad/s] clockwise, r_com_from_wrist [m] (2,)), world axes
+    (:func:`payload_motion_kernel`).
     """
     if params.payload is None:
         raise ValueError("the parameter set holds no payload")
-    cs = chain_state(params, q_theta)
-    jv = _com_jacobians(cs)[-1]  # payload is the last body
-    qd = np.concatenate([base_velocity(params, q_theta, q_theta_dot), np.asarray(q_theta_dot, dtype=float)])
-    wrist = cs.o[3] + _rot(cs.phi[3:4], np.array([[0.0, params.links[2].length]]))[0]
-    return jv @ qd, float(np.sum(q_theta_dot)), cs.p[-1] - wrist
+    out = np.empty(5)
+    payload_motion_kernel(ReducedModel(params).packed, payload_geometry(params), np.asarray(q_theta, dtype=float),
+                          np.asarray(q_theta_dot, dtype=float), out)  # fmt: skip
+    return out[0:2], float(out[2]), out[3:5]
+
+
+def payload_geometry(params: RobotParams) -> np.ndarray:
+    """[payload CoM x, y in the link-3 frame, L3] [m]: the payload's place for :func:`payload_motion_kernel`."""
+    pl, L3 = params.payload, params.links[2].length
+    if pl is None:
+        raise ValueError("the parameter set holds no payload")
+    return np.array([pl.com[0], pl.com[1] + L3, L3])
+
+
+@njit
+def payload_motion_kernel(p: np.ndarray, g: np.ndarray, q: np.ndarray, qd: np.ndarray, out: np.ndarray) -> None:
+    """out = [v_com (2), omega, r_com_from_wrist (2)] of the held payload, world axes (Liu & Chen 2023, sec. 2.1).
+
+    ``p``: :attr:`ReducedModel.packed` (payload lumped into link 3), ``g``: :func:`payload_geometry`. With zero
+    total momentum the carrier moves at xb_dot = -M11^-1 M12 q_theta_dot = -(1/m_tot) sum_j qd_j perp(D_j),
+    D_j = sum_{k>=j} m_k (p_k - o_j); a point r moves at xb_dot + sum_{j<=its body} qd_j perp(r - o_j).
+    """
+    ox = np.zeros(4)
+    oy = np.zeros(4)
+    px = np.empty(4)
+    py = np.empty(4)
+    phi = 0.0
+    for j in range(4):
+        phi += q[j]
+        cs, sn = math.cos(phi), math.sin(phi)
+        a, b = p[4 + 2 * j], p[5 + 2 * j]
+        px[j] = ox[j] + cs * a + sn * b
+        py[j] = oy[j] + cs * b - sn * a
+        if j < 3:
+            ox[j + 1] = ox[j] + p[16 + j] * sn
+            oy[j + 1] = oy[j] + p[16 + j] * cs
+    # phi, cs, sn are link 3's now.
+    pcx = ox[3] + cs * g[0] + sn * g[1]
+    pcy = oy[3] + cs * g[1] - sn * g[0]
+    vx = vy = 0.0
+    Mc = Sx = Sy = 0.0
+    for j in range(3, -1, -1):
+        Mc += p[j]
+        Sx += p[j] * px[j]
+        Sy += p[j] * py[j]
+        Dx, Dy = Sx - Mc * ox[j], Sy - Mc * oy[j]
+        # perp(r) = (r_y, -r_x): the base term -perp(D_j)/m_tot plus the payload's own hinge term.
+        vx += qd[j] * (-Dy / p[19] + (pcy - oy[j]))
+        vy += qd[j] * (Dx / p[19] - (pcx - ox[j]))
+    out[0], out[1] = vx, vy
+    out[2] = qd[0] + qd[1] + qd[2] + qd[3]
+    out[3] = pcx - (ox[3] + sn * g[2])
+    out[4] = pcy - (oy[3] + cs * g[2])

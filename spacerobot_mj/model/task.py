@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import njit
-from .dynamics import ReducedModel, reduced_kernel
+from .dynamics import ReducedModel, payload_geometry, reduced_kernel
 from .kinematics import jacobian_inverse_kernel, plug_kinematics_kernel, task_space_kernel
 from .params import RobotParams
 
@@ -69,6 +69,8 @@ class TaskModel:
         self.lengths = np.array(
             [params.links[0].length, params.links[1].length, params.links[2].length + params.tool_length]
         )
+        #: the held payload's place (payload_geometry), or None
+        self.payload = payload_geometry(params) if params.payload is not None else None
         self.buf = np.zeros(BUF_SIZE)
         for name, (off, shape) in LAYOUT.items():
             setattr(self, name, self.buf[off : off + int(np.prod(shape))].reshape(shape))
