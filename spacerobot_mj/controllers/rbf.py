@@ -19,7 +19,14 @@ import numpy as np
 from ..model._jit import njit
 from .base import Controller, Kinematics, Observation, Reference
 
-__all__ = ["RBFNetwork", "RBFController", "rbf_basis_kernel", "rbf_output_kernel", "rbf_update_kernel"]
+__all__ = [
+    "RBFNetwork",
+    "RBFController",
+    "rbf_basis_kernel",
+    "rbf_law_kernel",
+    "rbf_output_kernel",
+    "rbf_update_kernel",
+]
 
 #: Table 2 of Liu & Chen 2023 (c: one shared list over all input dimensions, 9 nodes).
 CENTRES = np.linspace(-0.8, 0.8, 9)
@@ -124,9 +131,12 @@ class RBFController(Controller):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.S = np.zeros(4)
-        self.f_hat = np.zeros(4)
+        self._out = np.zeros(12)  # tau_X, S, f_hat
+        self.S, self.f_hat = self._out[4:8], self._out[8:12]
         self.V = float("nan")
+        net = self.network
+        none = (np.zeros((4, 0)), np.zeros((4, 0)), np.zeros(0))  # RBFNN off: empty weights, basis, centres
+        self._net_arrays = (net.W_hat, net.Phi, net.centres) if net is not None else none
 
     def reset(self) -> None:
         super().reset()
@@ -134,19 +144,13 @@ class RBFController(Controller):
             self.network.reset()
 
     def law(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
-        X_delta = self.X_c - kin.X  # eq. 10 with X_r = X_c
-        X_delta_dot = self.X_c_dot - kin.X_dot
-        self.S = self.K_d * X_delta_dot + self.K_P * X_delta  # eq. 11
-        tau_X = self.K_v * self.S
-        if self.network is not None:
-            y = np.stack([X_delta, X_delta_dot, self.X_c, self.X_c_dot, self.X_c_ddot], axis=1)
-            self.f_hat = self.network.output(y)
-            tau_X = tau_X + self.f_hat  # eq. 17
-            self.network.update(self.S, self.dt)  # eq. 16
+        net = self.network
+        width, gamma, sigma = (net.width, net.gamma, net.sigma) if net is not None else (1.0, 0.0, 0.0)
+        V = rbf_law_kernel(self._ref_c, kin.buf, self.K_d, self.K_P, self.K_v, net is not None, *self._net_arrays,
+                           width, gamma, sigma, self.dt, self._out)  # fmt: skip
         if self.log_lyapunov:
-            # First term of eq. 19, V_S = 1/2 S^T M_X K_d^-1 S, with the controller's own M_X (logging only).
-            self.V = 0.5 * float(self.S @ kin.M_X @ self.S) / self.K_d
-        return tau_X
+            self.V = V
+        return self._out[0:4].copy()
 
     def state(self) -> dict[str, float | np.ndarray]:
         out = super().state()
@@ -156,3 +160,35 @@ class RBFController(Controller):
             out["W_norm"] = np.linalg.norm(self.network.W_hat, axis=1)
             out["f_hat"] = self.f_hat.copy()
         return out
+
+
+@njit
+def rbf_law_kernel(ref_c: np.ndarray, kin: np.ndarray, K_d: float, K_P: float, K_v: float, use_net: bool,
+                   W_hat: np.ndarray, Phi: np.ndarray, centres: np.ndarray, width: float, gamma: float, sigma: float,
+                   dt: float, out: np.ndarray) -> float:  # fmt: skip
+    """The paper's inner law into ``out`` = [tau_X, S, f_hat] (Liu & Chen 2023, eq. 10-17); returns V_S.
+
+    X_delta = X_c - X (eq. 10, X_r = X_c), S = K_d X_delta_dot + K_P X_delta (eq. 11), network inputs
+    y_i = [X_delta_i, X_delta_dot_i, X_c_i, X_c_dot_i, X_c_ddot_i] (eq. 14), tau_X = K_v S + W_hat^T Phi (eq. 15,
+    17) with the weights before this step's update (eq. 16). V_S = 1/2 S^T M_X K_d^-1 S, the first term of
+    eq. 19, with the controller's own M_X (for logging). ``kin``: task_model_kernel's buffer.
+    """
+    X, X_dot, M_X = kin[0:4], kin[4:8], kin[80:96].reshape(4, 4)
+    X_c, X_c_dot, X_c_ddot = ref_c[0:4], ref_c[4:8], ref_c[8:12]
+    tau_X, S, f_hat = out[0:4], out[4:8], out[8:12]
+    y = np.empty((4, 5))
+    for i in range(4):
+        e, e_dot = X_c[i] - X[i], X_c_dot[i] - X_dot[i]
+        S[i] = K_d * e_dot + K_P * e
+        tau_X[i] = K_v * S[i]
+        y[i, 0], y[i, 1], y[i, 2], y[i, 3], y[i, 4] = e, e_dot, X_c[i], X_c_dot[i], X_c_ddot[i]
+    if use_net:
+        rbf_output_kernel(W_hat, y, centres, width, Phi, f_hat)
+        for i in range(4):
+            tau_X[i] += f_hat[i]
+        rbf_update_kernel(W_hat, Phi, S, dt, gamma, sigma)
+    V = 0.0
+    for i in range(4):
+        for k in range(4):
+            V += 0.5 * S[i] * M_X[i, k] * S[k]
+    return V / K_d
