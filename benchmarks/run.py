@@ -14,6 +14,7 @@ import os
 import resource
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -25,7 +26,7 @@ from spacerobot_mj.controllers import CONTROLLERS, DEFAULT_CONTROLLER  # noqa: E
 from spacerobot_mj.logging import RunSink, VideoRecorder  # noqa: E402
 from spacerobot_mj.model import TaskModel  # noqa: E402
 from spacerobot_mj.runner import Simulation, run  # noqa: E402
-from spacerobot_mj.scenario import load_scenario  # noqa: E402
+from spacerobot_mj.scenario import SCENARIOS_DIR, load_scenario, parse_scenario  # noqa: E402
 from spacerobot_mj.sim import load_model, truth_params  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -76,9 +77,16 @@ def in_loop_physics() -> float:
     return sim.physics_s
 
 
-def full_run(controller: str, mcap: str, repeat: int) -> tuple[float, float]:
+def scenario_at(control_dt_s: float):
+    """5.1 with another control period (physics stays at 1 ms: mj_step n times per control update)."""
+    raw = tomllib.loads((SCENARIOS_DIR / f"{SCENARIO}.toml").read_text())
+    raw["control"]["dt_s"] = control_dt_s
+    return parse_scenario(raw, f"{SCENARIO} (control {control_dt_s * 1e3:g} ms)")
+
+
+def full_run(controller: str, mcap: str, repeat: int, sc=None) -> tuple[float, float]:
     """(best wall time, its CPU time incl. the writer process) of one 5.1 run; mcap: "none", "process", "inline"."""
-    sc = load_scenario(SCENARIO)
+    sc = sc or load_scenario(SCENARIO)
     best_wall, best_cpu = float("inf"), float("inf")
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as tmp:
@@ -149,6 +157,7 @@ def main() -> None:
         mc_w, mc_c = full_run(name, "process", repeat)
         per[name] = {"no_mcap_s": no_w, "mcap_s": mc_w, "no_mcap_cpu_s": no_c, "mcap_cpu_s": mc_c}
     inline_w, inline_c = full_run(DEFAULT_CONTROLLER, "inline", repeat)
+    slow_w, slow_c = full_run(DEFAULT_CONTROLLER, "process", repeat, scenario_at(0.002))
     full = per[DEFAULT_CONTROLLER]["mcap_s"]
     a_us, m_us = model_calls(5000)
     res = {
@@ -162,6 +171,7 @@ def main() -> None:
         "full_no_mcap_s": per[DEFAULT_CONTROLLER]["no_mcap_s"],
         "full_inline_mcap_s": inline_w,
         "full_inline_mcap_cpu_s": inline_c,
+        "full_500hz_control_s": slow_w,
         "real_time_factor": sc.duration_s / full,
         "model_call_us": a_us,
         "mujoco_call_us": m_us,
@@ -188,6 +198,8 @@ def main() -> None:
         f"| the same, MCAP written in the run's process | {inline_w:.3f} s ({inline_w / raw:.1f}× raw), "
         f"CPU {inline_c:.2f} s | |",
         f"| real-time factor | {sc.duration_s / full:.1f} | ≥ 30 |",
+        f"| full 5.1 run with MCAP, control at 500 Hz (physics 1 kHz, `mj_step` twice per update) | {slow_w:.3f} s "
+        f"({slow_w / raw:.1f}× raw), CPU {slow_c:.2f} s | |",
         f"| analytic model call (`TaskModel.update`: X, J_Bt, J̇_Bt, J_Bt⁻¹, M_θ, c_θ, M_X, c_X) | {a_us:.2f} µs "
         f"({a_us / m_us:.2f}× MuJoCo) | ≤ 2× MuJoCo |",
         f"| MuJoCo reference (`mj_fullM` + Schur complement, numpy) | {m_us:.2f} µs | |",
