@@ -11,6 +11,7 @@ import sys
 import tempfile
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -153,7 +154,8 @@ def run_to_dir(
         (out / "scenario.toml").write_text(text, encoding="utf-8")
         write_json_atomic(out / "metrics.json", metrics)
         T = result.traj.trimmed()
-        np.savez_compressed(out / "trajectory.npz", qpos=result.qpos, **T)
+        arrays: dict[str, Any] = {"qpos": result.qpos, **T}
+        np.savez_compressed(out / "trajectory.npz", **arrays)
         stage_times = [s.t_start for s in scenario.stages]
         if result.traj.length > 1:
             plot_run(T, out / "plots", f"{scenario.name} — {result.controller}", stage_times)

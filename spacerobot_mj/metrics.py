@@ -29,6 +29,7 @@ FLOOR_TOL_N = 0.1  # [controllers] bar: within 0.1 N of the floor / setpoint
 
 
 def _stat(x: np.ndarray, with_mean: bool = False) -> dict:
+    out: dict[str, float | None]
     if x.size == 0:
         out = {"rms": None, "max": None}
         if with_mean:

@@ -121,4 +121,5 @@ class ReferenceGenerator:
             if rows.any():
                 X[:, rows] = sr.X_d(t[rows])
                 F[rows] = sr.F_yd(t[rows])
-        return ReferenceTable(t, stage, *(np.ascontiguousarray(x) for x in X), F)
+        X_d, X_d_dot, X_d_ddot = (np.ascontiguousarray(x) for x in X)
+        return ReferenceTable(t, stage, X_d, X_d_dot, X_d_ddot, F)

@@ -301,7 +301,7 @@ class Simulation:
         self._tau_cmd[r] = tau_cmd
         self._X_c[r] = ctrl.X_c
         self._V[r] = getattr(ctrl, "V", np.nan)
-        if self._W is not None:
+        if self._W is not None and self._net is not None:
             self._W[r] = self._net.W_hat
         self._fix[r] = (fr.target_n if fr.engaged else 0.0, fr.depth_m, fr.engaged)
         self._rows = k + 1

@@ -68,7 +68,7 @@ class ModelBasedController(Controller):
     def __post_init__(self) -> None:
         super().__post_init__()
         self.V = 0.0
-        self._prev = None
+        self._prev: np.ndarray | None = None
         self._scale = np.asarray(self.input_scale, dtype=float)
         self._out = np.zeros(16)  # tau_X, S, f_hat, tau_theta
         self.S, self.f_hat = self._out[4:8], self._out[8:12]
@@ -124,12 +124,14 @@ class ModelBasedController(Controller):
 
     def _payload_inertia(self, kin: Kinematics, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The plug's inertial wrench the wrist reading holds, in X coordinates [N, N·m]."""
+        p = kin.params.payload
+        if p is None or kin.payload is None:
+            raise ValueError("delay compensation needs the held payload in the parameter set")
         m = np.empty(5)
         payload_motion_kernel(kin.packed, kin.payload, q, qd, m)  # v_com (2), omega (clockwise), r (2)
         prev, self._prev = self._prev, m
         if prev is None:
             return np.zeros(4)
-        p = kin.params.payload
         ax, ay = (m[0] - prev[0]) / self.dt, (m[1] - prev[1]) / self.dt
         alpha_ccw = -(m[2] - prev[2]) / self.dt
         fx, fy = p.mass * ax, p.mass * ay

@@ -146,7 +146,8 @@ class RBFController(Controller):
     def law(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
         net = self.network
         width, gamma, sigma = (net.width, net.gamma, net.sigma) if net is not None else (1.0, 0.0, 0.0)
-        V = rbf_law_kernel(self._ref_c, kin.buf, self.K_d, self.K_P, self.K_v, net is not None, *self._net_arrays,
+        W_hat, Phi, centres = self._net_arrays
+        V = rbf_law_kernel(self._ref_c, kin.buf, self.K_d, self.K_P, self.K_v, net is not None, W_hat, Phi, centres,
                            width, gamma, sigma, self.dt, self._out)  # fmt: skip
         if self.log_lyapunov:
             self.V = V

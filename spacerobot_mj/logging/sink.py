@@ -125,6 +125,8 @@ class RunSink:
             self._next_frame += 1
 
     def _flush_events(self, sim) -> None:
+        if self.log is None:
+            return
         for t, level, text in sim.events[self._n_events :]:
             t_ns = DEFAULT_T0_NS + round(t / sim.scenario.control_dt_s) * self.dt_ns
             self.log.log(t_ns, level.lower(), text)  # events are appended in time order

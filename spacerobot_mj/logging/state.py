@@ -290,8 +290,8 @@ class StateBlockEncoder:
         (scalars: (n,); pose4: (n, 4); repeated: (n, length); int and string: any sequence)."""
         n = len(t_ns)
         rec = np.empty(n, dtype=self.dtype)
-        for name, b in self._consts:
-            rec[name] = b
+        for name, const_bytes in self._consts:
+            rec[name] = const_bytes
         for name, field, col in self._cols:
             v = np.asarray(columns[field], dtype=float)
             rec[name] = v if col is None or col < 0 else v[:, col]

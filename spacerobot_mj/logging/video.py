@@ -119,9 +119,12 @@ class VideoRecorder:
         vf.pts = self._n
         self._n += 1
         out = []
+        container = self._container
+        if container is None:
+            raise ValueError("frame after the video recorder was closed")
         for packet in self._stream.encode(vf):
             out.append(bytes(packet))
-            self._container.mux(packet)
+            container.mux(packet)
         return b"".join(out)
 
     def close(self) -> None:
@@ -149,7 +152,8 @@ class VideoRecorder:
 
 def annexb_nal_types(data: bytes) -> list[int]:
     """NAL unit types in an Annex B byte string (7 SPS, 8 PPS, 5 IDR slice, 1 non-IDR slice)."""
-    types, i, n = [], 0, len(data)
+    types: list[int] = []
+    i, n = 0, len(data)
     while True:
         i = data.find(b"\x00\x00\x01", i)
         if i < 0 or i + 3 >= n:

@@ -10,10 +10,16 @@ module is not recompiled when only the callee's file changes: clear ``__pycache_
 
 from __future__ import annotations
 
-import functools
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numba
 
 __all__ = ["njit"]
 
-njit = functools.partial(numba.njit, cache=True)
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def njit(fn: F) -> F:
+    """``numba.njit(fn, cache=True)``, typed as ``fn`` itself (a kernel is called like the function)."""
+    return numba.njit(fn, cache=True)  # type: ignore[return-value]

@@ -95,7 +95,8 @@ class FrictionProfile:
             raise ValueError(
                 f"unknown friction profile key(s) {', '.join(map(repr, unknown))}; valid keys: {', '.join(valid)}"
             )
-        return cls(**{k: (float(v) if k != "kind" else v) for k, v in d.items()})
+        kind = str(d["kind"]) if "kind" in d else cls.kind
+        return cls(kind, **{k: float(v) for k, v in d.items() if k != "kind"})
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self)}

@@ -183,9 +183,9 @@ def camera_names(variant: str = "insertion") -> list[str]:
 
 
 def _inertia_zz(model: mujoco.MjModel, body: int) -> float:
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, model.body_iquat[body])
-    R = R.reshape(3, 3)
+    r9 = np.zeros(9)
+    mujoco.mju_quat2Mat(r9, model.body_iquat[body])
+    R = r9.reshape(3, 3)
     return float((R @ np.diag(model.body_inertia[body]) @ R.T)[2, 2])
 
 
@@ -232,7 +232,11 @@ def truth_params(model: mujoco.MjModel, with_payload: bool = True) -> RobotParam
             length=float(child_pos[1]),
         )
 
-    link_p = tuple(body(links[i], model.body_pos[links[i + 1]] if i < 2 else model.body_pos[plug]) for i in range(3))
+    link_p = (
+        body(links[0], model.body_pos[links[1]]),
+        body(links[1], model.body_pos[links[2]]),
+        body(links[2], model.body_pos[plug]),
+    )
     tip = model.site_pos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "plug_tip")]
     payload = body(plug, tip)
     params = RobotParams(carrier=carrier_p, links=link_p, payload=payload, tool_length=float(tip[1]))
