@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -29,12 +30,26 @@ class OutputExistsError(FileExistsError):
     """The run directory already holds a run; pass --force to overwrite."""
 
 
+#: What a run writes into its directory; ``--force`` removes these first, so that no artifact of an
+#: earlier run (a video, an MCAP the new run does not write) is left beside the new one.
+RUN_ARTIFACTS = ("metrics.json", "run.mcap", "run.mcap.part", "video.mp4", "scenario.toml", "trajectory.npz", "plots")
+
+
 def prepare_run_dir(path: Path, force: bool) -> Path:
-    """Create the run directory; refuse to overwrite an existing run unless ``force``."""
+    """Create the run directory; refuse to overwrite an existing run unless ``force``, which removes the earlier
+    run's artifacts (:data:`RUN_ARTIFACTS`) if the directory holds a run (its ``metrics.json``); other files
+    are left alone."""
     path = Path(path)
     if path.exists() and any(path.iterdir()) and not force:
         raise OutputExistsError(f"{path}: output directory is not empty; use --force to overwrite it")
     path.mkdir(parents=True, exist_ok=True)
+    earlier_run = (path / "metrics.json").exists()
+    for name in RUN_ARTIFACTS if earlier_run else ():
+        p = path / name
+        if p.is_dir():
+            shutil.rmtree(p)
+        elif p.exists():
+            p.unlink()
     return path
 
 

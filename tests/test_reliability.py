@@ -122,6 +122,19 @@ def test_existing_output_needs_force(tmp_path):
     assert (out / "keep.txt").read_text() == "mine"
 
 
+def test_force_leaves_no_artifact_of_the_earlier_run(tmp_path):
+    """A run with an MCAP, then --force --no-mcap into the same directory: the old run.mcap must not stay
+    beside the new metrics as if it were the new run's."""
+    out = tmp_path / "run"
+    sc = write(tmp_path, to_toml(hold_scenario("pd", duration=2.5)), "short.toml")
+    assert cli("run", sc, "--out", out).returncode == 0 and (out / "run.mcap").exists()
+    (out / "notes.txt").write_text("mine")
+    r = cli("run", sc, "--out", out, "--force", "--no-mcap")
+    assert r.returncode == 0, r.stderr
+    assert not (out / "run.mcap").exists() and (out / "metrics.json").exists()
+    assert (out / "notes.txt").read_text() == "mine"
+
+
 def _readable(path: Path) -> dict[str, int]:
     with open(path, "rb") as f:
         counts: dict[str, int] = {}
