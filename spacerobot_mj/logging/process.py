@@ -103,8 +103,16 @@ class LoggerProcess:
             self._expect("ok")
         if self._pending:
             calls, self._pending = self._pending, []
-            with GUARD.critical():  # a Ctrl-C must not cut a pipe message in half
-                self._conn.send(calls)
+            try:
+                with GUARD.critical():  # a Ctrl-C must not cut a pipe message in half
+                    self._conn.send(calls)
+            except (BrokenPipeError, ConnectionResetError):
+                self._closed = True
+                self._proc.join()
+                raise RuntimeError(
+                    f"the MCAP writer process died (exit code {self._proc.exitcode}); {self.path.name}.part holds "
+                    "what it wrote"
+                ) from None
 
     def write_states(self, t_ns, columns) -> None:
         self._call("write_states", list(t_ns), dict(columns))
