@@ -105,9 +105,8 @@ class ReferenceGenerator:
     def stage_reference(self, i: int) -> Reference:
         """A new :class:`Reference` with stage ``i``'s constant fields (X_d and F_yd still zero)."""
         s = self.stages[i].stage
-        z = np.zeros(4)
-        return Reference(X_d=z, X_d_dot=z, X_d_ddot=z, F_yd=0.0, axis=self.stages[i].axis, impedance=s.impedance,
-                         holding=s.holding, stage_index=i, tracked=s.tracked)  # fmt: skip
+        return Reference(X_d=np.zeros(4), X_d_dot=np.zeros(4), X_d_ddot=np.zeros(4), F_yd=0.0, axis=self.stages[i].axis,
+                         impedance=s.impedance, holding=s.holding, stage_index=i, tracked=s.tracked)  # fmt: skip
 
     def table(self, t: np.ndarray) -> ReferenceTable:
         """The reference at the (increasing) times ``t`` [s], vectorised."""

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from .controllers import make_controller
-from .controllers.base import Observation
+from .controllers.base import Observation, wrist_force_along_rows
 from .model import TABLE1, plug_pose
 from .model._jit import njit
 from .model.kinematics import _lengths, plug_motion_rows
@@ -25,7 +25,7 @@ from .model.params import RobotParams
 from .reference import ReferenceGenerator
 from .scenario import Scenario
 from .sim import load_model, truth_params
-from .sim.friction import FULL_ENGAGEMENT_DEPTH_M, FrictionFixture, FrictionProfile
+from .sim.friction import FULL_ENGAGEMENT_DEPTH_M, FrictionFixture, FrictionProfile, axial_contact_forces
 
 __all__ = ["BLOCK_STEPS", "PhysicsError", "Trajectory", "RunResult", "Simulation", "run"]
 
@@ -175,12 +175,15 @@ class Simulation:
         self._V = np.full(B, np.nan)
         self._fix = np.full((B, 3), np.nan)  # friction target [N], tip depth [m], engaged [-]
         self._net = getattr(self.controller, "network", None)
+        self._has_V = "V" in self.controller.state()  # V stays NaN for a controller without one
         self._W = np.full((B, *self._net.W_hat.shape), np.nan) if self._net is not None else None
         self._tau = np.zeros(4)
         self.k = 0
         self._rows = 0  # raw rows recorded
         self._flushed = 0  # rows whose channels are derived
+        self.emitted = 0  # rows handed to the sinks (run())
         self._grasped = False
+        self._full_step = False
         self._saturated = 0
         self._clamp_warned = False
         self._unsat = 0
@@ -218,9 +221,6 @@ class Simulation:
         if not np.shares_memory(self._v_ctrl, d.ctrl):
             raise ValueError("the robot's actuators must be contiguous in the model (ctrl is written through a view)")
         self._v_warning = d.warning
-
-    def _hole_out(self, d) -> np.ndarray:
-        return d.site_xmat[self.ix.site_mouth].reshape(3, 3)[:2, 1]
 
     def _momentum(self) -> np.ndarray:
         ix = self.ix
@@ -300,7 +300,8 @@ class Simulation:
         self._sublin[r] = self._v_sublin
         self._tau_cmd[r] = tau_cmd
         self._X_c[r] = ctrl.X_c
-        self._V[r] = getattr(ctrl, "V", np.nan)
+        if self._has_V:
+            self._V[r] = ctrl.V
         if self._W is not None and self._net is not None:
             self._W[r] = self._net.W_hat
         self._fix[r] = (fr.target_n if fr.engaged else 0.0, fr.depth_m, fr.engaged)
@@ -316,11 +317,19 @@ class Simulation:
 
         data holds the full forward pass of this state (with the previous torque: what the sensors
         read); only the acceleration stage depends on the torque just written, so it is redone
-        (``mj_forwardSkip`` past the velocity stage) before MuJoCo's own RK4. Bit-identical to
-        ``mj_step`` (tests/test_reliability.py), with the checks mj_step makes. After the step, a full
-        ``mj_forward`` makes sensors, qacc and momentum describe the new state.
+        (``mj_forwardSkip`` past the velocity stage) before MuJoCo's own RK4. A step that changed the
+        model's constraints (the grasp: equalities are built in the position stage) takes a full
+        ``mj_step`` instead. Bit-identical to ``mj_step`` (tests/test_reliability.py). MuJoCo's bad-value
+        checks run as in mj_step: acceleration after the forward pass, position and velocity on the new
+        state (mj_step checks those before its next step). After the step, a full ``mj_forward`` makes
+        sensors, qacc and momentum describe the new state.
         """
         m, d = self.model, self.data
+        if self._full_step:
+            self._full_step = False
+            mujoco.mj_step(m, d, substeps)
+            mujoco.mj_forward(m, d)
+            return
         mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 1)
         mujoco.mj_checkAcc(m, d)
         mujoco.mj_RungeKutta(m, d, 4)
@@ -350,14 +359,11 @@ class Simulation:
         plug_motion_rows(lengths, q, qd, qdd, X, X_dot, X_ddot)
         sens = self._sens[ring]
         a = ix.sensor_wrist_force
-        fx, fy = sens[:, a], sens[:, a + 1]
-        cth, sth = np.cos(X[:, 3]), np.sin(X[:, 3])
+        F_meas = np.empty(n)
+        wrist_force_along_rows(np.ascontiguousarray(sens[:, a : a + 2]), X[:, 3].copy(), axes, F_meas)
         adm = self.controller.admittance
         dot = lambda u, v: np.einsum("ij,ij->i", u, v)  # noqa: E731
         c = ix.sensor_contact
-        f_contact = sens[:, c + 1 : c + 4]
-        hole_out = self._mouth[ring][:, [1, 4, 7]]  # world hole axis (the mouth frame's +y)
-        axial = np.where(sens[:, c] > 0, dot(f_contact, hole_out), 0.0)
         out = {
             "t": R.t[rows],
             "stage": stage,
@@ -368,10 +374,10 @@ class Simulation:
             "X_c": self._X_c[ring],
             "F_yd": R.F_yd[rows],
             # The true wrist force (no sensor noise) in the carrier frame, along n.
-            "F_meas": (cth * fx + sth * fy) * axes[:, 1] + (-sth * fx + cth * fy) * axes[:, 2],
+            "F_meas": F_meas,
             # Contact force on the plug along n (the hole's outward axis is -n for insertion).
-            "F_contact": axial * (axes[:, 1:3] @ self._hole_out_carrier),
-            "contact_norm": np.linalg.norm(f_contact, axis=1),
+            "F_contact": axial_contact_forces(sens, self._mouth[ring], ix) * (axes[:, 1:3] @ self._hole_out_carrier),
+            "contact_norm": np.linalg.norm(sens[:, c + 1 : c + 4], axis=1),
             "F_virtual": dot(
                 axes,
                 adm.M_Bt * (X_ddot - R.X_d_ddot[rows])
@@ -403,6 +409,7 @@ class Simulation:
             m.eq_data[eq, 0] = d.qpos[adr]  # joint1 = polycoef[0]: lock where it is
             d.eq_active[eq] = 1
         self._grasped = True
+        self._full_step = True  # the constraints changed: this step's forward pass is redone whole
         self.event(t, "INFO", "grasp closed")
 
     def _check(self, k: int, t: float) -> None:
@@ -422,10 +429,17 @@ class Simulation:
 
 
 def _emit(sim: Simulation, sinks) -> None:
-    k0, k1 = sim.flush()
+    """Hand the rows derived since the last hand-over to every sink, as one step that a signal cannot cut
+    (a Ctrl-C is raised once the block is handed over; reading ``sim.traj`` meanwhile loses nothing)."""
+    from .logging.interrupts import GUARD  # here: a run without sinks does not load the logging stack
+
+    sim.flush()
+    k0, k1 = sim.emitted, sim.traj.length
     if k1 > k0:
-        for s in sinks:
-            s.block(sim, k0, k1)
+        with GUARD.critical():
+            for s in sinks:
+                s.block(sim, k0, k1)
+            sim.emitted = k1
 
 
 def run(scenario: Scenario, controller: str | None = None, seed: int | None = None, sinks=()) -> RunResult:

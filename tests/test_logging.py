@@ -535,7 +535,7 @@ def _block_columns(rng: np.random.Generator, n: int) -> dict:
         elif f.kind == "int":
             cols[f.name] = rng.integers(0, 3, n).tolist()
         else:
-            cols[f.name] = [("prepare", "close", "")[i % 3] for i in range(n)]
+            cols[f.name] = [("prepare", "key", "")[i % 3] for i in range(n)]  # "key": once a memo collision
     for f in STATE_FIELDS:  # zeros are what proto3 leaves out: the block encoder writes them
         if f.kind in ("double", "pose4", "repeated"):
             cols[f.name][:7] = 0.0
@@ -594,3 +594,52 @@ def test_logger_process_reports_the_childs_errors(tmp_path):
     with pytest.raises(ValueError, match="before the previous"):
         log.close()
     assert read_run(tmp_path / "e.mcap")[1] is not None  # the file was still finished
+
+
+def test_logger_process_whose_child_dies_fails_loudly(tmp_path):
+    """A writer killed mid-run: close() raises and names the .part file instead of passing for a finished log."""
+    import signal as sig
+
+    from spacerobot_mj.logging.process import LoggerProcess
+
+    model, _ = load_model()
+    log = LoggerProcess(tmp_path / "d.mcap", model=model)
+    log.write_states([DEFAULT_T0_NS], _block_columns(np.random.default_rng(0), 1))
+    log.flush()
+    os.kill(log._proc.pid, sig.SIGKILL)
+    log._proc.join()
+    with pytest.raises(RuntimeError, match="writer process died.*d.mcap.part"):
+        log.close()
+    assert log.closed and not (tmp_path / "d.mcap").exists()
+
+
+def test_a_sink_reading_the_trajectory_mid_run_loses_no_mcap_rows(tmp_path):
+    """sim.traj derives rows on demand; the rows still reach the MCAP sink exactly once each."""
+    from spacerobot_mj.logging import RunSink
+    from spacerobot_mj.runner import run
+    from spacerobot_mj.scenario import parse_scenario
+
+    from .scenarios_util import hold_scenario
+
+    class Peek:
+        live = True
+
+        def start(self, sim):
+            self.seen = 0
+
+        def step(self, sim, k):
+            if k % 100 == 0:
+                self.seen = sim.traj.length
+
+        def block(self, sim, k0, k1):
+            pass
+
+        def close(self, sim, status):
+            pass
+
+    sc = parse_scenario(hold_scenario("pd", duration=2.5), "hold.toml")
+    peek = Peek()
+    r = run(sc, sinks=[peek, RunSink(tmp_path, sc)])
+    assert r.status == "ok" and peek.seen > 0
+    states = read_run(tmp_path / "run.mcap")[0]["messages"]["/state"]
+    assert [m[3].t for m in states] == r.traj["t"].tolist()

@@ -246,3 +246,30 @@ def test_split_step_is_bit_identical_to_mj_step():
         mujoco.mj_forward(sim.model, ref)
         for name in ("qpos", "qvel", "qacc", "sensordata", "time"):
             assert np.array_equal(getattr(sim.data, name), getattr(ref, name)), name
+
+
+def test_split_step_matches_mj_step_through_a_whole_extraction():
+    """Every step of 5.3, grasp included (its equalities change the constraints), against mj_step on a copy."""
+    import copy
+
+    import mujoco
+    import numpy as np
+
+    from spacerobot_mj.runner import Simulation
+    from spacerobot_mj.scenario import load_scenario
+
+    class Checked(Simulation):
+        worst = 0.0
+
+        def _integrate(self, substeps):
+            ref = copy.copy(self.data)
+            mujoco.mj_step(self.model, ref, substeps)
+            mujoco.mj_forward(self.model, ref)
+            super()._integrate(substeps)
+            for name in ("qpos", "qvel", "qacc", "sensordata"):
+                self.worst = max(self.worst, float(np.abs(getattr(self.data, name) - getattr(ref, name)).max()))
+
+    sim = Checked(load_scenario("extraction"))
+    while not sim.done:
+        sim.step()
+    assert sim._grasped and sim.worst == 0.0

@@ -31,6 +31,7 @@ __all__ = [
     "admittance_kernel",
     "compose_kernel",
     "front_kernel",
+    "wrist_force_along_rows",
     "wrench_in_X",
     "wrist_force_in_carrier",
 ]
@@ -120,6 +121,14 @@ def wrist_force_in_carrier(wrist_force: np.ndarray, theta_Bt: float) -> np.ndarr
 
 
 @njit
+def wrist_force_along_rows(fw: np.ndarray, theta_Bt: np.ndarray, n: np.ndarray, out: np.ndarray) -> None:
+    """Row by row: the wrist force (fx, fy) in the carrier frame (:func:`wrist_force_in_carrier`) along n [N]."""
+    for r in range(fw.shape[0]):
+        f = wrist_force_in_carrier(fw[r], theta_Bt[r])
+        out[r] = f[0] * n[r, 1] + f[1] * n[r, 2]
+
+
+@njit
 def compose_kernel(X_d: np.ndarray, X_d_dot: np.ndarray, X_d_ddot: np.ndarray, n: np.ndarray, s: float,
                    s_dot: float, s_ddot: float, X_c: np.ndarray, X_c_dot: np.ndarray,
                    X_c_ddot: np.ndarray) -> None:  # fmt: skip
@@ -198,10 +207,8 @@ def front_kernel(p: np.ndarray, L: np.ndarray, q: np.ndarray, qd: np.ndarray, ki
     det = task_model_kernel(p, L, q, qd, kin)
     if det == 0.0:
         return 0.0, 0.0
-    th = kin[3]
-    c, s = math.cos(th), math.sin(th)
-    # Wrist force in the carrier frame (wrist_force_in_carrier), along n.
-    F_meas = (c * fw[0] + s * fw[1]) * n[1] + (-s * fw[0] + c * fw[1]) * n[2]
+    f = wrist_force_in_carrier(fw, kin[3])
+    F_meas = f[0] * n[1] + f[1] * n[2]  # the wrist force along n
     if mode == 0:
         s_, sd, sdd = 0.0, 0.0, 0.0
     else:
@@ -224,6 +231,10 @@ class Controller:
         dt: control period [s].
         admittance: the impedance outer loop.
         force_feedforward: add J_Bt^T n F_yd to the torque (a reading of eq. 28).
+
+    ``X_c``, ``X_c_dot``, ``X_c_ddot`` (and a subclass's ``S``, ``f_hat``, and every array of ``kin``) are views
+    of preallocated buffers that the compiled kernels overwrite each step: copy one to keep it, and write
+    into it (``X_c[:] = ...``) rather than rebinding the name, or the kernels stop seeing it.
     """
 
     params: RobotParams

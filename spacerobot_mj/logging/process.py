@@ -66,10 +66,14 @@ class LoggerProcess:
 
     Calls are queued and sent by :meth:`flush` as one pipe message (the pipe's buffer gives back-pressure if
     the child falls behind); :meth:`close` sends the rest and waits until the file is finished and renamed.
+    Like an in-process RunLogger (``handle_signals``), it installs :data:`~.interrupts.GUARD` while open, so
+    SIGTERM in the run's process becomes an exception that closes the log; a send is never cut in half (a
+    child that stopped reading would therefore hold a Ctrl-C until it reads again).
     """
 
-    def __init__(self, path: str | os.PathLike[str], **kwargs: Any) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, handle_signals: bool = True, **kwargs: Any) -> None:
         self.path = Path(path)
+        self._part = self.path.with_name(self.path.name + ".part")
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve, args=(child, self._conn, self.path, kwargs), name="spacerobot-mcap")
@@ -77,17 +81,36 @@ class LoggerProcess:
         child.close()
         self._closed = False
         self._pending: list[tuple[str, tuple]] = []
-        self._expect("ready")
+        self._guarded = handle_signals and GUARD.acquire()
+        try:
+            self._expect("ready")
+        except BaseException:
+            self._release()
+            raise
+
+    def _release(self) -> None:
+        if self._guarded:
+            self._guarded = False
+            GUARD.release()
+
+    def _died(self) -> RuntimeError:
+        self._closed = True
+        self._proc.join()
+        self._conn.close()
+        self._release()
+        left = f"; {self._part.name} holds what it wrote" if self._part.exists() else ""
+        return RuntimeError(f"the MCAP writer process died (exit code {self._proc.exitcode}){left}")
 
     def _expect(self, what: str) -> None:
         try:
             kind, value = self._conn.recv()
-        except EOFError:
-            self._proc.join()
-            raise RuntimeError(f"the MCAP writer process died (exit code {self._proc.exitcode})") from None
-        if kind == "error":
-            self._proc.join()
+        except (EOFError, OSError):
+            raise self._died() from None
+        if kind == "error":  # the child has closed the file on its way out
             self._closed = True
+            self._proc.join()
+            self._conn.close()
+            self._release()
             raise value
         if kind != what:
             raise RuntimeError(f"the MCAP writer process sent {kind!r}, expected {what!r}")
@@ -97,22 +120,24 @@ class LoggerProcess:
             raise ValueError(f"{name} after the logger was closed")
         self._pending.append((name, args))
 
+    def _send(self, calls: list) -> None:
+        try:
+            with GUARD.critical():  # a Ctrl-C must not cut a pipe message in half
+                self._conn.send(calls)
+        except OSError:  # BrokenPipeError, ConnectionResetError: an error report may be waiting
+            if self._conn.poll():
+                self._expect("ok")
+            raise self._died() from None
+
     def flush(self) -> None:
         """Send the calls made since the last flush, as one pipe message (the run sink flushes per block)."""
+        if self._closed:
+            raise ValueError("flush after the logger was closed")
         if self._conn.poll():  # the child only speaks to report an error
             self._expect("ok")
         if self._pending:
             calls, self._pending = self._pending, []
-            try:
-                with GUARD.critical():  # a Ctrl-C must not cut a pipe message in half
-                    self._conn.send(calls)
-            except (BrokenPipeError, ConnectionResetError):
-                self._closed = True
-                self._proc.join()
-                raise RuntimeError(
-                    f"the MCAP writer process died (exit code {self._proc.exitcode}); {self.path.name}.part holds "
-                    "what it wrote"
-                ) from None
+            self._send(calls)
 
     def write_states(self, t_ns, columns) -> None:
         self._call("write_states", list(t_ns), dict(columns))
@@ -134,22 +159,18 @@ class LoggerProcess:
         return self._closed
 
     def close(self) -> None:
-        """Finish the file in the child and wait for it. Idempotent."""
+        """Finish the file in the child and wait for it; raises if the file could not be finished. Idempotent."""
         if self._closed:
             return
+        calls, self._pending = [*self._pending, ("close", ())], []
+        self._send(calls)
+        self._expect("closed")
         self._closed = True
-        try:
-            self._pending.append(("close", ()))
-            with GUARD.critical():
-                self._conn.send(self._pending)
-            kind, value = self._conn.recv()  # "closed", or an error the child reported earlier
-            if kind == "error":
-                raise value
-        except (BrokenPipeError, EOFError):
-            pass  # the child is gone; it finished the file on its way out
-        finally:
-            self._proc.join()
-            self._conn.close()
+        self._proc.join()
+        self._conn.close()
+        self._release()
+        if self._proc.exitcode != 0 or not self.path.exists():
+            raise RuntimeError(f"the MCAP writer process did not finish {self.path} (exit {self._proc.exitcode})")
 
 
 def open_logger(path: str | os.PathLike[str], **kwargs: Any) -> LoggerProcess | RunLogger:

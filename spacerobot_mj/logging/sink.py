@@ -2,8 +2,9 @@
 
 It is fed by :func:`spacerobot_mj.runner.run` (``start``, ``block``, ``step``, ``close``): ``block``
 gets rows of the recorded trajectory as they become final, ``step`` the live state for video frames;
-it computes nothing about the run. Log times come from the
-integer control-step counter: t_ns = T0 + k * dt_ns.
+it computes nothing about the run. Log times come from the integer control-step counter:
+t_ns = T0 + k * dt_ns. ``/state`` has one message per control step; ``/tf`` one every 10 ms from t = 0,
+the body poses of the recorded state of that step (``mj_kinematics`` of its qpos).
 """
 
 from __future__ import annotations

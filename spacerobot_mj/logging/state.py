@@ -242,7 +242,7 @@ class StateBlockEncoder:
         formats: list[Any] = []
         self._consts: list[tuple[str, np.ndarray]] = []
         self._cols: list[tuple[str, str, int | None]] = []  # (dtype field, state field, column or None)
-        self._var: list[tuple[str, str, dict]] = []  # (state field, kind, memo)
+        self._var: list[tuple[str, str, bytes, dict]] = []  # (state field, kind, protobuf key, value -> bytes)
 
         def const(b: bytes) -> None:
             name = f"_k{len(names)}"
@@ -272,7 +272,7 @@ class StateBlockEncoder:
                 const(_key(number, 2) + _varint(8 * n))
                 value(f.name, -1, n)
             else:
-                self._var.append((f.name, f.kind, {"key": _key(number, 0 if f.kind == "int" else 2)}))
+                self._var.append((f.name, f.kind, _key(number, 0 if f.kind == "int" else 2), {}))
         self.dtype = np.dtype({"names": names, "formats": formats})
         self._ts_key = _key(1, 2)
         self._sec_memo: dict[int, bytes] = {}
@@ -298,8 +298,7 @@ class StateBlockEncoder:
         raw = rec.tobytes()
         size = self.dtype.itemsize
         var = []
-        for field, kind, memo in self._var:
-            key = memo["key"]
+        for field, kind, key, memo in self._var:
             parts = []
             for v in columns[field]:
                 b = memo.get(v)

@@ -41,6 +41,7 @@ __all__ = [
     "FrictionProfile",
     "FrictionState",
     "axial_contact_force",
+    "axial_contact_forces",
     "effective_pad_mu",
 ]
 
@@ -186,11 +187,6 @@ def effective_pad_mu(model: mujoco.MjModel, ix: Any) -> float:
     return mus[0]
 
 
-def _hole_axis_out(data: mujoco.MjData, site_mouth: int) -> np.ndarray:
-    """Hole outward axis (hole frame +y) in the world frame; the mouth site is aligned with the hole body."""
-    return data.site_xmat[site_mouth].reshape(3, 3)[:, 1]
-
-
 def axial_contact_force(model: mujoco.MjModel, data: mujoco.MjData, ix: Any) -> float:
     """Net contact force ON the plug along the hole's outward axis [N] (hole frame +y).
 
@@ -203,10 +199,16 @@ def axial_contact_force(model: mujoco.MjModel, data: mujoco.MjData, ix: Any) -> 
     once, at the state at the START of the step (the RK4 stages skip sensors), so after an
     ``mj_step`` this value is one step old; call ``mj_forward`` first for the current state.
     """
+    return float(axial_contact_forces(data.sensordata[None], data.site_xmat[ix.site_mouth][None], ix)[0])
+
+
+def axial_contact_forces(sensordata: np.ndarray, mouth_xmat: np.ndarray, ix: Any) -> np.ndarray:
+    """:func:`axial_contact_force` for recorded rows: sensordata (n, nsensordata), the mouth site's world
+    rotation (n, 9, row-major; its column 1 is the hole's outward axis) [N]."""
     a = ix.sensor_contact
-    if data.sensordata[a] <= 0:
-        return 0.0
-    return float(data.sensordata[a + 1 : a + 4] @ _hole_axis_out(data, ix.site_mouth))
+    f = sensordata[:, a + 1 : a + 4]
+    out_axis = mouth_xmat[:, [1, 4, 7]]
+    return np.where(sensordata[:, a] > 0, np.einsum("ij,ij->i", f, out_axis), 0.0)
 
 
 class FrictionFixture:
@@ -260,7 +262,10 @@ class FrictionFixture:
 
     def depth(self, data: mujoco.MjData) -> float:
         """Plug-tip depth below the mouth [m], > 0 inside (the ``plug_tip_in_mouth`` sensor: -y in the mouth frame)."""
-        return -float(data.sensordata[self._tip_sensor + 1])
+        return self._depth(data.sensordata)
+
+    def _depth(self, sd: np.ndarray) -> float:
+        return -float(sd[self._tip_sensor + 1])
 
     def _engaged(self, sd: np.ndarray) -> bool:
         """The plug touches a pad (the ``pad_*_contact`` sensors; tests/test_friction.py checks them against the
@@ -298,7 +303,7 @@ class FrictionFixture:
         Reads sensors: call it after ``mj_forward`` (under RK4, ``mj_step`` leaves them one step old).
         """
         sd = data.sensordata
-        depth = -float(sd[self._tip_sensor + 1])
+        depth = self._depth(sd)
         prev = self._prev
         speed = 0.0 if prev is None or t <= prev[1] else (depth - prev[0]) / (t - prev[1])
         self._prev = (depth, t)
