@@ -127,18 +127,22 @@ def model_calls(n: int) -> tuple[float, float]:
     return best(analytic, 5) / n * 1e6, best(mj, 5) / n * 1e6
 
 
-def video_fps(frames: int) -> float:
+def video_fps(frames: int, repeat: int = 3) -> float:
+    """Render + encode frames per second at 640x480, best of ``repeat`` (llvmpipe and x264 share 2 cores)."""
     model, _ = load_model()
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     mujoco.mj_forward(model, data)
-    with tempfile.TemporaryDirectory() as tmp, VideoRecorder(model, Path(tmp) / "v.mp4") as rec:
-        rec.frame(data)
-        t = time.perf_counter()
-        for _ in range(frames):
-            mujoco.mj_step(model, data, 33)
+    rates = []
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as tmp, VideoRecorder(model, Path(tmp) / "v.mp4") as rec:
             rec.frame(data)
-        return frames / (time.perf_counter() - t)
+            t = time.perf_counter()
+            for _ in range(frames):
+                mujoco.mj_step(model, data, 33)
+                rec.frame(data)
+            rates.append(frames / (time.perf_counter() - t))
+    return max(rates)
 
 
 def main() -> None:
