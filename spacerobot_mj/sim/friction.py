@@ -1,4 +1,4 @@
-"""Ground-truth insertion/extraction friction of the hole fixture (to live at spacerobot_mj/sim/friction.py).
+"""Ground-truth insertion/extraction friction of the hole fixture.
 
 The resistance the plug meets in the hole is real MuJoCo contact: two 50 g capsule pads on slide
 joints ``pad_left``/``pad_right`` are pressed on the plug by the clamp actuators ``clamp_left``/
@@ -214,15 +214,13 @@ def axial_contact_forces(sensordata: np.ndarray, mouth_xmat: np.ndarray, ix: Any
 class FrictionFixture:
     """Sets the pad clamp force from a :class:`FrictionProfile` and the plug state.
 
-    Call :meth:`update` once per physics step, after ``mj_step`` (or ``mj_forward``). Why per
-    physics step: the update costs a few microseconds (no name look-ups, no allocation beyond the
-    returned state), events such as the jam depth and breakaway then fire within one physics step
-    (0.02 mm at 20 mm/s), and the extraction slope is written as a smooth ramp. Calling it once per
-    control step is also valid if the control period is <= 10 ms: the staircase error of the slope
-    term is then slope * v * T <= 100 * 0.02 * 0.01 = 0.02 N.
+    Call :meth:`update` after ``mj_forward``: it reads sensors (pad contacts, the tip in the mouth frame),
+    which ``mj_step`` under RK4 leaves one step old. The runner calls it once per control step (about
+    2 µs); events such as the jam depth and breakaway then fire within one step (0.02 mm at 20 mm/s).
+    With a control period <= 10 ms the staircase error of the extraction slope term is at most
+    slope * v * T = 100 * 0.02 * 0.01 = 0.02 N; the calibration rig calls it every physics step.
 
-    The slip speed is a finite difference of the tip depth between successive updates (uses ``t``),
-    so it is independent of which RK4 stage MuJoCo left in ``data``.
+    The slip speed is a finite difference of the tip depth between successive updates (uses ``t``).
     """
 
     def __init__(
