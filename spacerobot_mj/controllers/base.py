@@ -93,12 +93,6 @@ class Reference:
 Kinematics = TaskModel
 
 
-def wrist_wrench_in_X(obs: Observation, theta_Bt: float, tool_length: float) -> np.ndarray:
-    """The wrist wrench as a generalized force in X = [theta0, x_Bt, y_Bt, theta_Bt] coordinates [N, N·m]."""
-    f = wrist_force_in_carrier(obs.wrist_force, theta_Bt)
-    return wrench_in_X(f, obs.wrist_torque, theta_Bt, tool_length)
-
-
 @njit
 def wrench_in_X(f_carrier: np.ndarray, m_wrist: float, theta_Bt: float, tool_length: float) -> np.ndarray:
     """A wrench on the plug (force in the carrier frame [N], counter-clockwise moment about the

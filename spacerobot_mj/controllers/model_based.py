@@ -31,7 +31,6 @@ from .base import (
     Reference,
     wrench_in_X,
     wrist_force_in_carrier,
-    wrist_wrench_in_X,
 )
 from .rbf import RBFNetwork, rbf_output_kernel, rbf_update_kernel
 
@@ -73,6 +72,7 @@ class ModelBasedController(Controller):
         self._out = np.zeros(16)  # tau_X, S, f_hat, tau_theta
         self.S, self.f_hat = self._out[4:8], self._out[8:12]
         self._p = np.zeros(7)  # omega, zeta, lam, dt, network width, gamma, sigma
+        self._W_extra = np.zeros(4)  # added to the wrist wrench in X: minus the plug's inertia (oracle)
         net = self.network
         empty = np.zeros((4, 0))
         self._W_hat = net.W_hat if net is not None else empty
@@ -86,41 +86,26 @@ class ModelBasedController(Controller):
             self.network.reset()
 
     def torque(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
-        if self.delay_compensation:  # the oracle's payload-inertia estimate is Python (law below)
-            return super().torque(obs, ref, kin)
+        """The inner law in one compiled call (:func:`model_based_torque_kernel`); the oracle's estimate of the
+        plug's inertial wrench (``delay_compensation``) is computed here first and subtracted in it."""
         net = self.network
         wrist = self.wrist_feedforward and ref.holding
+        W_extra = self._W_extra
+        if wrist and self.delay_compensation:
+            W_extra[:] = -self._payload_inertia(kin, obs.q_theta, obs.q_theta_dot)
+        else:
+            W_extra[:] = 0.0
+            self._prev = None
         F_ff = ref.F_yd if self.force_feedforward and ref.impedance != "off" else 0.0
         p = self._p
         p[0], p[1], p[2], p[3] = self.omega, self.zeta, self.lam, self.dt
         if net is not None:
             p[4], p[5], p[6] = net.width, net.gamma, net.sigma
         self.V = model_based_torque_kernel(
-            kin.buf, self._ref_c, obs.wrist_force, obs.wrist_torque, kin.params.tool_length, wrist, F_ff, ref.axis,
-            p, self._scale, net is not None, self._W_hat, self._Phi, self._centres, self._out,
+            kin.buf, self._ref_c, obs.wrist_force, obs.wrist_torque, kin.params.tool_length, wrist, W_extra, F_ff,
+            ref.axis, p, self._scale, net is not None, self._W_hat, self._Phi, self._centres, self._out,
         )  # fmt: skip
         return self._out[12:16].copy()
-
-    def law(self, obs: Observation, ref: Reference, kin: Kinematics) -> np.ndarray:
-        q, qd = obs.q_theta, obs.q_theta_dot
-        W = np.zeros(4)
-        if self.wrist_feedforward and ref.holding:
-            W = wrist_wrench_in_X(obs, float(kin.X[3]), kin.params.tool_length)
-            if self.delay_compensation:
-                W = W - self._payload_inertia(kin, q, qd)
-        else:
-            self._prev = None
-        net = self.network
-        tau_X = self._out[0:4]
-        if net is None:
-            computed_torque_kernel(self.X_c, self.X_c_dot, self.X_c_ddot, kin.X, kin.X_dot, kin.M_X, kin.c_X, W,
-                                   self.omega, self.zeta, tau_X)  # fmt: skip
-        else:
-            self.V = nominal_rbf_kernel(self.X_c, self.X_c_dot, self.X_c_ddot, kin.X, kin.X_dot, kin.M_X, kin.c_X, W,
-                                        self.omega, self.zeta, self.lam, self._scale, net.W_hat, net.Phi, net.centres,
-                                        net.width, net.gamma, net.sigma, self.dt, tau_X, self.S,
-                                        self.f_hat)  # fmt: skip
-        return tau_X.copy()
 
     def _payload_inertia(self, kin: Kinematics, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The plug's inertial wrench the wrist reading holds, in X coordinates [N, N·m]."""
@@ -203,11 +188,11 @@ def nominal_rbf_kernel(X_c: np.ndarray, X_c_dot: np.ndarray, X_c_ddot: np.ndarra
 
 @njit
 def model_based_torque_kernel(kin: np.ndarray, ref_c: np.ndarray, fw: np.ndarray, mw: float, tool_length: float,
-                              wrist: bool, F_ff: float, n: np.ndarray, p: np.ndarray, scale: np.ndarray,
-                              use_net: bool, W_hat: np.ndarray, Phi: np.ndarray, centres: np.ndarray,
-                              out: np.ndarray) -> float:  # fmt: skip
-    """The whole inner law in one call: W = the wrist wrench in X (if ``wrist``), computed torque (and the
-    adaptive residual if ``use_net``), + n F_ff (eq. 28 feedforward), tau_theta = J_Bt^T tau_X (eq. 9).
+                              wrist: bool, W_extra: np.ndarray, F_ff: float, n: np.ndarray, p: np.ndarray,
+                              scale: np.ndarray, use_net: bool, W_hat: np.ndarray, Phi: np.ndarray,
+                              centres: np.ndarray, out: np.ndarray) -> float:  # fmt: skip
+    """The whole inner law in one call: W = the wrist wrench in X (if ``wrist``) + ``W_extra``, computed torque
+    (and the adaptive residual if ``use_net``), + n F_ff (eq. 28 feedforward), tau_theta = J_Bt^T tau_X (eq. 9).
 
     ``kin``: task_model_kernel's buffer; ``ref_c``: X_c, X_c_dot, X_c_ddot; p = [omega, zeta, lam, dt, width,
     gamma, sigma]; ``out`` = [tau_X, S, f_hat, tau_theta] (16). Returns V (0 without the network).
@@ -216,9 +201,9 @@ def model_based_torque_kernel(kin: np.ndarray, ref_c: np.ndarray, fw: np.ndarray
     J, M_X = kin[16:32].reshape(4, 4), kin[80:96].reshape(4, 4)
     X_c, X_c_dot, X_c_ddot = ref_c[0:4], ref_c[4:8], ref_c[8:12]
     tau_X, S, f_hat, tau = out[0:4], out[4:8], out[8:12], out[12:16]
-    W = np.zeros(4)
+    W = W_extra.copy()
     if wrist:
-        W = wrench_in_X(wrist_force_in_carrier(fw, X[3]), mw, X[3], tool_length)
+        W += wrench_in_X(wrist_force_in_carrier(fw, X[3]), mw, X[3], tool_length)
     V = 0.0
     if use_net:
         V = nominal_rbf_kernel(X_c, X_c_dot, X_c_ddot, X, X_dot, M_X, c_X, W, p[0], p[1], p[2], scale, W_hat, Phi,
