@@ -139,7 +139,8 @@ class ModelBasedController(Controller):
 def computed_torque_kernel(X_c: np.ndarray, X_c_dot: np.ndarray, X_c_ddot: np.ndarray, X: np.ndarray,
                            X_dot: np.ndarray, M_X: np.ndarray, c_X: np.ndarray, W: np.ndarray, omega: float,
                            zeta: float, tau_X: np.ndarray) -> None:  # fmt: skip
-    """tau_X = M_X a + c_X + W, a = X_c_ddot + K_D (X_c_dot - X_dot) + K_P (X_c - X) (eq. 3, 9 inverted)."""
+    """tau_X = M_X a + c_X + W, a = X_c_ddot + K_D (X_c_dot - X_dot) + K_P (X_c - X): the task-space model of
+    Liu & Chen 2023, eq. 3 and 9, inverted."""
     K_P, K_D = omega * omega, 2.0 * zeta * omega
     a = np.empty(4)
     for i in range(4):
@@ -192,7 +193,8 @@ def model_based_torque_kernel(kin: np.ndarray, ref_c: np.ndarray, fw: np.ndarray
                               scale: np.ndarray, use_net: bool, W_hat: np.ndarray, Phi: np.ndarray,
                               centres: np.ndarray, out: np.ndarray) -> float:  # fmt: skip
     """The whole inner law in one call: W = the wrist wrench in X (if ``wrist``) + ``W_extra``, computed torque
-    (and the adaptive residual if ``use_net``), + n F_ff (eq. 28 feedforward), tau_theta = J_Bt^T tau_X (eq. 9).
+    (and the adaptive residual if ``use_net``), + n F_ff (eq. 28 feedforward), tau_theta = J_Bt^T tau_X (eq. 9;
+    Liu & Chen 2023).
 
     ``kin``: task_model_kernel's buffer; ``ref_c``: X_c, X_c_dot, X_c_ddot; p = [omega, zeta, lam, dt, width,
     gamma, sigma]; ``out`` = [tau_X, S, f_hat, tau_theta] (16). Returns V (0 without the network).

@@ -116,7 +116,7 @@ def plug_kinematics_kernel(L: np.ndarray, q: np.ndarray, qd: np.ndarray, X: np.n
 
 @njit
 def jacobian_inverse_kernel(J: np.ndarray, J_inv: np.ndarray) -> float:
-    """J_Bt^-1 into ``J_inv``: row 0 is e0, the rest the adjugate of the 3x3 block (eq. 8).
+    """J_Bt^-1 into ``J_inv``: row 0 is e0, the rest the adjugate of the 3x3 block (Liu & Chen 2023, eq. 8).
 
     Returns det of the block, or 0.0 (``J_inv`` untouched) if J_Bt is singular (|det| < 1e-12).
     """
@@ -172,7 +172,7 @@ def task_space_kernel(M_theta: np.ndarray, c_theta: np.ndarray, J_inv: np.ndarra
 @njit
 def plug_motion_rows(L: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, X: np.ndarray,
                      X_dot: np.ndarray, X_ddot: np.ndarray) -> None:  # fmt: skip
-    """Row by row: X (eq. 4), X_dot = J_Bt qd (eq. 5), X_ddot = J_Bt qdd + J_Bt_dot qd (eq. 8).
+    """Row by row: X (Liu & Chen 2023, eq. 4), X_dot = J_Bt qd (eq. 5), X_ddot = J_Bt qdd + J_Bt_dot qd (eq. 8).
 
     L: (n, 3) lengths (L1, L2, L3 + Lt) per row; q, qd, qdd: (n, 4) joint states.
     """

@@ -26,7 +26,7 @@ BUF_SIZE = 96
 
 @njit
 def task_model_kernel(p: np.ndarray, L: np.ndarray, q: np.ndarray, qd: np.ndarray, buf: np.ndarray) -> float:
-    """Eq. 4-5, 8 (kinematics), eq. 3 (reduced dynamics) and eq. 9 (task space) at (q, qd) into ``buf``
+    """Liu & Chen 2023, eq. 4-5, 8 (kinematics), eq. 3 (reduced dynamics), eq. 9 (task space) at (q, qd) into ``buf``
     (:data:`LAYOUT`). Returns det of J_Bt's 3x3 block, 0.0 if singular (then J_inv, M_X, c_X are not written).
     """
     X, X_dot, c_theta, c_X = buf[0:4], buf[4:8], buf[8:12], buf[12:16]
