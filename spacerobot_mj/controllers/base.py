@@ -195,8 +195,9 @@ def front_kernel(p: np.ndarray, L: np.ndarray, q: np.ndarray, qd: np.ndarray, ki
                  F_yd: float, n: np.ndarray, X_d: np.ndarray, X_d_dot: np.ndarray, X_d_ddot: np.ndarray,
                  ref_c: np.ndarray) -> tuple[float, float]:  # fmt: skip
     """What every controller does first: its model at (q, qd) into ``kin`` (task_model_kernel), the wrist force
-    along n, and the impedance outer loop (Liu & Chen 2023, eq. 6-7, as an admittance; ``mode`` 0 off, 1 virtual F_ref = 0,
-    2 measured F_ref = F_meas) giving X_c, X_c_dot, X_c_ddot into ``ref_c`` (12). Returns (det, F_meas).
+    along n, and the impedance outer loop (Liu & Chen 2023, eq. 6-7, as an admittance; ``mode`` 0 off,
+    1 virtual F_ref = 0, 2 measured F_ref = F_meas) giving X_c, X_c_dot, X_c_ddot into ``ref_c`` (12).
+    Returns (det, F_meas).
     """
     det = task_model_kernel(p, L, q, qd, kin)
     if det == 0.0:
