@@ -30,3 +30,25 @@ def test_public_api_resolves():
     ):
         for name in mod.__all__:
             assert getattr(mod, name) is not None, f"{mod.__name__}.{name}"
+
+
+def test_kernel_cache_is_keyed_by_every_kernel_source(tmp_path):
+    """Every module with a compiled kernel feeds the cache key, and an edit to any of them changes it (numba's
+    own cache would keep a stale callee from another file)."""
+    from pathlib import Path
+
+    import spacerobot_mj
+    from spacerobot_mj.model._jit import KERNEL_SOURCES, sources_hash
+
+    pkg = Path(spacerobot_mj.__file__).parent
+    with_kernels = {p for p in pkg.rglob("*.py") if "@njit" in p.read_text(encoding="utf-8")}
+    assert with_kernels and with_kernels <= set(KERNEL_SOURCES)
+    copies = []
+    for p in KERNEL_SOURCES:
+        c = tmp_path / p.name
+        c.write_bytes(p.read_bytes())
+        copies.append(c)
+    before = sources_hash(copies)
+    assert sources_hash(copies) == before
+    copies[0].write_bytes(copies[0].read_bytes() + b"\n# edited\n")
+    assert sources_hash(copies) != before

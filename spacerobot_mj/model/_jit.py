@@ -1,25 +1,69 @@
-"""Compiled kernels: numba's ``njit`` with the on-disk cache.
+"""Compiled kernels: numba's ``njit`` with an on-disk cache keyed by the kernels' sources.
 
-The first call of a kernel compiles it (about a second each) and stores the machine code beside the
-source (``__pycache__``); later processes load it. IEEE arithmetic (no ``fastmath``), so results are
-deterministic and agree with the numpy reference implementations to round-off. ``NUMBA_DISABLE_JIT=1``
-runs the same kernels as plain Python (slow; for debugging). A kernel that calls kernels of another
-module is not recompiled when only the callee's file changes: clear ``__pycache__`` after editing one
-(docs/benchmarks.md).
+The first call of a kernel compiles it (about a second each) and stores the machine code; later
+processes load it. IEEE arithmetic (no ``fastmath``), so results are deterministic and agree with the
+numpy reference implementations to round-off. ``NUMBA_DISABLE_JIT=1`` runs the same kernels as plain
+Python (slow; for debugging).
+
+Why the cache has its own key: numba's own cache checks only the file of the function it compiled, so a
+kernel that calls a kernel of another module (``nominal_rbf_kernel`` calls ``rbf_update_kernel``) would
+keep running the old callee after that file is edited, silently. Here every kernel's cache lives in a
+directory named by a hash of all kernel sources (:data:`KERNEL_SOURCES`) and the numba version: any edit
+to them compiles everything afresh (once, ~10 s), nothing stale is ever loaded. Where that directory
+cannot be written, numba's own locations are used.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import hashlib
+import shutil
+from collections.abc import Callable, Iterable
+from pathlib import Path
 from typing import Any, TypeVar
 
 import numba
 
-__all__ = ["njit"]
+__all__ = ["CACHE_DIR", "KERNEL_SOURCES", "njit", "sources_hash"]
 
+_PKG = Path(__file__).resolve().parent.parent
+#: The modules that hold kernels (and so every callee of a kernel).
+KERNEL_SOURCES = tuple(
+    sorted([*(_PKG / "model").glob("*.py"), *(_PKG / "controllers").glob("*.py"), _PKG / "runner.py"])
+)
+KEEP = 3  # cache directories of earlier sources kept (other checkouts or branches of the same tree)
+
+
+def sources_hash(paths: Iterable[Path]) -> str:
+    """SHA-256 (16 hex digits) over the files' names and bytes, and the numba version."""
+    h = hashlib.sha256(numba.__version__.encode())
+    for p in paths:
+        h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def _cache_dir() -> Path:
+    root = _PKG / "__pycache__" / "numba"
+    here = root / sources_hash(KERNEL_SOURCES)
+    try:
+        here.mkdir(parents=True, exist_ok=True)
+        older = sorted((d for d in root.iterdir() if d.is_dir() and d != here), key=lambda d: d.stat().st_mtime)
+        for d in older[: max(0, len(older) - KEEP)]:
+            shutil.rmtree(d, ignore_errors=True)
+    except OSError:
+        pass  # read-only install: numba falls back to its own cache locations
+    return here
+
+
+CACHE_DIR = _cache_dir()
 F = TypeVar("F", bound=Callable[..., Any])
 
 
 def njit(fn: F) -> F:
-    """``numba.njit(fn, cache=True)``, typed as ``fn`` itself (a kernel is called like the function)."""
-    return numba.njit(fn, cache=True)  # type: ignore[return-value]
+    """``numba.njit(fn, cache=True)`` with its cache in :data:`CACHE_DIR`, typed as ``fn`` itself."""
+    config: Any = numba.config
+    saved = config.CACHE_DIR
+    config.CACHE_DIR = str(CACHE_DIR)  # read when the decorator picks the cache locator, i.e. now
+    try:
+        return numba.njit(fn, cache=True)  # type: ignore[return-value]
+    finally:
+        config.CACHE_DIR = saved
