@@ -92,15 +92,6 @@ class ReferenceGenerator:
             )
             self.stages.append(sr)
             prev_end = sr.X_d(s.t_end)[0]
-        self._i = 0
-
-    def __call__(self, t: float) -> Reference:
-        i = self._i = self.scenario.stage_at(t, self._i)
-        sr = self.stages[i]
-        X_d, X_d_dot, X_d_ddot = sr.X_d(t)
-        ref = self.stage_reference(i)
-        ref.X_d, ref.X_d_dot, ref.X_d_ddot, ref.F_yd = X_d, X_d_dot, X_d_ddot, sr.F_yd(t)
-        return ref
 
     def stage_reference(self, i: int) -> Reference:
         """A new :class:`Reference` with stage ``i``'s constant fields (X_d and F_yd still zero)."""
@@ -112,7 +103,8 @@ class ReferenceGenerator:
         """The reference at the (increasing) times ``t`` [s], vectorised."""
         t = np.asarray(t, dtype=float)
         ends = np.array([s.t_end for s in self.scenario.stages[:-1]])
-        stage = np.searchsorted(ends, t, side="right")  # == Scenario.stage_at
+        # The stage holding t: the first whose t_end is after it (stages are contiguous; the last takes the rest).
+        stage = np.searchsorted(ends, t, side="right")
         X = np.zeros((3, t.size, 4))
         F = np.zeros(t.size)
         for i, sr in enumerate(self.stages):

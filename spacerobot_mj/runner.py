@@ -20,7 +20,7 @@ from .controllers import make_controller
 from .controllers.base import Observation, wrist_force_along_rows
 from .model import TABLE1, plug_pose
 from .model._jit import njit
-from .model.kinematics import _lengths, plug_motion_rows
+from .model.kinematics import chain_lengths, plug_motion_rows
 from .model.params import RobotParams
 from .reference import ReferenceGenerator
 from .scenario import Scenario
@@ -153,6 +153,9 @@ class Simulation:
         )  # fmt: skip
         self.fixture = FrictionFixture(m, ix, FrictionProfile.from_dict(scenario.friction))
         self._truth_sets = {(h, t): self.truth.for_task(h, t) for h in (True, False) for t in ("plug_tip", "gripper")}
+        # Per stage, for deriving recorded rows: the true chain lengths of eq. 4 and the task axis n.
+        self._stage_lengths = np.array([chain_lengths(self._truth_sets[s.holding, s.tracked]) for s in scenario.stages])
+        self._stage_axes = np.array([s.axis for s in scenario.stages], dtype=float)
         self.ctrl_lo = m.actuator_ctrlrange[ix.act_robot, 0].copy()
         self.ctrl_hi = m.actuator_ctrlrange[ix.act_robot, 1].copy()
         self.n_steps = round(scenario.duration_s / scenario.control_dt_s) + 1
@@ -344,7 +347,7 @@ class Simulation:
         k0, k1 = self._flushed, self._rows
         if k1 <= k0:
             return k0, k0
-        ix, sc, T, R = self.ix, self.scenario, self._traj.data, self.ref_table
+        ix, T, R = self.ix, self._traj.data, self.ref_table
         rows = slice(k0, k1)
         ring = np.arange(k0, k1) % BLOCK_STEPS
         n = k1 - k0
@@ -352,9 +355,7 @@ class Simulation:
         qd = np.ascontiguousarray(self._qvel[ring][:, self._dof_ix])
         qdd = np.ascontiguousarray(self._qacc[ring][:, self._dof_ix])
         stage = R.stage[rows]
-        st = [(s.holding, s.tracked) for s in sc.stages]
-        lengths = np.array([_lengths(self._truth_sets[key]) for key in st])[stage]
-        axes = np.array([s.axis for s in sc.stages], dtype=float)[stage]
+        lengths, axes = self._stage_lengths[stage], self._stage_axes[stage]
         X, X_dot, X_ddot = np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4))
         plug_motion_rows(lengths, q, qd, qdd, X, X_dot, X_ddot)
         sens = self._sens[ring]

@@ -165,14 +165,6 @@ class Scenario:
     def substeps(self) -> int:
         return round(self.control_dt_s / self.physics_dt_s)
 
-    def stage_at(self, t: float, hint: int = 0) -> int:
-        """Index of the stage containing t [s] (searching from ``hint``, the last index)."""
-        n = len(self.stages)
-        i = hint if 0 <= hint < n and t >= self.stages[hint].t_start else 0
-        while i < n - 1 and t >= self.stages[i].t_end:
-            i += 1
-        return i
-
 
 TOP = (
     "name", "description", "paper_section", "duration_s", "seed", "variant", "initial_q_theta",

@@ -159,11 +159,6 @@ class Admittance:
     def reset(self) -> None:
         self.x[:] = 0.0
 
-    def step(self, dt: float, force_error: float, stuck: bool = False) -> None:
-        """Advance s by dt [s] under F_yd - F_ref [N] (:func:`admittance_kernel`)."""
-        admittance_kernel(self.x, self.M_Bt, self.B_Bt, self.K_Bt, self.force_integral, self.integral_leak, dt,
-                          force_error, stuck)  # fmt: skip
-
 
 @njit
 def admittance_kernel(x: np.ndarray, M: float, B: float, K: float, k_i: float, leak: float, dt: float,

@@ -25,14 +25,16 @@ __all__ = [
     "jacobian_inverse_kernel",
     "task_space_kernel",
     "plug_motion_rows",
+    "chain_lengths",
 ]
 
 
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
 
 
-def _lengths(params: RobotParams) -> tuple[float, float, float]:
-    return params.links[0].length, params.links[1].length, params.links[2].length + params.tool_length
+def chain_lengths(params: RobotParams) -> np.ndarray:
+    """(L1, L2, L3 + Lt) [m]: the lengths of eq. 4, in the kernels' layout."""
+    return np.array([params.links[0].length, params.links[1].length, params.links[2].length + params.tool_length])
 
 
 def plug_pose(params: RobotParams, q_theta: np.ndarray) -> np.ndarray:
@@ -73,7 +75,7 @@ def task_space(M_theta: np.ndarray, c_theta: np.ndarray, J: np.ndarray, J_dot: n
 def plug_kinematics(params: RobotParams, q_theta, q_theta_dot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(X, J_Bt, J_Bt_dot) of Liu & Chen 2023, eq. 4, 5, 8 in one pass (:func:`plug_kinematics_kernel`)."""
     X, J, J_dot = np.empty(4), np.empty((4, 4)), np.empty((4, 4))
-    L = np.array(_lengths(params))
+    L = chain_lengths(params)
     plug_kinematics_kernel(L, np.asarray(q_theta, dtype=float), np.asarray(q_theta_dot, dtype=float), X, J, J_dot)
     return X, J, J_dot
 

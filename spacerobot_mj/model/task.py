@@ -10,7 +10,7 @@ import numpy as np
 
 from ._jit import njit
 from .dynamics import ReducedModel, payload_geometry, reduced_kernel
-from .kinematics import jacobian_inverse_kernel, plug_kinematics_kernel, task_space_kernel
+from .kinematics import chain_lengths, jacobian_inverse_kernel, plug_kinematics_kernel, task_space_kernel
 from .params import RobotParams
 
 __all__ = ["BUF_SIZE", "LAYOUT", "SINGULAR", "TaskModel", "task_model_kernel"]
@@ -66,9 +66,7 @@ class TaskModel:
     def __init__(self, params: RobotParams):
         self.params = params
         self.packed = ReducedModel(params).packed
-        self.lengths = np.array(
-            [params.links[0].length, params.links[1].length, params.links[2].length + params.tool_length]
-        )
+        self.lengths = chain_lengths(params)
         #: the held payload's place (payload_geometry), or None
         self.payload = payload_geometry(params) if params.payload is not None else None
         self.buf = np.zeros(BUF_SIZE)
