@@ -11,7 +11,7 @@ The public API::
     result.save("runs/mine")                                      # the files the CLI writes
 
 The controller side (``spacerobot_mj.model``, ``spacerobot_mj.controllers``) never imports MuJoCo; the
-ground truth (``spacerobot_mj.sim``) and the sinks (``spacerobot_mj.logging``) do, and are loaded on use.
+ground truth (``spacerobot_mj.sim``) and the sinks (``spacerobot_mj.runlog``) do, and are loaded on use.
 """
 
 import os

@@ -150,7 +150,7 @@ def save_result(result, out: Path, mcap: bool = True, video: bool = False, plots
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if mcap or video:
-        from .logging import replay_to_sinks
+        from .runlog import replay_to_sinks
 
         replay_to_sinks(result, out, mcap=mcap, video=video, camera=camera)
     write_run_files(result, out, plots=plots)

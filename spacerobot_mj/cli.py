@@ -151,7 +151,7 @@ class _BadInput(ValueError):
 
 
 def _check_camera(name: str, variant: str) -> None:
-    from .sim.model import camera_names
+    from .sim.mjcf import camera_names
 
     names = camera_names(variant)
     if name not in names:
@@ -224,7 +224,7 @@ def _cmd_friction(args) -> int:
 
 
 def _cmd_render(args) -> int:
-    from .logging.video import render_saved_run
+    from .runlog.video import render_saved_run
 
     _check_camera(args.camera, "insertion")
     if not (Path(args.run_dir) / "trajectory.npz").exists():
@@ -437,7 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from .artifacts import OutputExistsError, release_run_dirs, remove_created_run_dirs
     from .controllers.loading import ControllerError
-    from .logging.interrupts import GUARD
+    from .runlog.interrupts import GUARD
     from .scenario import ScenarioError
 
     args = build_parser().parse_args(argv)

@@ -173,7 +173,7 @@ def _loop(scenario: Scenario, controller: Any, seed: int | None, sinks: Iterable
         nonlocal emitted
         rec.flush()
         if traj.length > emitted and sinks:
-            from .logging.interrupts import GUARD  # here: a run without sinks does not load the logging stack
+            from .runlog.interrupts import GUARD  # here: a run without sinks does not load the logging stack
 
             with GUARD.critical():
                 for s in sinks:

@@ -153,7 +153,7 @@ def run_to_dir(scenario, controller=None, seed=None, out: Path | None = None, mc
     if plotter is not None and out is not None:
         sinks.append(PlotSink(plotter, out / "plots", scenario, loaded.name))  # before the MCAP sink: see above
     if out is not None and (mcap or video):
-        from .logging import make_sinks
+        from .runlog import make_sinks
 
         sinks.extend(make_sinks(out, scenario, mcap=mcap, video=video, camera=camera))
     try:

@@ -84,7 +84,7 @@ def _choice(src: str, key: str, v, valid: tuple[str, ...]) -> str:
 
 
 @dataclass(frozen=True)
-class Trajectory:
+class DesiredPath:
     """X_d(t) over a stage: a quintic from the stage's start pose to ``to`` over the stage, or
     piecewise-linear ``points`` [[t, theta0, x, y, theta_t], ...] [s, rad, m, m, rad]."""
 
@@ -114,7 +114,7 @@ class Stage:
     name: str
     t_start: float
     t_end: float
-    X_d: Trajectory
+    X_d: DesiredPath
     F_yd: tuple[tuple[float, float], ...]
     impedance: str
     axis: tuple[float, float, float, float]
@@ -199,14 +199,14 @@ UNCERTAINTY_KEYS = ("carrier_mass_scale", "payload_mass_scale", "link3_com_shift
 FRICTION_KEYS = ("kind", "kinetic_n", "jam_depth_m", "jam_n", "static_n", "slope_n_per_m")
 
 
-def _trajectory(src: str, key: str, v, t0: float, t1: float) -> Trajectory:
+def _trajectory(src: str, key: str, v, t0: float, t1: float) -> DesiredPath:
     if not isinstance(v, dict):
         raise _err(src, key, "expected a table {quintic_to = [...]} or {points = [[t, th0, x, y, tht], ...]}")
     _check_keys(src, key, v, ("quintic_to", "points"))
     if ("quintic_to" in v) == ("points" in v):
         raise _err(src, key, "give exactly one of quintic_to, points")
     if "quintic_to" in v:
-        return Trajectory(kind="quintic", to=_vec4(src, f"{key}.quintic_to", v["quintic_to"]))
+        return DesiredPath(kind="quintic", to=_vec4(src, f"{key}.quintic_to", v["quintic_to"]))
     pts = v["points"]
     if not isinstance(pts, list) or not pts:
         raise _err(src, f"{key}.points", "expected a non-empty list of [t, theta0, x, y, theta_t]")
@@ -220,7 +220,7 @@ def _trajectory(src: str, key: str, v, t0: float, t1: float) -> Trajectory:
         raise _err(src, f"{key}.points", "times must increase")
     if ts[0] > t0 + 1e-12 or ts[-1] < t1 - 1e-12:
         raise _err(src, f"{key}.points", f"must cover the stage [{t0}, {t1}], covers [{ts[0]}, {ts[-1]}]")
-    return Trajectory(kind="points", points=tuple(out))
+    return DesiredPath(kind="points", points=tuple(out))
 
 
 def _force(src: str, key: str, v) -> tuple[tuple[float, float], ...]:

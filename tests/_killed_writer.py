@@ -1,4 +1,4 @@
-"""Child process for test_logging: writes a run and dies part-way.
+"""Child process for test_runlog: writes a run and dies part-way.
 
 usage: python _killed_writer.py OUT.mcap MODE N
 MODE raise: raise RuntimeError after N /state messages; MODE wait: print "ready" after N messages and keep
@@ -13,13 +13,13 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import conftest  # noqa: E402,F401  (scratch modules as spacerobot_mj.logging; harmless once integrated)
+import conftest  # noqa: E402,F401  (scratch modules as spacerobot_mj.runlog; harmless once integrated)
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from spacerobot_mj.logging.mcap_log import DEFAULT_T0_NS, RunLogger  # noqa: E402
-from spacerobot_mj.logging.state import STATE_FIELDS  # noqa: E402
-from spacerobot_mj.sim.model import load_model  # noqa: E402
+from spacerobot_mj.runlog.mcap_log import DEFAULT_T0_NS, RunLogger  # noqa: E402
+from spacerobot_mj.runlog.state import STATE_FIELDS  # noqa: E402
+from spacerobot_mj.sim.mjcf import load_model  # noqa: E402
 
 
 def values(k: int) -> dict:
@@ -39,7 +39,7 @@ def columns(k0: int, k1: int) -> dict:
 
 
 def main_process(path: str, n: int) -> None:
-    from spacerobot_mj.logging.process import LoggerProcess
+    from spacerobot_mj.runlog.process import LoggerProcess
 
     model, _ = load_model()
     log = LoggerProcess(path, model=model, metadata={"mode": "process"})

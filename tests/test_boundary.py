@@ -17,8 +17,8 @@ def test_controller_package_does_not_import_mujoco():
 def test_public_api_resolves():
     import spacerobot_mj
     import spacerobot_mj.controllers
-    import spacerobot_mj.logging
     import spacerobot_mj.model
+    import spacerobot_mj.runlog
     import spacerobot_mj.sim
 
     for mod in (
@@ -26,7 +26,7 @@ def test_public_api_resolves():
         spacerobot_mj.model,
         spacerobot_mj.controllers,
         spacerobot_mj.sim,
-        spacerobot_mj.logging,
+        spacerobot_mj.runlog,
     ):
         for name in mod.__all__:
             assert getattr(mod, name) is not None, f"{mod.__name__}.{name}"

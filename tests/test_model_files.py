@@ -24,7 +24,7 @@ def test_scene_steps_without_warnings(variant, rigid_pads):
 
 
 def test_missing_name_lists_what_exists():
-    from spacerobot_mj.sim.model import ModelNameError, _id
+    from spacerobot_mj.sim.mjcf import ModelNameError, _id
 
     model, _ = load_model()
     with pytest.raises(ModelNameError, match="theta1"):

@@ -279,7 +279,7 @@ def test_a_run_without_video_loads_neither_pyav_nor_matplotlib_nor_mcap_in_its_p
 
 
 def test_the_sinks_t0_is_the_loggers():
-    from spacerobot_mj.logging import mcap_log, sink
+    from spacerobot_mj.runlog import mcap_log, sink
 
     assert sink.DEFAULT_T0_NS == mcap_log.DEFAULT_T0_NS
 
@@ -364,8 +364,8 @@ def test_layout_titles_for_lichtblick_error_plots_preloading_and_the_10ms_topic(
 
 
 def test_the_arm_is_not_drawn_white_on_the_viewers_light_background():
-    from spacerobot_mj.logging.scene import NEAR_WHITE, scene_entities
-    from spacerobot_mj.sim.model import load_model
+    from spacerobot_mj.runlog.scene import NEAR_WHITE, scene_entities
+    from spacerobot_mj.sim.mjcf import load_model
 
     model, _ = load_model()
     links = [e for e in scene_entities(model) if e.id.startswith("link")]
@@ -387,7 +387,7 @@ def test_the_tracking_camera_frames_the_plug_and_the_hole():
     import mujoco
     import numpy as np
 
-    from spacerobot_mj.sim.model import load_model
+    from spacerobot_mj.sim.mjcf import load_model
 
     model, _ = load_model()
     data = mujoco.MjData(model)
@@ -406,9 +406,9 @@ def test_the_tracking_camera_frames_the_plug_and_the_hole():
 def test_the_carrier_is_shaded_and_the_frame_carries_time_and_stage():
     import mujoco
 
-    from spacerobot_mj.logging.video import VideoRecorder, burn_in, caption_at
+    from spacerobot_mj.runlog.video import VideoRecorder, burn_in, caption_at
     from spacerobot_mj.scenario import load_scenario
-    from spacerobot_mj.sim.model import load_model
+    from spacerobot_mj.sim.mjcf import load_model
 
     model, _ = load_model()
     data = mujoco.MjData(model)

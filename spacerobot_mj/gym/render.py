@@ -1,6 +1,6 @@
 """Offscreen frames of the live simulation for ``render_mode="rgb_array"``: 640x480 RGB on the CPU (EGL).
 
-The same view as the run's video (:class:`spacerobot_mj.logging.video.VideoRecorder`): the collision geoms
+The same view as the run's video (:class:`spacerobot_mj.runlog.video.VideoRecorder`): the collision geoms
 (group 3: the plug and the hole) drawn, shadows off and no offscreen multisampling, which bring a CPU frame from
 ~35 ms to ~1.5 ms; without the H.264 encoder, which an environment does not need.
 """
@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported (as spacerobot_mj.logging.video does)
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported (as spacerobot_mj.runlog.video does)
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 __all__ = ["DRAWN_GROUPS", "FrameRenderer"]
 
-#: the video's groups (spacerobot_mj.logging.video.DRAWN_GROUPS; not imported: that loads the MCAP/H.264 stack)
+#: the video's groups (spacerobot_mj.runlog.video.DRAWN_GROUPS; not imported: that loads the MCAP/H.264 stack)
 DRAWN_GROUPS = (0, 1, 2, 3)
 
 

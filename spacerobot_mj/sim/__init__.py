@@ -3,13 +3,13 @@ sinks that render or log it) imports ``mujoco``; the controller package never do
 use (``spacerobot_mj.sim.hole`` holds the constants the metrics need, without MuJoCo)."""
 
 _FROM = {
-    "MODELS_DIR": "model",
-    "SCENE_XML": "model",
-    "ModelIndex": "model",
-    "ModelNameError": "model",
-    "build_spec": "model",
-    "load_model": "model",
-    "truth_params": "model",
+    "MODELS_DIR": "mjcf",
+    "SCENE_XML": "mjcf",
+    "ModelIndex": "mjcf",
+    "ModelNameError": "mjcf",
+    "build_spec": "mjcf",
+    "load_model": "mjcf",
+    "truth_params": "mjcf",
     "ClearanceHole": "clearance",
     "apply_clearance_hole": "clearance",
 }

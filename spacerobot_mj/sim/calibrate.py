@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from .friction import FULL_ENGAGEMENT_DEPTH_M, FixtureIndex, FrictionFixture, FrictionProfile, axial_contact_force
-from .model import build_spec
+from .mjcf import build_spec
 
 __all__ = [
     "CASES",

@@ -137,7 +137,7 @@ class FrictionState(NamedTuple):
 
 @dataclass(frozen=True)
 class FixtureIndex:
-    """The ids the fixture needs. ``spacerobot_mj.sim.model.ModelIndex`` has the same fields, so
+    """The ids the fixture needs. ``spacerobot_mj.sim.mjcf.ModelIndex`` has the same fields, so
     either can be passed to :class:`FrictionFixture`; this one also resolves test rigs."""
 
     act_clamp: np.ndarray
@@ -151,7 +151,7 @@ class FixtureIndex:
 
     @classmethod
     def build(cls, model: mujoco.MjModel) -> FixtureIndex:
-        from .model import _id
+        from .mjcf import _id
 
         counts = {
             mujoco.mjtObj.mjOBJ_ACTUATOR: ("actuator", model.nu),
@@ -266,7 +266,7 @@ class FrictionFixture:
         self._act0, self._act1 = int(self._act[0]), int(self._act[1])
         self._pad_sensors = (int(ix.sensor_pads[0]), int(ix.sensor_pads[1]))
         self._tip_sensor = int(ix.sensor_tip_in_mouth)
-        from .model import _id
+        from .mjcf import _id
 
         self._lock = _id(model, mujoco.mjtObj.mjOBJ_TENDON, LOCK_TENDON, "tendon", model.ntendon)
         self._pads = (int(ix.geom_pads[0]), int(ix.geom_pads[1]))

@@ -14,7 +14,7 @@ import numpy as np
 
 from .calibrate import aligned_arm_angles, arm_dims
 from .friction import FrictionFixture, FrictionProfile
-from .model import ModelIndex, build_spec
+from .mjcf import ModelIndex, build_spec
 
 K_LAT, D_LAT = 3000.0, 150.0  # [N/m], [N s/m] lateral hold of the tip on the hole axis
 K_ROT, D_ROT = 30.0, 1.0  # [N m/rad], [N m s/rad] plug angle hold

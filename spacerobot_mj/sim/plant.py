@@ -25,7 +25,7 @@ from ..model._jit import njit
 from ..model.params import TABLE1, RobotParams
 from ..scenario import Scenario
 from .friction import FULL_ENGAGEMENT_DEPTH_M, FrictionFixture, FrictionProfile, FrictionState
-from .model import ModelIndex, load_scenario_model, truth_params
+from .mjcf import ModelIndex, load_scenario_model, truth_params
 
 __all__ = [
     "JamError",

@@ -27,7 +27,7 @@ from ..controllers.base import wrist_force_along_rows
 from ..trajectory import CONTROLLER_PREFIX, Trajectory
 from .clearance import WALL_SENSORS
 from .hole import CONTACT_STATES  # noqa: F401  (the values of contact_state)
-from .model import _id
+from .mjcf import _id
 
 STUCK_SPEED_M_S = 1e-3  # |plug speed along n| below this counts as not moving [m/s]
 PUSHED_N = 1.0  # |F_meas| above this counts as pushed [N]

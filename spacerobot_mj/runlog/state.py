@@ -234,7 +234,7 @@ class StateBlockEncoder:
     per message only the timestamp, the ints and the strings (memoised per value) are appended. Unlike the
     official serialiser it writes zero-valued numbers too (a proto3 reader takes an explicit zero as the
     default, so the decoded messages are equal), and it puts the timestamp and the variable fields after the
-    fixed ones (protobuf readers accept fields in any order). ``tests/test_logging.py`` checks both encoders
+    fixed ones (protobuf readers accept fields in any order). ``tests/test_runlog.py`` checks both encoders
     decode to equal messages.
 
     Args:

@@ -211,7 +211,7 @@ def render_saved_run(
     import numpy as np
 
     from ..scenario import load_scenario
-    from ..sim.model import load_scenario_model
+    from ..sim.mjcf import load_scenario_model
 
     run_dir = Path(run_dir)
     for f in ("trajectory.npz", "scenario.toml"):

@@ -60,7 +60,7 @@ class RunSink:
         writer_process: bool = True,
     ):
         self.out, self.scenario, self.mcap, self.video, self.camera = Path(out), scenario, mcap, video, camera
-        self.writer_process = writer_process  # MCAP written by a forked child (logging/process.py)
+        self.writer_process = writer_process  # MCAP written by a forked child (runlog/process.py)
         self.log: RunLogger | LoggerProcess | None = None
         self.t0_ns = DEFAULT_T0_NS
         self.rec: VideoRecorder | None = None
@@ -70,7 +70,7 @@ class RunSink:
 
     # -- loop hooks -----------------------------------------------------------------------------
     def start(self, info) -> None:
-        from ..sim.model import scenario_spec
+        from ..sim.mjcf import scenario_spec
 
         sc = self.scenario
         self.dt_ns = round(sc.control_dt_s * 1e9)
@@ -228,7 +228,7 @@ class _Replayed:
 
 def replay_to_sinks(result, out: Path, mcap: bool = True, video: bool = False, camera: str = "tracking") -> None:
     """Write run.mcap (and video.mp4) of a finished run from its trajectory, through :class:`RunSink`."""
-    from ..sim.model import scenario_spec
+    from ..sim.mjcf import scenario_spec
     from ..sinks import RunInfo
 
     sc, traj = result.scenario, result.trajectory

@@ -6,7 +6,7 @@ from importlib import import_module
 from .interrupts import Terminated
 
 #: public name -> the module that defines it, imported on first use: a run's own process then loads neither
-#: mcap nor protobuf nor PyAV (the MCAP is encoded in the writer process, logging/process.py)
+#: mcap nor protobuf nor PyAV (the MCAP is encoded in the writer process, runlog/process.py)
 _LAZY = {
     "DEFAULT_T0_NS": "mcap_log", "TOPICS": "mcap_log", "RunLogger": "mcap_log",
     "BodyFrames": "scene", "body_transforms": "scene", "scene_entities": "scene",

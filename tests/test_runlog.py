@@ -1,4 +1,4 @@
-"""MCAP run logs and video: written by spacerobot_mj.logging, read back by independent readers.
+"""MCAP run logs and video: written by spacerobot_mj.runlog, read back by independent readers.
 
 Readers: mcap's Python reader + mcap_protobuf's decoders (message classes rebuilt from the embedded
 FileDescriptorSet, not ours), PyAV's H.264 decoder, and, when node is available, the Foxglove app's own
@@ -24,11 +24,11 @@ from av.video.frame import PictureType
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from spacerobot_mj.logging.mcap_log import DEFAULT_T0_NS, TOPICS, RunLogger
-from spacerobot_mj.logging.scene import BodyFrames, body_transforms, scene_entities
-from spacerobot_mj.logging.state import POSE4_FIELDS, STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
-from spacerobot_mj.logging.video import VideoRecorder, annexb_nal_types
-from spacerobot_mj.sim.model import SCENE_XML, load_model
+from spacerobot_mj.runlog.mcap_log import DEFAULT_T0_NS, TOPICS, RunLogger
+from spacerobot_mj.runlog.scene import BodyFrames, body_transforms, scene_entities
+from spacerobot_mj.runlog.state import POSE4_FIELDS, STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
+from spacerobot_mj.runlog.video import VideoRecorder, annexb_nal_types
+from spacerobot_mj.sim.mjcf import SCENE_XML, load_model
 
 HERE = Path(__file__).resolve().parent
 # check_mcap.mjs + node_modules and layout.json: beside tests/ (scratch) or in <repo>/foxglove/ (package).
@@ -581,7 +581,7 @@ def _logger_calls(log, model) -> None:
 
 
 def test_logger_process_writes_the_same_bytes_as_in_process(tmp_path):
-    from spacerobot_mj.logging.process import LoggerProcess
+    from spacerobot_mj.runlog.process import LoggerProcess
 
     model, _ = load_model()
     a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
@@ -592,7 +592,7 @@ def test_logger_process_writes_the_same_bytes_as_in_process(tmp_path):
 
 
 def test_logger_process_reports_the_childs_errors(tmp_path):
-    from spacerobot_mj.logging.process import LoggerProcess
+    from spacerobot_mj.runlog.process import LoggerProcess
 
     model, _ = load_model()
     log = LoggerProcess(tmp_path / "e.mcap", model=model)
@@ -608,7 +608,7 @@ def test_logger_process_whose_child_dies_fails_loudly(tmp_path):
     """A writer killed mid-run: close() raises and names the .part file instead of passing for a finished log."""
     import signal as sig
 
-    from spacerobot_mj.logging.process import LoggerProcess
+    from spacerobot_mj.runlog.process import LoggerProcess
 
     model, _ = load_model()
     log = LoggerProcess(tmp_path / "d.mcap", model=model)
@@ -623,8 +623,8 @@ def test_logger_process_whose_child_dies_fails_loudly(tmp_path):
 
 def test_sinks_get_every_row_once_in_order_and_the_mcap_holds_them(tmp_path):
     """Blocks handed to the sinks tile the run: contiguous, in order, each row once; the MCAP has every row."""
-    from spacerobot_mj.logging import RunSink
     from spacerobot_mj.loop import run
+    from spacerobot_mj.runlog import RunSink
     from spacerobot_mj.scenario import parse_scenario
 
     from .scenarios_util import hold_scenario
