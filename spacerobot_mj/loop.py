@@ -158,6 +158,7 @@ def _loop(scenario: Scenario, controller: Any, seed: int | None, sinks: Iterable
     refs, table = _reference(scenario, plant)
     info = RunInfo(scenario, loaded.name, seed, belief, plant.truth, plant.model, provenance(scenario), n)
     traj = Trajectory(n, _meta(scenario, loaded, seed, info.provenance))
+    traj.events = plant.events  # the same list: a sink's block() sees the events as they happen
     rec = Recorder(plant, traj, table, scenario)
     sinks = list(sinks)
     live: list[Any] = [s for s in sinks if getattr(s, "live", False)]

@@ -35,7 +35,8 @@ class RunInfo:
 @runtime_checkable
 class Sink(Protocol):
     """``start`` once, ``block(traj, k0, k1)`` with the final rows [k0, k1) every block and at the end however the
-    run ends, ``close(traj, status)`` once. Optional: ``live = True`` and ``step(plant, k)`` after every step."""
+    run ends, ``close(traj, status)`` once. Optional: ``live = True`` and ``step(plant, k)`` after every step.
+    ``traj.events`` [(t [s], level, text)] grows as the events happen: a block sees those up to its rows."""
 
     def start(self, info: RunInfo) -> None: ...
 

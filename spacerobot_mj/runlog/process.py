@@ -13,6 +13,9 @@ Failure behaviour:
 - If the run's process dies (even SIGKILL), the pipe closes and the child finishes the file itself:
   ``run.mcap`` is then complete up to the last block received.
 - An error in the child (disk full, a bad log time) comes back as the same exception at the next call.
+- The run does not wait for the child to start (it imports mcap and protobuf and builds the logger: ~50 ms):
+  the parent creates the ``.part`` file first, so a folder that cannot be written fails at once, as in
+  process; the child's "ready" is read with its first report, at the next flush or at close.
 - Where ``fork`` is not available, :func:`open_logger` returns an in-process RunLogger instead.
 """
 
@@ -32,14 +35,26 @@ if TYPE_CHECKING:
 __all__ = ["LoggerProcess", "open_logger"]
 
 
-def _serve(conn: Any, parent_end: Any, path: Path, kwargs: dict) -> None:
-    """The child: build the logger, then run the calls that arrive until ``close`` or the pipe's end."""
+def _serve(conn: Any, parent_end: Any, path: Path) -> None:
+    """The child: import the logger, wait for ``open``, build it, then run the calls that arrive until ``close`` or
+    the pipe's end (which, before ``open``, leaves no file)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     parent_end.close()  # the fork copied it: held open here, the pipe would never end when the parent dies
+    failed: BaseException | None = None
     try:
-        from .mcap_log import RunLogger  # imported here, in the child: the run's process does not wait for it
-
+        from .mcap_log import RunLogger  # at once, while the run's process sets up its run
+    except BaseException as exc:  # noqa: BLE001 (reported when the parent opens the log)
+        failed = exc
+    try:
+        what, kwargs = conn.recv()
+    except Exception:  # noqa: BLE001 (EOF: the sink was dropped before its run started)
+        return
+    if what != "open":
+        return
+    try:
+        if failed is not None:
+            raise failed
         log = RunLogger(path, handle_signals=False, **kwargs)
     except BaseException as exc:  # noqa: BLE001 (reported to the parent, which raises it)
         conn.send(("error", exc))
@@ -75,22 +90,44 @@ class LoggerProcess:
     child that stopped reading would therefore hold a Ctrl-C until it reads again).
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, handle_signals: bool = True, **kwargs: Any) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, handle_signals: bool = True, deferred: bool = False,
+                 **kwargs: Any) -> None:  # fmt: skip
+        """Fork the child; open the log with ``kwargs`` at once unless ``deferred`` (then :meth:`open` later)."""
         self.path = Path(path)
         self._part = self.path.with_name(self.path.name + ".part")
+        self._handle_signals = handle_signals
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, self._conn, self.path, kwargs), name="spacerobot-mcap")
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, self.path), name="spacerobot-mcap")
         self._proc.start()
         child.close()
+        self._opened = False
         self._closed = False
         self._pending: list[tuple[str, tuple]] = []
-        self._guarded = handle_signals and GUARD.acquire()
-        try:
-            self._expect("ready")
-        except BaseException:
-            self._release()
-            raise
+        self._ready = False  # the child's "ready" not read yet (it comes before any other report)
+        self._guarded = False
+        if not deferred:
+            self.open(**kwargs)
+
+    def open(self, **kwargs: Any) -> None:
+        """Start the log: the child builds ``RunLogger(path, **kwargs)`` (the run does not wait for it).
+
+        The fork is best done before the run allocates its buffers (the run sink forks when it is made): pages
+        the parent writes after a fork are copied, which costs a late fork ~0.1 s over a 15 s run.
+        """
+        if self._opened or self._closed:
+            raise ValueError("the logger is already open or closed")
+        open(self._part, "wb").close()  # a folder that cannot be written fails here, at once
+        self._opened = True
+        self._guarded = self._handle_signals and GUARD.acquire()
+        self._send(("open", kwargs))
+
+    def discard(self) -> None:
+        """Let the child go without a file (a sink whose run never started). Idempotent."""
+        if not self._opened and not self._closed:
+            self._closed = True
+            self._conn.close()
+            self._proc.join()
 
     def _release(self) -> None:
         if self._guarded:
@@ -106,6 +143,8 @@ class LoggerProcess:
         return RuntimeError(f"the MCAP writer process died (exit code {self._proc.exitcode}){left}")
 
     def _expect(self, what: str) -> None:
+        if not self._ready and what != "ready":
+            self._expect("ready")
         try:
             kind, value = self._conn.recv()
         except (EOFError, OSError):
@@ -115,16 +154,22 @@ class LoggerProcess:
             self._proc.join()
             self._conn.close()
             self._release()
+            if not self._ready and self._part.exists() and self._part.stat().st_size == 0:
+                self._part.unlink()  # the logger was never built: leave nothing behind
             raise value
         if kind != what:
             raise RuntimeError(f"the MCAP writer process sent {kind!r}, expected {what!r}")
+        if kind == "ready":
+            self._ready = True
 
     def _call(self, name: str, *args: Any) -> None:
+        if not self._opened:
+            raise ValueError(f"{name} before the logger was opened")
         if self._closed:
             raise ValueError(f"{name} after the logger was closed")
         self._pending.append((name, args))
 
-    def _send(self, calls: list) -> None:
+    def _send(self, calls: Any) -> None:
         try:
             with GUARD.critical():  # a Ctrl-C must not cut a pipe message in half
                 self._conn.send(calls)
@@ -135,10 +180,10 @@ class LoggerProcess:
 
     def flush(self) -> None:
         """Send the calls made since the last flush, as one pipe message (the run sink flushes per block)."""
-        if self._closed:
-            raise ValueError("flush after the logger was closed")
-        if self._conn.poll():  # the child only speaks to report an error
-            self._expect("ok")
+        if self._closed or not self._opened:
+            raise ValueError("flush on a logger that is not open")
+        while self._conn.poll():  # the child speaks once when ready, then only to report an error
+            self._expect("ok" if self._ready else "ready")
         if self._pending:
             calls, self._pending = [*self._pending, ("flush", ())], []  # the child writes them in log-time order
             self._send(calls)
@@ -165,6 +210,9 @@ class LoggerProcess:
     def close(self) -> None:
         """Finish the file in the child and wait for it; raises if the file could not be finished. Idempotent."""
         if self._closed:
+            return
+        if not self._opened:
+            self.discard()
             return
         calls, self._pending = [*self._pending, ("close", ())], []
         self._send(calls)

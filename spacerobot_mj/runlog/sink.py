@@ -12,6 +12,7 @@ recorded state of that step (``mj_kinematics`` of its qpos). Each block's messag
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -61,12 +62,16 @@ class RunSink:
     ):
         self.out, self.scenario, self.mcap, self.video, self.camera = Path(out), scenario, mcap, video, camera
         self.writer_process = writer_process  # MCAP written by a forked child (runlog/process.py)
+        # The child is forked now, before the run allocates its buffers (a fork at start() would have the run's
+        # process copy every page it writes afterwards: ~0.1 s of a 5.1 run); it opens the file at start().
+        self._child: LoggerProcess | None = None
+        if mcap and writer_process and "fork" in mp.get_all_start_methods():
+            self._child = LoggerProcess(self.out / "run.mcap", deferred=True)
         self.log: RunLogger | LoggerProcess | None = None
         self.t0_ns = DEFAULT_T0_NS
         self.rec: VideoRecorder | None = None
-        self.live = video or mcap  # step(): video frames, and the plant's events as they happen (for /log)
-        self._events: list | None = None  # the live plant's event list (the trajectory gets it at the end)
-        self._n_events = 0
+        self.live = video  # step(): video frames from the live plant
+        self._n_events = 0  # events of traj.events (appended as they happen) written to /log
 
     # -- loop hooks -----------------------------------------------------------------------------
     def start(self, info) -> None:
@@ -90,7 +95,9 @@ class RunSink:
             }
             xml = scenario_spec(sc).to_xml().encode()
             make_logger: Any
-            if self.writer_process:
+            if self._child is not None:
+                make_logger = self._open_child
+            elif self.writer_process:
                 make_logger = open_logger
             else:
                 from .mcap_log import RunLogger
@@ -113,6 +120,11 @@ class RunSink:
         self._model = model
         self._scratch = mujoco.MjData(model)  # kinematics of recorded states, for /tf
         self._frames = BodyFrames(model)
+
+    def _open_child(self, path: Path, **kwargs: Any) -> LoggerProcess:
+        assert self._child is not None
+        self._child.open(**kwargs)
+        return self._child
 
     def _t_ns(self, k: int) -> int:
         return self.t0_ns + k * self.dt_ns
@@ -161,10 +173,7 @@ class RunSink:
         self.log.flush()
 
     def step(self, plant, k: int) -> None:
-        """Video frames from the live state: after step k the data holds the state at step k + 1; the plant's
-        event list, so that /log is written with the block its events belong to."""
-        if self._events is None:
-            self._events = getattr(plant, "events", None)
+        """Video frames from the live state: after step k the data holds the state at step k + 1."""
         if self.rec is None:
             return
         from .video import caption_at
@@ -181,7 +190,7 @@ class RunSink:
         """/log: the events not yet written, up to ``until_ns`` (exclusive; all if None), in time order."""
         if self.log is None:
             return
-        events = self._events if self._events is not None else traj.events
+        events = traj.events
         while self._n_events < len(events):
             t, level, text = events[self._n_events]
             t_ns = self.t0_ns + round(t / self.scenario.control_dt_s) * self.dt_ns
@@ -202,6 +211,8 @@ class RunSink:
             finally:
                 if self.log is not None:
                     self.log.close()
+                elif self._child is not None:
+                    self._child.discard()  # never started: the child goes, no file
 
 
 def _reported(traj, key: str, rows: slice, shape: tuple[int, ...]) -> np.ndarray:
