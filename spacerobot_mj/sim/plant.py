@@ -175,7 +175,10 @@ class Plant:
         self._v_ctrl = d.ctrl[self._act_ix]
         if not np.shares_memory(self._v_ctrl, d.ctrl):
             raise ValueError("the robot's actuators must be contiguous in the model (ctrl is written through a view)")
-        self._v_warning = d.warning
+        # MuJoCo's warning counters (a view of data.warning); all zero as bytes while nothing went wrong, which is
+        # the cheapest test per step (tobytes of 7 ints: 0.25 µs; ndarray.any: 1.5 µs).
+        self._v_warnings = d.warning.number
+        self._no_warnings = bytes(self._v_warnings.nbytes)
 
     def event(self, t: float, level: str, text: str) -> None:
         self.events.append((t, level, text))
@@ -252,8 +255,8 @@ class Plant:
         split_step(m, d, substeps, self._integrate_stage)
 
     def _check(self, k: int, t: float) -> None:
-        counts = self._v_warning.number
-        if counts.any():
+        if self._v_warnings.tobytes() != self._no_warnings:
+            counts = self._v_warnings
             name = mujoco.mjtWarning(int(np.flatnonzero(counts)[0])).name
             bad_state = name in ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
             detail = " (NaN/inf or huge state)" if bad_state else ""
