@@ -203,6 +203,8 @@ class EstimatedController:
         self.estimator.reset(dt if dt is not None else getattr(self.inner, "dt", None))
 
     def compute(self, obs: Observation, ref: Reference) -> np.ndarray:
+        if self.estimator.passthrough:  # decided: ideal readings, nothing to estimate or engage
+            return self.inner.compute(obs, ref)
         est = self.estimator.estimate(obs)
         if self.engage and not self.engaged and not self.estimator.passthrough and self.estimator.real_sensors:
             for k, v in self.engage.items():

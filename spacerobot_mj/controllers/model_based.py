@@ -75,6 +75,8 @@ class ModelBasedController(ImpedanceController):
         self._law = np.zeros(1, dtype=MODEL_BASED_LAW)
         self.S, self.f_hat = self._law["S"][0], self._law["f_hat"][0]
         self._W_extra = self._law["W_extra"][0]
+        self._W_extra_set = False  # W_extra holds a nonzero estimate (else it is zero: not rewritten each step)
+        self._tau = self._law["tau"][0]  # the kernel's output torque (a view: field access is costly per step)
         self._pack_gains()
 
     def _pack_gains(self) -> None:
@@ -97,13 +99,16 @@ class ModelBasedController(ImpedanceController):
         plug's inertial wrench (``delay_compensation``) is computed here first and subtracted in it."""
         if self.wrist_feedforward and ref.holding and self.delay_compensation:
             self._W_extra[:] = -self._payload_inertia(kin, obs.q_theta, obs.q_theta_dot)
+            self._W_extra_set = True
         else:
-            self._W_extra[:] = 0.0
+            if self._W_extra_set:
+                self._W_extra[:] = 0.0
+                self._W_extra_set = False
             self._prev = None
         net = self.network.rec if self.network is not None else NO_NETWORK
         self.V = model_based_torque_kernel(self._law, net, kin.buf, self.admittance.rec, obs.wrist_force,
                                            obs.wrist_torque, kin.params.tool_length, ref.holding)  # fmt: skip
-        return self._law["tau"][0].copy()
+        return self._tau.copy()
 
     def _payload_inertia(self, kin: Kinematics, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The plug's inertial wrench the wrist reading holds, in X coordinates [N, N·m]."""
