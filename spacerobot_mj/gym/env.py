@@ -167,9 +167,9 @@ class SpaceRobotEnv(gymnasium.Env):
         if ep is None or ep.plant is None:
             raise RuntimeError("render() before reset()")
         if self._renderer is None:
-            from .render import FrameRenderer
+            from ..runlog.camera import Camera
 
-            self._renderer = FrameRenderer(ep.plant.model, camera=self.camera)
+            self._renderer = Camera(ep.plant.model, camera=self.camera)
         return self._renderer.render(ep.plant.data)
 
     def close(self) -> None:

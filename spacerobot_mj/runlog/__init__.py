@@ -9,6 +9,7 @@ from .interrupts import Terminated
 #: mcap nor protobuf nor PyAV (the MCAP is encoded in the writer process, runlog/process.py)
 _LAZY = {
     "DEFAULT_T0_NS": "mcap_log", "TOPICS": "mcap_log", "RunLogger": "mcap_log",
+    "Camera": "camera", "DRAWN_GROUPS": "camera",
     "BodyFrames": "scene", "body_transforms": "scene", "scene_entities": "scene",
     "RunSink": "sink", "replay_to_sinks": "sink",
     "STATE_FIELDS": "state", "StateEncoder": "state", "StateField": "state", "state_message_class": "state",
@@ -31,9 +32,11 @@ def make_sinks(out, scenario, mcap: bool = True, video: bool = False, camera: st
 
 __all__ = [
     "DEFAULT_T0_NS",
+    "DRAWN_GROUPS",
     "STATE_FIELDS",
     "TOPICS",
     "BodyFrames",
+    "Camera",
     "RunLogger",
     "RunSink",
     "StateEncoder",

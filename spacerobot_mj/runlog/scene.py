@@ -2,8 +2,9 @@
 
 One frame-locked entity per body (``id`` = ``frame_id`` = body name, the world body is ``"world"``), its
 primitives in body coordinates, so the entities only need to be published about once a second while
-``/tf`` (``foxglove.FrameTransforms``, flat ``world -> body``) moves them. Geoms of the visual group 2 and
-the collision group 3 are drawn; MuJoCo geom -> Foxglove primitive:
+``/tf`` (``foxglove.FrameTransforms``, flat ``world -> body``) moves them. Geoms of the drawn groups (visual 2,
+collision 3: :data:`spacerobot_mj.runlog.camera.DRAWN_GROUPS`, as on the video) are drawn; MuJoCo geom -> Foxglove
+primitive:
 
 - box -> cube (size = full extents [m]);
 - sphere, ellipsoid -> sphere (size = diameters [m]);
@@ -25,6 +26,8 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from .camera import DRAWN_GROUPS
+
 if TYPE_CHECKING:  # the schemas are imported where messages are built: BodyFrames (the run's process) needs none
     from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
     from foxglove_schemas_protobuf.Pose_pb2 import Pose
@@ -33,7 +36,6 @@ if TYPE_CHECKING:  # the schemas are imported where messages are built: BodyFram
 __all__ = ["DRAWN_GROUPS", "WORLD_FRAME", "BodyFrames", "body_frame_name", "body_transforms", "scene_entities"]
 
 WORLD_FRAME = "world"
-DRAWN_GROUPS = (2, 3)  # visual, collision (STYLE.md MJCF defaults)
 _DEFAULT_RGBA = np.array([0.5, 0.5, 0.5, 1.0], dtype=np.float32)
 ON_LIGHT = (0.2, 0.4, 0.7)  # steel blue: what near-white geoms are drawn in
 NEAR_WHITE = 0.8  # every RGB channel above this counts as near-white [-]
@@ -118,7 +120,7 @@ def scene_entities(model: mujoco.MjModel, groups: Iterable[int] = DRAWN_GROUPS) 
 
     Args:
         model: the compiled model.
-        groups: geom groups to draw (default: visual 2 and collision 3).
+        groups: geom groups to draw (default :data:`DRAWN_GROUPS`: visual 2 and collision 3).
 
     Returns:
         Entities without timestamps (the writer stamps them at publish time), lifetime 0 (until replaced).

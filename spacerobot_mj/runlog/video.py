@@ -6,26 +6,21 @@ goes into the MP4 file. Encoder settings follow what Foxglove decodes: no B-fram
 which also removes the lookahead so every frame comes out at once), SPS/PPS repeated on every keyframe,
 one keyframe per second of video (seekable), ``yuv420p``.
 
-Rendering on the CPU (Mesa llvmpipe through EGL): shadows off after each ``update_scene`` and no offscreen
-multisampling bring 640x480 from ~35 ms to ~1.5 ms per frame (measured: docs/benchmarks.md).
+The frames are those of :class:`spacerobot_mj.runlog.camera.Camera` (the drawn groups, rendering on the CPU).
 """
 
 from __future__ import annotations
 
 import os
+from fractions import Fraction
+from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: llvmpipe EGL works here, osmesa does not
+import av
+import mujoco
 
-from fractions import Fraction  # noqa: E402
-from pathlib import Path  # noqa: E402
+from .camera import Camera
 
-import av  # noqa: E402
-import mujoco  # noqa: E402
-from mujoco.rendering.classic import gl_context  # noqa: E402
-
-__all__ = ["DRAWN_GROUPS", "VideoRecorder", "annexb_nal_types", "burn_in", "caption_at"]
-
-DRAWN_GROUPS = (0, 1, 2, 3)  # MuJoCo's default visible groups 0-2, plus collision geoms (group 3)
+__all__ = ["VideoRecorder", "annexb_nal_types", "burn_in", "caption_at"]
 
 
 class VideoRecorder:
@@ -55,31 +50,9 @@ class VideoRecorder:
     ) -> None:
         self.width, self.height, self.fps = int(width), int(height), int(fps)
         self.path = Path(path_mp4)
-        self.camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
-        if self.camera_id < 0:
-            names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
-            raise KeyError(f"no camera named {camera!r} in the model; it has: {', '.join(n or '?' for n in names)}")
         if self.width % 2 or self.height % 2:
             raise ValueError(f"yuv420p needs an even frame size, got {self.width}x{self.height}")
-        # MuJoCo hides geom group 3 by default; the plug and the hole are collision-only (group 3) geoms.
-        self._option = mujoco.MjvOption()
-        for group in DRAWN_GROUPS:
-            self._option.geomgroup[group] = 1
-        # No multisampling in the offscreen buffer (read once, when the GL context is made); restored after.
-        offsamples = model.vis.quality.offsamples
-        model.vis.quality.offsamples = 0
-        try:
-            self._renderer = mujoco.Renderer(model, height=self.height, width=self.width)
-        except ValueError:  # frame larger than <visual><global offwidth offheight/>: MuJoCo's message says so
-            raise
-        except Exception as err:
-            backend = getattr(getattr(gl_context, "GLContext", None), "__module__", "none")
-            raise RuntimeError(
-                f"offscreen rendering failed with the GL backend {backend}; on a headless machine MUJOCO_GL=egl "
-                "must be set before mujoco is first imported (importing spacerobot_mj sets it)"
-            ) from err
-        finally:
-            model.vis.quality.offsamples = offsamples
+        self._camera = Camera(model, self.width, self.height, camera)
         self._container = None
         try:
             self._container = av.open(str(self.path), mode="w", format="mp4")
@@ -106,10 +79,7 @@ class VideoRecorder:
 
     def render(self, data: mujoco.MjData):
         """The camera image of ``data`` as an ``(height, width, 3)`` uint8 RGB array."""
-        r = self._renderer
-        r.update_scene(data, camera=self.camera_id, scene_option=self._option)
-        r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        return r.render()
+        return self._camera.render(data)
 
     def frame(self, data: mujoco.MjData, caption: str = "") -> bytes:
         """Render, encode and mux one frame; return its H.264 Annex B bytes (SPS/PPS included on keyframes).
@@ -145,7 +115,7 @@ class VideoRecorder:
                 finally:
                     self._container.close()
         finally:
-            self._renderer.close()
+            self._camera.close()
 
     def __enter__(self) -> VideoRecorder:
         return self
