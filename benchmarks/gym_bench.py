@@ -20,13 +20,11 @@ import json
 import os
 import time
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import gymnasium
+import numpy as np
 
-import gymnasium  # noqa: E402
-import numpy as np  # noqa: E402
-
-import spacerobot_mj as sr  # noqa: E402
-import spacerobot_mj.gym  # noqa: E402, F401  (registers the ids)
+import spacerobot_mj as sr  # sets MUJOCO_GL=egl before mujoco is imported (gymnasium does not import it)
+import spacerobot_mj.gym  # noqa: F401  (registers the ids)
 
 ENV_ID, SCENARIO = "spacerobot_mj/Insertion-v0", "insertion_constant_friction"
 

@@ -29,7 +29,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-ENV = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}  # the child imports spacerobot_mj: MUJOCO_GL is set
 STUDY = ROOT / "studies" / "robustness_5_1.toml"
 VOLATILE = ("wall_time_s", "worker")
 

@@ -10,16 +10,13 @@ until killed: the forked writer must finish the file on its own.
 
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import conftest  # noqa: E402,F401  (scratch modules as spacerobot_mj.runlog; harmless once integrated)
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
-from spacerobot_mj.runlog.mcap_log import DEFAULT_T0_NS, RunLogger  # noqa: E402
-from spacerobot_mj.runlog.state import STATE_FIELDS  # noqa: E402
-from spacerobot_mj.sim.mjcf import load_model  # noqa: E402
+from spacerobot_mj.runlog.mcap_log import DEFAULT_T0_NS, RunLogger
+from spacerobot_mj.runlog.state import STATE_FIELDS
+from spacerobot_mj.sim.mjcf import load_model
 
 
 def values(k: int) -> dict:

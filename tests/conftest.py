@@ -1,3 +1,1 @@
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")
+import spacerobot_mj  # noqa: F401  (first: it sets MUJOCO_GL=egl before any test module imports mujoco)

@@ -16,7 +16,7 @@ from spacerobot_mj.scenario import load_scenario
 
 from .scenarios_util import hold_scenario, to_toml
 
-ENV = {**os.environ, "MUJOCO_GL": "egl"}
+ENV = dict(os.environ)  # MUJOCO_GL is set by importing spacerobot_mj
 TOP_KEYS = {
     "scenario", "controller", "seed", "success", "errors", "stages", "peak_contact_force_n", "max_abs_torque_nm",
     "linear_momentum_drift", "wall_time_s", "provenance",

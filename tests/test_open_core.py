@@ -22,7 +22,7 @@ from .scenarios_util import hold_scenario, to_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "my_controller.py"
-ENV = {**os.environ, "MUJOCO_GL": "egl"}
+ENV = dict(os.environ)  # MUJOCO_GL is set by importing spacerobot_mj
 VOLATILE = ("wall_time_s",)  # the only metrics.json key that differs between two executions of one run
 
 

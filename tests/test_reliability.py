@@ -21,7 +21,7 @@ from spacerobot_mj.scenario import SCENARIOS_DIR, ScenarioError, parse_scenario
 from .scenarios_util import hold_scenario, to_toml
 
 BASE = tomllib.loads((SCENARIOS_DIR / "insertion_constant_friction.toml").read_text())
-ENV = {**os.environ, "MUJOCO_GL": "egl"}
+ENV = dict(os.environ)  # MUJOCO_GL is set by importing spacerobot_mj
 
 
 def cli(*args, cwd=None, timeout=300):
