@@ -2,7 +2,7 @@
 
 The mcap writer is pure Python: about 5 µs per message, 15 000 ``/state`` messages in a 15 s run at
 1 kHz. :class:`LoggerProcess` forks a child that owns the RunLogger; the run's process sends it whole
-blocks (columns of 250 rows, one pipe message each) and goes on stepping while the child encodes, indexes
+blocks (columns of BLOCK_STEPS = 250 rows, one pipe message each) and goes on stepping while the child encodes, indexes
 and compresses on the other core. The file is byte-for-byte the one an in-process RunLogger writes
 (``tests/test_runlog.py``).
 

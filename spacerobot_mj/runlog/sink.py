@@ -240,6 +240,7 @@ class _Replayed:
 def replay_to_sinks(result, out: Path, mcap: bool = True, video: bool = False, camera: str = "tracking") -> None:
     """Write run.mcap (and video.mp4) of a finished run from its trajectory, through :class:`RunSink`."""
     from ..sim.mjcf import scenario_spec
+    from ..sim.recorder import BLOCK_STEPS
     from ..sinks import RunInfo
 
     sc, traj = result.scenario, result.trajectory
@@ -255,7 +256,7 @@ def replay_to_sinks(result, out: Path, mcap: bool = True, video: bool = False, c
             for k in range(traj.length - 1):  # as in the run: after step k the state is that of step k + 1
                 if sink._next_frame / VIDEO_FPS <= (k + 1) * dt + 1e-9:
                     sink.step(state.at(traj.qpos[k + 1]), k)
-        for k0 in range(0, traj.length, 250):
-            sink.block(traj, k0, min(k0 + 250, traj.length))
+        for k0 in range(0, traj.length, BLOCK_STEPS):  # the blocks of the run
+            sink.block(traj, k0, min(k0 + BLOCK_STEPS, traj.length))
     finally:
         sink.close(traj, status)
