@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .controllers.base import IMPEDANCE_MODES
+
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
@@ -171,8 +173,8 @@ def _cmd_compare(args) -> int:
     for c in names:
         ctrl, _, mode = c.partition("@")
         build_controller(scenario, ctrl)
-        if mode not in ("", "virtual", "measured"):
-            raise _BadInput(f"{c}: impedance after '@' must be 'virtual' or 'measured'")
+        if mode and mode not in IMPEDANCE_MODES[1:]:
+            raise _BadInput(f"{c}: impedance after '@' must be {' or '.join(map(repr, IMPEDANCE_MODES[1:]))}")
     seed = "" if args.seed is None else f"-seed{args.seed}"
     out = prepare_run_dir(Path(args.out or f"runs/compare-{scenario.name}{seed}"), args.force)
     table = compare(scenario, names, out, seed=args.seed, mcap=not args.no_mcap)
@@ -369,7 +371,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-output", action="store_true", help="write nothing, print the summary only")
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.add_argument(
-        "--impedance", choices=("virtual", "measured"),
+        "--impedance", choices=IMPEDANCE_MODES[1:],
         help="switch every impedance stage to this reading (virtual: the paper's F_ref = 0)",
     )  # fmt: skip
     p.set_defaults(func=_cmd_run)

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .controllers.base import IMPEDANCE_MODES
 from .errors import ScenarioError
 
 if TYPE_CHECKING:
@@ -34,11 +35,8 @@ __all__ = [
 ]
 
 SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
-IMPEDANCE = ("off", "virtual", "measured")
 TRACKED = ("plug_tip", "gripper")
-VARIANTS = ("insertion", "extraction", "clearance")
 HOLE_KEYS = ("clearance", "chamfer_m", "mu", "plug", "lateral_offset_m", "tilt_rad")
-FRICTION_KINDS = ("none", "constant", "jam", "extraction")
 
 
 def _err(src: str, key: str, problem: str) -> ScenarioError:
@@ -277,11 +275,13 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
     }
     fr = raw.get("friction", {"kind": "none"})
     _check_keys(src, "friction", fr, FRICTION_KEYS, required=("kind",))
-    _choice(src, "friction.kind", fr["kind"], FRICTION_KINDS)
+    from .sim.friction import PROFILE_KINDS, FrictionProfile
+    from .sim.mjcf import VARIANTS
+
+    _choice(src, "friction.kind", fr["kind"], PROFILE_KINDS)
     for k in FRICTION_KEYS[1:]:
         if k in fr:
             _num(src, f"friction.{k}", fr[k], 0.0, 1e4)
-    from .sim.friction import FrictionProfile
 
     try:
         FrictionProfile.from_dict(fr)
@@ -320,7 +320,7 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
                 t_end=t1,
                 X_d=_trajectory(src, f"{key}.X_d", s["X_d"], t0, t1),
                 F_yd=_force(src, f"{key}.F_yd", s.get("F_yd", 0.0)),
-                impedance=_choice(src, f"{key}.impedance", s.get("impedance", "off"), IMPEDANCE),
+                impedance=_choice(src, f"{key}.impedance", s.get("impedance", "off"), IMPEDANCE_MODES),
                 axis=axis,
                 tracked=_choice(src, f"{key}.tracked", s.get("tracked", "plug_tip"), TRACKED),
                 holding=_bool(src, f"{key}.holding", s.get("holding", True)),
@@ -418,7 +418,7 @@ def with_impedance(scenario: Scenario, mode: str | None) -> Scenario:
     "measured"); stages with impedance "off" stay off. ``None`` returns it unchanged."""
     if mode is None:
         return scenario
-    _choice(scenario.source, "impedance", mode, IMPEDANCE[1:])
+    _choice(scenario.source, "impedance", mode, IMPEDANCE_MODES[1:])
     stages = tuple(replace(s, impedance=mode) if s.impedance != "off" else s for s in scenario.stages)
     return replace(scenario, stages=stages)
 
