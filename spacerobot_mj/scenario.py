@@ -397,11 +397,12 @@ def _hole(src: str, table, variant: str) -> dict:
 
 
 def _check_reachable(src: str, key: str, pose, tracked: str) -> None:
-    """Inverse-kinematics check of a desired pose (Liu & Chen 2023, eq. 4) with Table 1 lengths."""
+    """Inverse-kinematics check of a desired pose (Liu & Chen 2023, eq. 4) with Table 1 lengths: joint 3 lies
+    L3 (+ Lt for the plug tip) back along the tracked frame, and within reach of the two-link arm L1, L2."""
     from .model import TABLE1
+    from .model.kinematics import chain_lengths
 
-    L1, L2 = TABLE1.links[0].length, TABLE1.links[1].length
-    L3 = TABLE1.links[2].length + (TABLE1.tool_length if tracked == "plug_tip" else 0.0)
+    L1, L2, L3 = chain_lengths(TABLE1.for_task(True, tracked)).tolist()  # the segments of eq. 4
     _, x, y, th = pose
     wx, wy = x - L3 * math.sin(th), y - L3 * math.cos(th)
     r = math.hypot(wx, wy)

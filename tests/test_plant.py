@@ -9,7 +9,7 @@ import pytest
 
 from spacerobot_mj.loop import run
 from spacerobot_mj.model import plug_kinematics
-from spacerobot_mj.model.kinematics import plug_motion_rows
+from spacerobot_mj.model.kinematics import chain_lengths, plug_motion_rows
 from spacerobot_mj.scenario import load_scenario
 from spacerobot_mj.sim.plant import integrator_stage, split_step
 
@@ -125,10 +125,7 @@ def test_recorded_ground_truth_equals_the_analytic_model_with_the_true_parameter
     T = r.trajectory
     truth = r.truth
     stage = T["stage"].astype(int)
-    L = np.array([np.r_[[b.length for b in truth.links[:2]], 0.0] for _ in sc.stages])
-    for i, s in enumerate(sc.stages):
-        p = truth.for_task(s.holding, s.tracked)
-        L[i] = [p.links[0].length, p.links[1].length, p.links[2].length + p.tool_length]
+    L = np.array([chain_lengths(truth.for_task(s.holding, s.tracked)) for s in sc.stages])  # per stage
     q, qd = np.ascontiguousarray(T["true.q_theta"]), np.ascontiguousarray(T["true.q_theta_dot"])
     qdd = np.ascontiguousarray(np.vstack([np.zeros((1, 4)), np.array(qacc)])[: len(q)])
     X, X_dot, X_ddot = np.empty_like(q), np.empty_like(q), np.empty_like(q)
