@@ -16,9 +16,9 @@ from spacerobot_mj.gym.spaces import OBSERVATION, observation_slices
 
 from .test_open_core import _same
 
-EPISODE_TIME_RATIO = 2.0  # the issue's bar: a zero-residual episode within 2x the CLI run's time (CPU time)
+EPISODE_TIME_RATIO = 2.0  # the acceptance bar: a zero-residual episode within 2x the CLI run's time (CPU time)
 NOISE_N = 0.5  # wrist force noise for the seed tests [N]: large enough that two seeds surely differ
-STEPS = 200  # the issue's bar: 200 steps finite
+STEPS = 200  # the acceptance bar: 200 steps finite
 SL = observation_slices()
 
 
@@ -161,6 +161,27 @@ def test_a_failing_step_terminates_with_the_failure_penalty_and_the_metrics():
     assert reward == -7.0 and "non-finite torque at step 10" in info["metrics"]["message"]
     with pytest.raises(RuntimeError, match="call reset"):
         env.step(np.zeros(4))
+
+
+@pytest.mark.parametrize("env_id", ["spacerobot_mj/Insertion-v0", "spacerobot_mj/Extraction-v0"])
+def test_the_reward_reads_the_recorded_ground_truth_row_by_row(env_id):
+    """The reward's X and F_meas (TruthProbe) after each step are the recorder's X and F_meas of the state that step
+    reached (row k + 1), to the bit: one derivation (sim.angles, the wrist-force kernel), the plug tip tracked (5.1)
+    and the gripper (5.3)."""
+    env = make(env_id)
+    env.reset()
+    X, F, done = [], [], False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(np.zeros(4))
+        ref = env.episode.ref
+        X.append(env._probe.X(ref.tracked))
+        F.append(env._probe.wrist_force_along(ref.axis))
+        done = terminated or truncated
+    T = env.episode.result.trajectory
+    assert len(X) == T.length - 1
+    np.testing.assert_array_equal(np.array(X), T["X"][1:])
+    np.testing.assert_array_equal(np.array(F), T["F_meas"][1:])
+    env.close()
 
 
 def test_action_repeat_holds_the_action_and_sums_the_rewards():

@@ -13,7 +13,10 @@ observation may not)::
 tolerance. F_meas is the true wrist force along the task axis n (as in metrics.json's ``force_n``); the floor is
 |F_yd - F_friction| while the plug slides (no controller can push with less error than the friction lets
 through, docs/metrics.md), 0 while it is held or free. X is the task pose of the tracked point (the plug tip or
-the gripper) relative to O1 in the carrier frame, derived as :class:`spacerobot_mj.sim.recorder.Recorder` does.
+the gripper) relative to O1 in the carrier frame. Both are derived as the recorder derives its X and F_meas, on one
+row: the frame angle on the joint-angle branch by :mod:`spacerobot_mj.sim.angles`, the wrist force along n by the
+recorder's kernel (``wrist_force_along_rows``); the reward sees the values metrics.json is computed from, to the bit
+(tests/test_gym.py checks them row by row).
 """
 
 from __future__ import annotations
@@ -24,7 +27,9 @@ from typing import Any
 
 import numpy as np
 
+from ..controllers.base import wrist_force_along_rows
 from ..metrics import SLIDING_SPEED_M_S, SPEC_ANGLE_RAD, SPEC_POSITION_M
+from ..sim.angles import clockwise_angle, near
 
 __all__ = ["RewardConfig", "TruthProbe"]
 
@@ -72,7 +77,9 @@ class TruthProbe:
         self._q = adr("theta0_pos")
         self._tip, self._grip = adr("plug_tip_in_carrier"), adr("gripper_in_carrier")
         self._tip_q, self._grip_q = adr("plug_quat_in_carrier"), adr("gripper_quat_in_carrier")
-        self._wf = adr("wrist_force")
+        wf = adr("wrist_force")
+        self._fw = self._sd[None, wf : wf + 2]  # a block of one row: the wrist force (fx, fy) of this step [N]
+        self._theta_plug, self._out = np.empty(1), np.empty(1)
         self._lo, self._hi = plant.ctrl_lo, plant.ctrl_hi
         self._depth = plant.fixture_state.depth_m if plant.fixture_state is not None else 0.0
 
@@ -80,19 +87,21 @@ class TruthProbe:
         """The task pose [theta0, x, y, theta_t] [rad, m, m, rad] of the tracked point (Liu & Chen 2023, eq. 4)."""
         sd, q = self._sd, self._q
         p, quat = (self._tip, self._tip_q) if tracked == "plug_tip" else (self._grip, self._grip_q)
-        th = sd[q : q + 4].tolist()
-        branch = th[1] + th[2] + th[3]
-        theta = -2.0 * math.atan2(float(sd[quat + 3]), float(sd[quat]))  # clockwise angle from the carrier's
-        theta = branch + (theta - branch + math.pi) % (2.0 * math.pi) - math.pi
-        return [th[0], float(sd[p]), float(sd[p + 1]), theta]
+        return [float(sd[q]), float(sd[p]), float(sd[p + 1]), self._theta(quat)]
 
-    def wrist_force_along(self, axis: np.ndarray) -> float:
-        """The true wrist force along the task axis n [N] (metrics.json's F_meas)."""
-        sd, quat, wf = self._sd, self._tip_q, self._wf
-        theta_plug = -2.0 * math.atan2(float(sd[quat + 3]), float(sd[quat]))
-        c, s = math.cos(theta_plug), math.sin(theta_plug)  # wrist_force_in_carrier, Liu & Chen 2023 angles
-        fx, fy = float(sd[wf]), float(sd[wf + 1])
-        return (c * fx + s * fy) * float(axis[1]) + (-s * fx + c * fy) * float(axis[2])
+    def _theta(self, quat: int) -> float:
+        """The clockwise angle [rad] relative to the carrier of the frame whose quaternion is at ``quat``, on the
+        branch of theta1 + theta2 + theta3 (Recorder.flush)."""
+        sd, q = self._sd, self._q
+        branch = float(sd[q + 1]) + float(sd[q + 2]) + float(sd[q + 3])
+        return float(near(clockwise_angle(float(sd[quat]), float(sd[quat + 3])), branch))
+
+    def wrist_force_along(self, axis: np.ndarray, theta_plug: float | None = None) -> float:
+        """The true wrist force along the task axis n [N] (metrics.json's F_meas); ``theta_plug``: the plug's angle
+        of :meth:`X` if already derived this step [rad]."""
+        self._theta_plug[0] = self._theta(self._tip_q) if theta_plug is None else theta_plug
+        wrist_force_along_rows(self._fw, self._theta_plug, axis[None, :], self._out)
+        return float(self._out[0])
 
     def terms(self, X_c: Any, tracked: str, axis: np.ndarray, F_yd: float, tau: np.ndarray | None,
               dt: float) -> tuple[float, float, float]:  # fmt: skip
@@ -108,7 +117,8 @@ class TruthProbe:
             self._depth = fr.depth_m
             if fr.engaged:
                 floor = abs(F_yd - fr.target_n) if abs(speed) > SLIDING_SPEED_M_S else 0.0
-                force = max(abs(F_yd - self.wrist_force_along(axis)) - floor, 0.0)
+                F_meas = self.wrist_force_along(axis, X[3] if tracked == "plug_tip" else None)
+                force = max(abs(F_yd - F_meas) - floor, 0.0)
         torque = 0.0
         if tau is not None:
             u = np.clip(tau, self._lo, self._hi) / self._hi
