@@ -4,7 +4,7 @@
 
 - env steps per second, per action mode, over whole 5.1 episodes (zero action: residual and impedance are then the
   CLI run; torque mode with zero torque runs to the end too), against the CLI loop's control steps per second;
-- a zero-residual episode's time over the CLI run's (wall and CPU; the issue's bar: <= 2x);
+- a zero-residual episode's time over the CLI run's (wall and CPU; the acceptance bar: <= 2x);
 - reset time (a new run: model compile, controller, reference, provenance);
 - async vector env scaling: control steps per second of make_vec(..., vectorization_mode="async") with 1 and 2
   envs against one env stepped in this process, with action_repeat 1 (an env step per control step) and 10.

@@ -1,4 +1,4 @@
-"""Scenario files: strict TOML into frozen dataclasses (STYLE.md rule 9).
+"""Scenario files: strict TOML into frozen dataclasses (unknown keys are errors naming the valid ones).
 
 A scenario holds the experiment (stages with X_d(t) and F_yd(t), impedance, friction profile),
 the controller and its belief (uncertainty), and the rates. Physical truth stays in the MJCF.

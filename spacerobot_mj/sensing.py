@@ -4,7 +4,7 @@ The loop hands the true signals of a control step to :class:`SensorSuite` and th
 comes out; the controller's torque goes through :class:`ActuatorModel` before it reaches the plant. Both are
 configured by the ``[sensors]`` and ``[actuators]`` tables of a scenario (:func:`parse_sensing`, strict, into
 frozen dataclasses; docs/sensing.md). Numpy only: this module sits on the controller side of the boundary
-(STYLE.md rule 2) and never imports MuJoCo.
+(observations in, torques out) and never imports MuJoCo.
 
 Which table models which signal::
 

@@ -1,4 +1,4 @@
-"""The controller package never imports MuJoCo (STYLE.md rule 2)."""
+"""The controller package never imports MuJoCo: observations in, torques out, the one boundary with the truth."""
 
 import subprocess
 import sys

@@ -11,7 +11,7 @@ from spacerobot_mj.scenario import load_scenario, parse_scenario
 from .scenarios_util import hold_scenario
 
 RBF_TOL = 1e-14  # the update is a few float operations: exact up to round-off
-ORACLE_TOL = 1e-6  # [rad, m] issue bar: true-model computed torque on a smooth free-space path
+ORACLE_TOL = 1e-6  # [rad, m] acceptance bar: true-model computed torque on a smooth free-space path
 SPEC = 1e-3  # [rad, m] Liu & Chen 2023, sec. 1
 FLOOR_TOL_N = 0.1  # [N] measured force within 0.1 N of the physical floor / the static setpoint
 V_DROP = 1e-6  # the S-term of V must fall by at least this factor over a 4 s hold

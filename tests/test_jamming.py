@@ -13,8 +13,8 @@ from spacerobot_mj.sim.jamming import Rig, RigParams, bisect_boundary, classify,
 from spacerobot_mj.sim.jamming_study import JammingStudy, run_study, write_study
 
 ONSET_ABS_M = 20e-6  # two-point onset: wall-A penetration (~0.3 um at 0.3 N) amplified by 1/theta, plus 2.5 um/step
-ONSET_REL = 0.01  # ... or 1 % of the depth, whichever is larger (the bar)
-POINT_TOL = 0.02  # every bisected Y* within 2 % of lambda of the exact-geometry line (issue's bar; measured <= 0.6 %)
+ONSET_REL = 0.01  # ... or 1 % of the depth, whichever is larger (the acceptance bar)
+POINT_TOL = 0.02  # every bisected Y* within 2 % of lambda of the exact-geometry line (the bar; measured <= 0.6 %)
 INTERCEPT_TOL = 0.05  # fitted intercept within 5 % of lambda of Whitney's lambda (small angle: 3.6 % at mu 0.3, l 2)
 SLOPE_TOL = 0.03  # fitted slope within 3 % of Whitney's -mu (1 + lambda) (measured <= 0.7 %)
 BISECT_TOL = 1e-3  # bisection to 0.1 % of lambda, well inside POINT_TOL

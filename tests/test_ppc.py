@@ -29,7 +29,7 @@ T_APPROACH = 5.0
 #: Torque limit of the scenarios [N·m].
 TAU_LIMIT = 100.0
 
-#: Final tracking error bound [rad, m] (the brief's target, ~2x rho_inf = 5e-4).
+#: Final tracking error bound [rad, m] (the target set for this baseline, ~2x rho_inf = 5e-4).
 FINAL_ERROR_TOL = 1e-3
 #: Largest admissible |e_i| / rho_i [-]: strictly inside the funnel (the clip is at 0.999).
 FUNNEL_TOL = 0.999

@@ -18,10 +18,10 @@ from spacerobot_mj.sensing import (
 )
 
 DT = 0.001  # control period of the bundled scenarios [s]
-N_STATS = 20000  # samples for the statistics tests (the figure)
+N_STATS = 20000  # samples for the statistics tests (the figure the requirement names)
 # Relative error of a sample standard deviation is about 1/sqrt(2 N) = 0.5 % at N = 20000: 3 % is 6 sigma.
 STD_REL_TOL = 0.03
-# The bar for the mean of sensed - true force [N]; 6 sigma of the sample mean here is 0.06 * 6 / 141 = 0.003.
+# The acceptance bar for the mean of sensed - true force [N]; 6 sigma of the sample mean here is 0.06 * 6 / 141 = 0.003.
 MEAN_TOL_N = 0.02
 ROUND_OFF = 1e-12  # arithmetic of a few additions on values of order 1
 # Discrete first-order low-pass vs the continuous time constant 1 / (2 pi f_c) at f_c dt = 0.01: 3 % apart.

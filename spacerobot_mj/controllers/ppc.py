@@ -107,8 +107,8 @@ class PPCController(ImpedanceController):
     """Prescribed-performance impedance baseline, a reconstruction of ref. [20] of Liu & Chen 2023.
 
     Attributes:
-        k: the single tuning parameter: filter/estimator time constant [s] (0.01; the notes
-            suggest 0.02, which left the funnel briefly at friction onset).
+        k: the single tuning parameter: filter/estimator time constant [s] (0.01; 0.02 left the
+            funnel briefly at friction onset).
         rho_inf: steady funnel half-width per channel [rad, m, m, rad] (5e-4).
         l: funnel decay rate [1/s] (1.5).
         rho0_factor: f, initial half-width over the initial |error| at a restart [-] (2).
@@ -204,7 +204,7 @@ class PPCController(ImpedanceController):
         self.funnel_restarts += 1
 
     def _funnel(self, t: float) -> None:
-        """rho(t) and rho_dot(t) of the current stage [rad, m] (paper-reading notes, section 6)."""
+        """rho(t) = (rho0 - rho_inf) exp(-l t) + rho_inf and rho_dot(t) of this stage [rad, m] (docs/controllers.md)."""
         decay = math.exp(-self.l * max(t - self._t0, 0.0))
         self.rho = (self.rho0 - self.rho_inf) * decay + self.rho_inf
         self.rho_dot = -self.l * (self.rho0 - self.rho_inf) * decay

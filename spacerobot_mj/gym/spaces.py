@@ -1,8 +1,8 @@
 """What the agent sees and what it does: the observation layout and the three action modes.
 
-The observation holds only what a controller may see (STYLE.md rule 2): the sensed joints and attitude, the wrist
-wrench (with the scenario's sensor noise), and the mission's reference at this step. No ground truth: no carrier
-position, no contact force, no plug depth. The rows, in order (:data:`OBSERVATION`):
+The observation holds only what a controller may see (the controller package's boundary): the sensed joints and
+attitude, the wrist wrench (with the scenario's sensor noise), and the mission's reference at this step. No ground
+truth: no carrier position, no contact force, no plug depth. The rows, in order (:data:`OBSERVATION`):
 
 =============  ====  ==========================  ==========================================
 name           size  unit                        bound (a physical envelope, not a clip)

@@ -1,6 +1,7 @@
 """One run as an MCAP file that Foxglove opens: ``/tf``, ``/scene``, ``/state``, ``/log``, ``/camera``.
 
-:class:`RunLogger` is a sink fed by the run loop (STYLE.md rule 3); it computes nothing about the run.
+:class:`RunLogger` is a sink fed by the run loop (data flows one way: loop -> trajectory -> sinks); it computes
+nothing about the run.
 Channels (protobuf, zstd chunks):
 
 ========== =========================== =====================================================

@@ -1,4 +1,4 @@
-"""Calibrating the hole fixture's friction with an ideal test servo (to live at spacerobot_mj/sim/calibrate.py).
+"""Calibrating the hole fixture's friction with an ideal test servo.
 
 The rig is the scene itself, edited with MjSpec: the carrier is welded to the world (its joints
 deleted), the arm is frozen in the pose that aligns the plug with the hole axis (arm joints deleted,

@@ -253,7 +253,7 @@ class Wedging:
 
 def measure_wedging(rig: Rig, lam: float, squeeze: float = 0.1, wait: float = 0.3) -> Wedging:
     """Squeeze at X = 0, Y = 3 lambda + 1 for ``squeeze`` [s], ramp to zero load, wait ``wait`` [s]
-    (Whitney 1982 sec. 5 wedging, the notes' protocol). Drift: tip-centre motion during the wait [m]."""
+    (Whitney 1982 sec. 5 wedging; docs/jamming.md). Drift: tip-centre motion during the wait [m]."""
     p = rig.p
     rig.place(lam * p.mu * p.d)
     load = np.array([0.0, -1.0, (3 * lam + 1) * p.d / 2])

@@ -1,4 +1,4 @@
-"""Loading the ground-truth MJCF and resolving its names once (STYLE.md rule 4).
+"""Loading the ground-truth MJCF and resolving its names once, at build time (a miss lists the names there are).
 
 Variants of the one robot file ``models/space_robot/space_robot.xml``:
 

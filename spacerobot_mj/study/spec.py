@@ -1,4 +1,4 @@
-"""Study files: strict TOML, like the scenario loader (STYLE.md rule 9; format in docs/studies.md).
+"""Study files: strict TOML, like the scenario loader (unknown keys are errors; format in docs/studies.md).
 
 A study is one scenario, a list of controllers, a number of runs per controller, a seed, a sampling
 scheme and the dispersions: scalar scenario keys, dotted (``uncertainty.payload_mass_scale``), each with a
