@@ -39,7 +39,7 @@ def actuators(table=None, dt=DT):
     return parse_sensing(None, table, "x.toml", dt).actuators
 
 
-def truth(n, seed=99):
+def truth(n):
     """n steps of smooth, varying true signals: q, qd (4), force (2), torque."""
     t = np.arange(n) * DT
     q = Q0 + 0.1 * np.sin(np.outer(t, [0.3, 1.0, 2.0, 3.0]))

@@ -17,7 +17,6 @@ from .kinematics import (
     plug_jacobian_inverse,
     plug_kinematics,
     plug_pose,
-    task_space,
     task_space_coriolis,
 )
 from .params import TABLE1, BodyParams, RobotParams
@@ -42,6 +41,5 @@ __all__ = [
     "plug_kinematics",
     "plug_pose",
     "reduced_dynamics",
-    "task_space",
     "task_space_coriolis",
 ]

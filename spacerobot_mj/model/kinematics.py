@@ -20,7 +20,6 @@ __all__ = [
     "plug_jacobian_dot",
     "plug_jacobian_inverse",
     "plug_kinematics",
-    "task_space",
     "task_space_coriolis",
     "plug_kinematics_kernel",
     "jacobian_inverse_kernel",
@@ -57,26 +56,6 @@ def plug_jacobian(params: RobotParams, q_theta: np.ndarray) -> np.ndarray:
 def plug_jacobian_dot(params: RobotParams, q_theta: np.ndarray, q_theta_dot: np.ndarray) -> np.ndarray:
     """Time derivative of J_Bt (Liu & Chen 2023, eq. 8) (4x4)."""
     return plug_kinematics(params, q_theta, q_theta_dot)[2]
-
-
-def task_space(M_theta: np.ndarray, c_theta: np.ndarray, J: np.ndarray, J_dot: np.ndarray, q_theta_dot: np.ndarray):
-    """M_X and the task-space bias c_X of Liu & Chen 2023, eq. 9 (:func:`task_space_kernel`).
-
-    M_X = J^-T M_theta J^-1 and c_X = H_X X_dot = J^-T c_theta - M_X J_dot q_theta_dot, which is the
-    paper's H_X = J^-T (H_theta - M_theta J^-1 J_dot) J^-1 applied to X_dot.
-    Returns (M_X, c_X).
-    """
-    M_X, c_X = np.empty((4, 4)), np.empty(4)
-    task_space_kernel(
-        np.asarray(M_theta, dtype=float),
-        np.asarray(c_theta, dtype=float),
-        plug_jacobian_inverse(J),
-        np.asarray(J_dot, dtype=float),
-        np.asarray(q_theta_dot, dtype=float),
-        M_X,
-        c_X,
-    )
-    return M_X, c_X
 
 
 def plug_kinematics(params: RobotParams, q_theta, q_theta_dot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
