@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from spacerobot_mj.sim import calibrate as C
-from spacerobot_mj.sim import momentum as MOM
 from spacerobot_mj.sim.friction import FrictionProfile
+
+from .momentum_rig import slide_momentum
 
 KINETIC_REL_TOL = 0.02  # the bar: kinetic friction within +-2 % of target
 OUT_ABS_TOL_N = 0.05  # a target of 0 N (plug out) has no relative tolerance
@@ -103,7 +104,7 @@ def test_profile_from_dict_strict():
 
 def test_momentum_conserved_while_sliding():
     """Free-floating robot, plug sliding 10 mm in the pads at 10 mm/s against 9.5 N, RK4 1 ms."""
-    p_slide, p_settle, travel, _ = MOM.slide_momentum(dt=0.001, T=1.0, push_n=9.5, friction_n=9.5)
+    p_slide, p_settle, travel, _ = slide_momentum(dt=0.001, T=1.0, push_n=9.5, friction_n=9.5)
     assert travel > 0.009
     assert p_slide <= MOMENTUM_MAX
 

@@ -1,4 +1,6 @@
-"""Momentum of the free-floating robot while its plug slides in the pads (helper for test_friction.py).
+"""Momentum of the free-floating robot while its plug slides in the pads (the rig of test_friction.py).
+
+    python -m tests.momentum_rig     # the same measurement at two physics steps and three pushes
 
 The arm holds the plug on the hole axis with a task-space PD at the tip (lateral + plug angle) and
 pushes it in with a constant axial force; torques tau = J_arm^T w, recomputed every physics step
@@ -12,9 +14,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from .calibrate import aligned_arm_angles, arm_dims
-from .friction import FrictionFixture, FrictionProfile
-from .mjcf import ModelIndex, build_spec
+from spacerobot_mj.sim.calibrate import aligned_arm_angles, arm_dims
+from spacerobot_mj.sim.friction import FrictionFixture, FrictionProfile
+from spacerobot_mj.sim.mjcf import ModelIndex, build_spec
 
 K_LAT, D_LAT = 3000.0, 150.0  # [N/m], [N s/m] lateral hold of the tip on the hole axis
 K_ROT, D_ROT = 30.0, 1.0  # [N m/rad], [N m s/rad] plug angle hold
@@ -45,7 +47,6 @@ def slide_momentum(dt=0.001, T=1.0, push_n=9.5, friction_n=9.5, depth0=0.03, spe
     lo, hi = m.actuator_ctrlrange[act, 0], m.actuator_ctrlrange[act, 1]
     pmax, depth_start, p_ref = 0.0, fx.depth(d), None
     n_settle = round(settle_s / dt)
-    hist = []
     for k in range(n_settle + round(T / dt)):
         sliding = k >= n_settle
         R = d.site_xmat[ix.site_mouth].reshape(3, 3)
@@ -71,8 +72,6 @@ def slide_momentum(dt=0.001, T=1.0, push_n=9.5, friction_n=9.5, depth0=0.03, spe
             p_ref, depth_start = p, fx.depth(d)
         else:
             pmax = max(pmax, float(np.abs(p - p_ref).max()))
-        hist.append((d.time, *Mv[ix.dof_base], d.ncon))
-    slide_momentum.hist = np.array(hist)
     travel = fx.depth(d) - depth_start
     return pmax, float(np.abs(p_ref).max()), travel, travel / T
 
