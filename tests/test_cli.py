@@ -2,7 +2,6 @@
 run's trajectory, the video's frame count, compare, list; and wrist vs contact force physics."""
 
 import json
-import os
 import subprocess
 import sys
 
@@ -14,9 +13,8 @@ from mcap_protobuf.decoder import DecoderFactory
 from spacerobot_mj.loop import run
 from spacerobot_mj.scenario import load_scenario
 
-from .scenarios_util import hold_scenario, to_toml
+from .helpers import ENV, hold_scenario, to_toml
 
-ENV = dict(os.environ)  # MUJOCO_GL is set by importing spacerobot_mj
 TOP_KEYS = {
     "scenario", "controller", "seed", "success", "errors", "stages", "peak_contact_force_n", "max_abs_torque_nm",
     "linear_momentum_drift", "wall_time_s", "provenance",

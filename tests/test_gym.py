@@ -14,7 +14,7 @@ import spacerobot_mj as sr
 import spacerobot_mj.gym as srg
 from spacerobot_mj.gym.spaces import OBSERVATION, observation_slices
 
-from .test_open_core import _same
+from .helpers import same_metrics
 
 EPISODE_TIME_RATIO = 2.0  # the acceptance bar: a zero-residual episode within 2x the CLI run's time (CPU time)
 NOISE_N = 0.5  # wrist force noise for the seed tests [N]: large enough that two seeds surely differ
@@ -64,7 +64,7 @@ def test_a_zero_residual_episode_is_the_cli_run_within_twice_its_time():
     assert terminated and not truncated and info["success"] and info["status"] == "ok"
     assert steps == round(sc.duration_s / sc.control_dt_s)  # one step per control period, the final row included
     assert cli.metrics["success"]
-    _same(info["metrics"], cli.metrics)
+    same_metrics(info["metrics"], cli.metrics)
     assert t_env <= EPISODE_TIME_RATIO * t_cli, (t_env, t_cli)
 
 

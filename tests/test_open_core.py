@@ -18,24 +18,14 @@ from spacerobot_mj.metrics import compute_metrics
 from spacerobot_mj.sim.plant import believed_params
 from spacerobot_mj.trajectory import Trajectory
 
-from .scenarios_util import hold_scenario, to_toml
+from .helpers import ENV, ROOT, hold_scenario, same_metrics, to_toml
 
-ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "my_controller.py"
-ENV = dict(os.environ)  # MUJOCO_GL is set by importing spacerobot_mj
-VOLATILE = ("wall_time_s",)  # the only metrics.json key that differs between two executions of one run
 
 
 def cli(*args, env=None, cwd=None):
     return subprocess.run([sys.executable, "-m", "spacerobot_mj.cli", *map(str, args)], capture_output=True,
                           text=True, env=env or ENV, cwd=cwd, timeout=600)  # fmt: skip
-
-
-def _same(a: dict, b: dict) -> None:
-    a, b = dict(a), dict(b)
-    for k in VOLATILE:
-        a.pop(k, None), b.pop(k, None)
-    assert json.loads(json.dumps(sr.trajectory.to_jsonable(a))) == json.loads(json.dumps(sr.trajectory.to_jsonable(b)))
 
 
 @pytest.fixture(scope="module")
@@ -60,10 +50,10 @@ def test_a_user_controller_file_runs_5_1_through_the_cli_and_its_state_is_record
     assert traj["controller.e"].shape == (len(traj["t"]), 4)
     # The Python API gives the same metrics as the CLI for the same run.
     api = sr.run(sr.load_scenario("insertion_constant_friction"), controller=example.TaskPD())
-    _same(api.metrics, m | {"controller": api.metrics["controller"]})
+    same_metrics(api.metrics, m | {"controller": api.metrics["controller"]})
     # ... and metrics are a pure function of the saved trajectory and the scenario.
     again = compute_metrics(Trajectory.load(out / "trajectory.npz"), sr.load_scenario(out / "scenario.toml"))
-    _same(again, m)
+    same_metrics(again, m)
 
 
 def test_module_name_and_set_on_5_2_change_the_result_and_match_the_api(tmp_path, example):
@@ -78,7 +68,7 @@ def test_module_name_and_set_on_5_2_change_the_result_and_match_the_api(tmp_path
     assert a["success"] and b["success"]
     assert a["errors"]["y_m"]["max"] != b["errors"]["y_m"]["max"]  # --set reached the controller
     api = sr.run(sr.load_scenario("insertion_friction_jump"), controller=example.TaskPD(kp=[900.0] * 4))
-    _same(api.metrics, b | {"controller": api.metrics["controller"]})
+    same_metrics(api.metrics, b | {"controller": api.metrics["controller"]})
 
 
 class _Only:

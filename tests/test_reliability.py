@@ -3,7 +3,6 @@ no overwrite without --force; same scenario and seed, same numbers and MCAP payl
 scenario file only ever raises ScenarioError."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -18,10 +17,9 @@ from mcap.reader import make_reader
 
 from spacerobot_mj.scenario import SCENARIOS_DIR, ScenarioError, parse_scenario
 
-from .scenarios_util import hold_scenario, to_toml
+from .helpers import ENV, hold_scenario, to_toml
 
 BASE = tomllib.loads((SCENARIOS_DIR / "insertion_constant_friction.toml").read_text())
-ENV = dict(os.environ)  # MUJOCO_GL is set by importing spacerobot_mj
 
 
 def cli(*args, cwd=None, timeout=300):

@@ -627,7 +627,7 @@ def test_sinks_get_every_row_once_in_order_and_the_mcap_holds_them(tmp_path):
     from spacerobot_mj.runlog import RunSink
     from spacerobot_mj.scenario import parse_scenario
 
-    from .scenarios_util import hold_scenario
+    from .helpers import hold_scenario
 
     class Blocks:
         def start(self, info):

@@ -7,7 +7,7 @@ import pytest
 import spacerobot_mj as sr
 from spacerobot_mj.scenario import ScenarioError, parse_scenario
 
-from .scenarios_util import hold_scenario
+from .helpers import hold_scenario
 
 STD_TOL = 0.10  # the bar: the set standard deviation within 10 %
 MEAN_TOL_N = 0.02  # the bar: the set bias within 0.02 N

@@ -22,8 +22,8 @@ from spacerobot_mj.study.table import VOLATILE
 from spacerobot_mj.study.task import run_one
 from spacerobot_mj.study.tomlw import dumps
 
-ROOT = Path(__file__).resolve().parents[1]
-ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+from .helpers import ENV
+
 N_RUNS = 6  # per controller in the shared study: 12 rows, a few seconds on 2 workers
 WILSON_TOL = 5e-4  # reference interval quoted to 3 decimals
 START_TIMEOUT_S = 60  # an external scheduler/worker starts within this

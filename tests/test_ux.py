@@ -19,11 +19,8 @@ from spacerobot_mj import cli
 from spacerobot_mj.controllers import REGISTRY
 from spacerobot_mj.scenario import bundled_scenarios
 
-from .scenarios_util import hold_scenario
-from .test_reliability import to_toml
+from .helpers import ENV, ROOT, hold_scenario, to_toml
 
-ROOT = Path(__file__).resolve().parents[1]
-ENV = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout, whatever the cwd
 MAX_STDERR_LINES = 3  # the bar: a bad invocation says what is wrong in at most 3 lines
 HOLD_S = 2.2  # [s] the hold scenario's 2 s move and 0.2 s of hold: the shortest complete run
 

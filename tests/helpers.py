@@ -1,10 +1,27 @@
-"""Helpers shared by the test files: small scenarios built in code (the bundled files are tested as they are)
-and their TOML text."""
+"""Helpers shared by the test files: small scenarios built in code (the bundled files are tested as they are) and
+their TOML text, the environment of the CLI child processes, and the comparison of two metrics.json dictionaries."""
 
 import json
 import math
+import os
+from pathlib import Path
+
+import spacerobot_mj as sr
 
 PI = math.pi
+ROOT = Path(__file__).resolve().parents[1]
+#: The environment of child processes: this checkout first on the path, whatever the cwd (MUJOCO_GL is already
+#: in os.environ: importing spacerobot_mj sets it).
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+VOLATILE = ("wall_time_s",)  # the only metrics.json key that differs between two executions of one run
+
+
+def same_metrics(a: dict, b: dict) -> None:
+    """Assert two metrics.json dictionaries equal as JSON, apart from the :data:`VOLATILE` keys."""
+    a, b = dict(a), dict(b)
+    for k in VOLATILE:
+        a.pop(k, None), b.pop(k, None)
+    assert json.loads(json.dumps(sr.trajectory.to_jsonable(a))) == json.loads(json.dumps(sr.trajectory.to_jsonable(b)))
 
 
 def hold_scenario(controller: str = "rbf", duration: float = 6.0) -> dict:
