@@ -74,8 +74,9 @@ def _cmd_run(args) -> int:
         print(f"interrupted: {result.message}; partial results kept", file=sys.stderr)
         return EXIT_INTERRUPTED
     if not metrics["success"]:
-        print(f"failed: the run finished but missed its success criterion ({metrics['success_criterion']})",
-              file=sys.stderr)  # fmt: skip
+        missed = ", ".join(metrics.get("criteria_failed", []))
+        print(f"failed: the run finished but missed its success criterion ({metrics['success_criterion']}); "
+              f"missed: {missed}", file=sys.stderr)  # fmt: skip
         return EXIT_FAILED
     return 0
 

@@ -13,6 +13,16 @@ Two kinds of force error, never mixed:
 Position errors: against X_d (paper-comparable) and against the compliant reference X_c
 (inner-loop accuracy). Spec (Liu & Chen 2023, sec. 1): 1e-3 rad, 1e-3 m.
 
+Stick and slip, from the plug tip's depth (the hole fixture's rule, sim/friction.py, over the full-engagement
+length, tip depth >= 16 mm, where the friction is the profile's): the plug is stuck while slower than 1 mm/s
+along the hole axis; two sticks are one unless it slid faster than 2 mm/s between them; a **breakaway** is the end
+of a stick in slip; a **stick-slip event** is a stick that starts while X_d moves along n (the plug stopped
+although told to move). A breakaway from a static hold (5.2 after the jam, 5.3's first) has the profile's static
+limit; the force it let go at is bracketed by the largest F_meas at rest in the stick (<= 0.1 mm/s) and F_meas
+once the plug moves, and "within a tolerance" means the bracket reaches the limit within that fraction.
+``success`` needs every criterion: the target, the force limit, no divergence and the scenario's ``[success]``
+table (docs/scenarios.md); ``criteria_failed`` names those missed.
+
 Metrics are a pure function of a :class:`~spacerobot_mj.trajectory.Trajectory` and its scenario (no MuJoCo):
 a saved trajectory.npz gives the same metrics again. A quantity that needs what the controller did not report
 (X_c, the impedance gains: docs/controllers.md) is null.
@@ -26,13 +36,16 @@ from .scenario import Scenario
 from .sim.hole import CONTACT_STATES, FULL_ENGAGEMENT_DEPTH_M
 from .trajectory import Trajectory
 
-__all__ = ["compute_metrics", "SPEC_ANGLE_RAD", "SPEC_POSITION_M", "SLIDING_SPEED_M_S"]
+__all__ = ["compute_metrics", "stick_slip", "SPEC_ANGLE_RAD", "SPEC_POSITION_M", "SLIDING_SPEED_M_S", "STUCK_SPEED_M_S"]
 
 SPEC_ANGLE_RAD = 1e-3  # Liu & Chen 2023, sec. 1 and abstract
 SPEC_POSITION_M = 1e-3
 SLIDING_SPEED_M_S = 1e-3  # |plug speed| above this while engaged counts as sliding [m/s]
 STEADY_FRACTION = 0.25  # steady sliding: |speed| within 25 % of the commanded |y_d_dot|
 FLOOR_TOL_N = 0.1  # [controllers] bar: within 0.1 N of the floor / setpoint
+STUCK_SPEED_M_S = 1e-3  # engaged and slower than this along the hole axis: stuck (sim/friction.BREAKAWAY_SPEED_M_S)
+REST_SPEED_M_S = 1e-4  # a stuck plug slower than this is at rest: the creep bar of docs/contact.md [m/s]
+SLIP_SPEED_M_S = 2e-3  # a stick ends in a slip only once the plug slides faster than this (hysteresis) [m/s]
 
 
 def _stat(x: np.ndarray, with_mean: bool = False) -> dict:
@@ -85,6 +98,96 @@ def _errors(T: dict, w: np.ndarray) -> dict:
         "force_virtual_n": _stat(eFv[engaged], True) if np.isfinite(eFv).all() else _stat(np.zeros(0), True),
         "samples": int(w.sum()),
     }
+
+
+def _stuck_runs(stuck: np.ndarray, speed: np.ndarray) -> list[tuple[int, int]]:
+    """Intervals [start, end) of ``stuck`` rows; two are one if the plug never slid faster than ``SLIP_SPEED_M_S``
+    between them (a crawl around the stuck threshold is one stick, not many)."""
+    edges = np.flatnonzero(np.diff(stuck.astype(np.int8))) + 1
+    bounds = np.r_[0, edges, stuck.size]
+    runs = [(int(i), int(j)) for i, j in zip(bounds[:-1], bounds[1:]) if stuck[i]]
+    merged: list[tuple[int, int]] = []
+    for i, j in runs:
+        if merged and np.max(np.abs(speed[merged[-1][1] : i])) <= SLIP_SPEED_M_S:
+            merged[-1] = (merged[-1][0], j)
+        else:
+            merged.append((i, j))
+    return merged
+
+
+def stick_slip(T: dict, sc: Scenario) -> dict:
+    """Breakaways and stick-slip events of a run (module docstring) from the recorded channels ``T``.
+
+    Returns ``stick_slip_events`` (count), ``stick_slip_t_s`` (when each stick began [s]), ``breakaway_events``
+    (count) and ``breakaways``: per breakaway ``t`` [s] (the first step of the slip), ``static_limit_n`` (the
+    profile's static limit of that hold [N], None for a stick under sliding friction), ``force_at_rest_n`` (the
+    largest F_meas along n while the plug was at rest in that stick, |v| <= 0.1 mm/s: a lower bound of the
+    force it let go at [N]; None if it never rested) and ``force_moving_n`` (F_meas at the first step after
+    that, the plug accelerating: an upper bound [N]).
+    """
+    t, depth = T["t"], T["plug_depth"]
+    if t.size < 2:
+        return {"stick_slip_events": 0, "stick_slip_t_s": [], "breakaway_events": 0, "breakaways": []}
+    full = (T["engaged"] > 0.5) & (depth >= FULL_ENGAGEMENT_DEPTH_M)
+    v = np.zeros_like(depth)
+    v[1:] = np.diff(depth) / np.diff(t)  # the tip's speed into the hole, differenced as the fixture does [m/s]
+    v[0] = v[1]  # no difference at the first step: not a stop
+    stuck = full & (np.abs(v) < STUCK_SPEED_M_S)
+    axes = np.array([s.axis for s in sc.stages], dtype=float)[T["stage"].astype(int)]
+    v_d = np.einsum("ij,ij->i", T["X_d_dot"], axes)
+    runs = _stuck_runs(stuck, v)
+    sticks = [i for i, _ in runs if i > 0 and abs(v_d[i]) > SLIDING_SPEED_M_S]
+    fr = sc.friction
+    out: list[dict] = []
+    for i, j in (r for r in runs if r[1] < t.size and full[r[1]]):  # a stuck run that ends in slip, not out
+        limit = None
+        if fr.get("kind") == "jam" and depth[:j].max() >= fr["jam_depth_m"]:
+            limit = float(fr["jam_n"])
+        elif fr.get("kind") == "extraction" and not out:
+            limit = float(fr["static_n"])
+        # The force the hold let go at lies between the largest F_meas at rest (no inertia: a lower bound) and
+        # F_meas once the plug moves (it accelerates: an upper bound); the sampling resolves no more.
+        rest = np.flatnonzero(np.abs(v[i:j]) <= REST_SPEED_M_S) + i
+        k = int(rest[-1]) + 1 if rest.size else i
+        out.append({
+            "t": float(t[j]),
+            "static_limit_n": limit,
+            "force_at_rest_n": float(np.max(T["F_meas"][rest])) if rest.size else None,
+            "force_moving_n": float(T["F_meas"][min(k, j)]),
+        })  # fmt: skip
+    return {
+        "stick_slip_events": len(sticks),
+        "stick_slip_t_s": [float(t[i]) for i in sticks],
+        "breakaway_events": len(out),
+        "breakaways": out,
+    }
+
+
+def _criteria(sc: Scenario, base: dict, excess: float | None, events: dict) -> tuple[dict[str, bool], str]:
+    """Every success criterion (name -> met) and their description: ``base`` (status, target, force limit) and
+    the scenario's ``[success]`` table."""
+    crit, text = dict(base), []
+    S = sc.success
+    if "force_excess_n" in S:
+        crit["force_excess"] = excess is not None and abs(excess) <= S["force_excess_n"]
+        text.append(f"mean sliding e_F within {S['force_excess_n']} N of the floor")
+    if "max_stick_slip_events" in S:
+        crit["stick_slip"] = events["stick_slip_events"] <= S["max_stick_slip_events"]
+        text.append(f"<= {S['max_stick_slip_events']} stick-slip events")
+    static = [b for b in events["breakaways"] if b["static_limit_n"] is not None]
+    if "static_breakaways" in S:
+        crit["static_breakaways"] = len(static) == S["static_breakaways"]
+        text.append(f"{S['static_breakaways']} breakaway(s) from a static hold")
+    if "breakaway_tolerance" in S:
+        tol = S["breakaway_tolerance"]
+        crit["breakaway_force"] = all(
+            (b["force_at_rest_n"] if b["force_at_rest_n"] is not None else b["force_moving_n"])
+            <= (1 + tol) * b["static_limit_n"]
+            and b["force_moving_n"] >= (1 - tol) * b["static_limit_n"]
+            for b in static
+        )
+        text.append(f"each within {100 * S['breakaway_tolerance']:g} % of its static limit")
+    return crit, "; ".join(text)
 
 
 def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
@@ -172,7 +275,10 @@ def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
         final_target = -float(sc.stages[-1].X_d.points[-1][3]) if sc.stages[-1].X_d.kind == "points" else 0.0
         reached = bool(t.size and depth[-1] >= final_target - SPEC_POSITION_M)
         target = f"tip depth >= {final_target - SPEC_POSITION_M:.4f} m"
-    success = status == "ok" and reached and peak <= sc.force_limit_n
+    events = stick_slip(T, sc)
+    base = {"status": status == "ok", "target": reached, "force_limit": peak <= sc.force_limit_n}
+    criteria, extra = _criteria(sc, base, fs["sliding"]["excess_over_floor_n"], events)
+    failed = [k for k, ok in criteria.items() if not ok]
     mom = np.linalg.norm(T["momentum"], axis=1) if t.size else np.zeros(1)
     states = None
     if "contact_state" in T and t.size:  # the clearance hole (docs/jamming.md): share of steps in each state
@@ -186,8 +292,10 @@ def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
         "status": status,
         "message": meta.get("message", ""),
         "complete": status == "ok",
-        "success": bool(success),
-        "success_criterion": f"{target}, peak contact force <= {sc.force_limit_n} N, no divergence",
+        "success": not failed,
+        "success_criterion": f"{target}, peak contact force <= {sc.force_limit_n} N, no divergence"
+        + (f"; {extra}" if extra else ""),
+        "criteria_failed": failed,
         "final_depth_m": float(depth[-1]) if t.size else None,
         "errors": errors,
         "stages": stages,
@@ -196,6 +304,7 @@ def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
         "max_abs_torque_nm": float(np.nanmax(np.abs(T["tau"]))) if t.size else 0.0,
         "max_abs_torque_per_joint_nm": np.nanmax(np.abs(T["tau"]), axis=0).tolist() if t.size else [],
         "linear_momentum_drift": float(np.nanmax(mom)) if t.size else 0.0,
+        **events,
         "contact_states": states,
         "wall_time_s": meta.get("wall_time_s"),
         "events": [{"t": t_, "level": lv, "text": tx} for t_, lv, tx in traj.events],

@@ -37,6 +37,8 @@ __all__ = [
 SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 TRACKED = ("plug_tip", "gripper")
 HOLE_KEYS = ("clearance", "chamfer_m", "mu", "plug", "lateral_offset_m", "tilt_rad")
+#: the ``[success]`` table: the force behaviour a run must show besides its target (docs/scenarios.md)
+SUCCESS_KEYS = ("force_excess_n", "max_stick_slip_events", "static_breakaways", "breakaway_tolerance")
 
 
 def _err(src: str, key: str, problem: str) -> ScenarioError:
@@ -139,9 +141,14 @@ class Scenario:
         physics_dt_s, control_dt_s: rates [s]; control is an integer multiple of physics.
         controller: controller name; controller_options: its constructor overrides.
         uncertainty: carrier_mass_scale, payload_mass_scale, link3_com_shift_m of the belief.
-        friction: the ground-truth friction profile (spacerobot_mj.sim.friction).
+        friction: the ground-truth friction profile (spacerobot_mj.sim.friction), every key explicit (defaults
+            filled in).
         force_limit_n: contact force above which the run counts as failed [N].
         sensing: the ``[sensors]`` and ``[actuators]`` tables (:mod:`spacerobot_mj.sensing`, docs/sensing.md).
+        success: the ``[success]`` table, the criteria checked besides the target and the force limit (a key
+            absent: not checked): ``force_excess_n`` [N], |mean sliding e_F - floor| at most this;
+            ``max_stick_slip_events``; ``static_breakaways``, the number of breakaways from a static hold;
+            ``breakaway_tolerance`` [-], each within this fraction of its static limit (docs/scenarios.md).
         stages: the stages, contiguous from 0 to duration_s.
         source: the file it came from.
     """
@@ -165,6 +172,7 @@ class Scenario:
     source: str = ""
     raw: dict = field(default_factory=dict, compare=False, repr=False)
     hole: dict = field(default_factory=dict)
+    success: dict = field(default_factory=dict)
 
     @property
     def substeps(self) -> int:
@@ -188,6 +196,7 @@ class Scenario:
 TOP = (
     "name", "description", "paper_section", "duration_s", "seed", "variant", "initial_q_theta",
     "physics", "control", "uncertainty", "friction", "stages", "force_limit_n", "sensors", "actuators", "hole",
+    "success",
 )  # fmt: skip
 STAGE_KEYS = (
     "name", "t_start", "t_end", "X_d", "F_yd", "impedance", "axis", "tracked", "holding", "grasp",
@@ -234,6 +243,31 @@ def _force(src: str, key: str, v) -> tuple[tuple[float, float], ...]:
     if any(b[0] <= a[0] for a, b in zip(out, out[1:])):
         raise _err(src, key, "times must increase")
     return tuple(out)
+
+
+def _int(src: str, key: str, v, lo: int = 0) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise _err(src, key, f"expected an integer, got {type(v).__name__} {v!r}")
+    if v < lo:
+        raise _err(src, key, f"must be >= {lo}, got {v}")
+    return v
+
+
+def _success(src: str, table) -> dict:
+    """The ``[success]`` table (see :class:`Scenario`), validated; absent keys are not checked."""
+    if table is None:
+        return {}
+    _check_keys(src, "success", table, SUCCESS_KEYS)
+    out: dict = {}
+    if "force_excess_n" in table:
+        out["force_excess_n"] = _num(src, "success.force_excess_n", table["force_excess_n"], 0.0, 1e3)
+    for k in ("max_stick_slip_events", "static_breakaways"):
+        if k in table:
+            out[k] = _int(src, f"success.{k}", table[k])
+    if "breakaway_tolerance" in table:
+        out["breakaway_tolerance"] = _num(src, "success.breakaway_tolerance", table["breakaway_tolerance"], 0.0, 1.0,
+                                          strict_lo=True)  # fmt: skip
+    return out
 
 
 def _bool(src: str, key: str, v) -> bool:
@@ -284,7 +318,7 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
             _num(src, f"friction.{k}", fr[k], 0.0, 1e4)
 
     try:
-        FrictionProfile.from_dict(fr)
+        profile = FrictionProfile.from_dict(fr).to_dict()  # every key explicit: what the fixture and metrics use
     except (TypeError, ValueError) as exc:
         raise _err(src, "friction", str(exc)) from None
     variant = _choice(src, "variant", raw.get("variant", "insertion"), VARIANTS)
@@ -340,6 +374,7 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
     if variant in ("insertion", "clearance") and any(not s.holding or s.grasp for s in stages):
         raise _err(src, "variant", f"an {variant} scenario holds the plug in every stage and never grasps")
     hole = _hole(src, raw.get("hole"), variant)
+    success = _success(src, raw.get("success"))
     if variant == "clearance" and fr.get("kind", "none") != "none":
         raise _err(src, "friction.kind", "the clearance hole's friction is MuJoCo's contact alone: use kind = 'none'")
     return Scenario(
@@ -355,10 +390,11 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
         controller=controller,
         controller_options=dict(options),
         uncertainty=uncertainty,
-        friction=dict(fr),
+        friction=profile,
         force_limit_n=flim,
         sensing=sensing,
         hole=hole,
+        success=success,
         stages=tuple(stages),
         source=src,
         raw=raw,

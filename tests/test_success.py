@@ -1,0 +1,145 @@
+"""Success that includes the force (issue contact-honesty, item 4): the scenario's ``[success]`` table is parsed
+strictly; stick-slip events and breakaways are counted from the recorded plug depth (synthetic trajectories with a
+known answer); every criterion is required and ``criteria_failed`` names the missed ones; the bundled scenarios
+pass with the default controller, with the momentum and force bars of the issue."""
+
+import json
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+import spacerobot_mj as sr
+from spacerobot_mj.metrics import stick_slip
+from spacerobot_mj.scenario import SCENARIOS_DIR, ScenarioError, load_scenario, parse_scenario
+
+from .scenarios_util import to_toml
+
+MOMENTUM_BAR = 1e-9  # [kg m/s] the issue's bar for linear_momentum_drift in contact
+FLOOR_BAR_N = 0.1  # [N] the default controller's mean sliding e_F within this of the physical floor
+DT = 1e-3  # [s] the synthetic trajectories' control period
+V = 0.02  # [m/s] their commanded insertion speed
+
+
+def raw(name="insertion_constant_friction"):
+    return tomllib.loads((SCENARIOS_DIR / f"{name}.toml").read_text())
+
+
+@pytest.mark.parametrize(
+    ("table", "needle"),
+    [
+        ({"max_stick_slips": 0}, "success.max_stick_slips: unknown key (did you mean 'max_stick_slip_events'?)"),
+        ({"max_stick_slip_events": 1.5}, "success.max_stick_slip_events: expected an integer"),
+        ({"static_breakaways": True}, "success.static_breakaways: expected an integer"),
+        ({"static_breakaways": -1}, "success.static_breakaways: must be >= 0"),
+        ({"force_excess_n": "0.1"}, "success.force_excess_n: expected a number"),
+        ({"breakaway_tolerance": 0.0}, "success.breakaway_tolerance: must be > 0.0"),
+        ({"breakaway_tolerance": 2.0}, "success.breakaway_tolerance: must be <= 1.0"),
+    ],
+)
+def test_success_table_is_strict(table, needle):
+    r = raw()
+    r["success"] = table
+    with pytest.raises(ScenarioError) as e:
+        parse_scenario(r, "s.toml")
+    assert str(e.value).startswith("s.toml: ") and needle in str(e.value) and "\n" not in str(e.value)
+
+
+def test_success_table_bad_input_is_one_line_and_exit_2(tmp_path):
+    r = raw()
+    r["success"] = {"max_stick_slip_events": "none"}
+    path = tmp_path / "bad.toml"
+    path.write_text(to_toml(r))
+    p = subprocess.run([sys.executable, "-m", "spacerobot_mj.cli", "run", str(path), "--no-output"],
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert p.returncode == 2 and len(lines) == 1 and "success.max_stick_slip_events" in lines[0], p.stderr
+
+
+def test_bundled_scenarios_state_their_success_tables():
+    assert load_scenario("insertion_constant_friction").success == {
+        "force_excess_n": 0.1, "max_stick_slip_events": 0, "static_breakaways": 0}  # fmt: skip
+    for name in ("insertion_friction_jump", "extraction"):
+        s = load_scenario(name).success
+        assert s["force_excess_n"] == 0.1 and s["static_breakaways"] == 1 and s["breakaway_tolerance"] == 0.02
+    assert load_scenario("free_space_tracking").success == {}
+
+
+def synthetic(speed, force=None, sc_name="insertion_constant_friction"):
+    """A trajectory of the insertion stage: the tip at full engagement, moving at ``speed`` [m/s] per step
+    (into the hole), X_d commanding V throughout."""
+    sc = load_scenario(sc_name)
+    n = len(speed)
+    depth = 0.02 + np.concatenate([[0.0], np.cumsum(speed[1:]) * DT])
+    X_d_dot = np.zeros((n, 4))
+    X_d_dot[:, 2] = -V  # along n = -y: into the hole
+    last = len(sc.stages) - 1
+    T = {"t": 10.0 + DT * np.arange(n), "plug_depth": depth, "engaged": np.ones(n), "stage": np.full(n, last),
+         "X_d_dot": X_d_dot, "F_meas": np.zeros(n) if force is None else np.asarray(force, dtype=float)}  # fmt: skip
+    return T, sc
+
+
+def test_steady_sliding_has_no_stick_and_no_breakaway():
+    ev = stick_slip(*synthetic(np.full(2000, V)))
+    assert ev["stick_slip_events"] == 0 and ev["breakaway_events"] == 0 and ev["breakaways"] == []
+
+
+def test_a_stop_while_x_d_moves_is_one_stick_slip_event_and_one_breakaway():
+    v = np.full(3000, V)
+    v[1000:1100] = 0.0  # stuck for 0.1 s while X_d moves on
+    ev = stick_slip(*synthetic(v))
+    assert ev["stick_slip_events"] == 1 and ev["stick_slip_t_s"] == [pytest.approx(11.0)]
+    assert ev["breakaway_events"] == 1 and ev["breakaways"][0]["t"] == pytest.approx(11.1)
+    assert ev["breakaways"][0]["static_limit_n"] is None  # 5.1 has no static hold
+
+
+def test_a_crawl_around_the_stuck_speed_is_one_stick():
+    """0.5 and 1.5 mm/s alternating, never 2 mm/s: one stick, not fifty."""
+    v = np.full(3000, V)
+    v[1000:1100] = np.tile([0.5e-3, 1.5e-3], 50)
+    ev = stick_slip(*synthetic(v))
+    assert ev["stick_slip_events"] == 1 and ev["breakaway_events"] == 1
+
+
+def test_a_static_breakaway_is_bracketed_by_the_force_at_rest_and_moving():
+    """5.2 after the jam (41 mm): held at rest while the push ramps to 19.5 N, then slipping at 19.8 N."""
+    n = 1000
+    v = np.zeros(n)
+    v[500:] = V
+    F = np.linspace(10.0, 19.5, n)
+    F[500:] = 19.8
+    T, sc = synthetic(v, F, "insertion_friction_jump")
+    T["plug_depth"] = T["plug_depth"] + 0.03  # 50 mm deep: past the jam
+    b = stick_slip(T, sc)["breakaways"]
+    assert len(b) == 1 and b[0]["static_limit_n"] == 19.5
+    assert b[0]["force_at_rest_n"] == pytest.approx(F[499]) and b[0]["force_moving_n"] == 19.8
+
+
+@pytest.fixture(scope="module")
+def bundled():
+    return {n: sr.run(load_scenario(n)).metrics for n in ("insertion_constant_friction", "insertion_friction_jump",
+                                                           "extraction")}  # fmt: skip
+
+
+def test_bundled_runs_meet_every_criterion_and_the_bars(bundled):
+    expected = {"insertion_constant_friction": (0, 0), "insertion_friction_jump": (0, 1), "extraction": (1, 2)}
+    for name, m in bundled.items():
+        assert m["success"] and m["criteria_failed"] == [], (name, m["criteria_failed"])
+        assert (m["stick_slip_events"], m["breakaway_events"]) == expected[name], name
+        assert m["linear_momentum_drift"] <= MOMENTUM_BAR, (name, m["linear_momentum_drift"])
+        assert abs(m["errors"]["force_n"]["sliding"]["excess_over_floor_n"]) <= FLOOR_BAR_N, name
+        for b in m["breakaways"]:
+            if b["static_limit_n"] is not None:
+                assert b["force_at_rest_n"] == pytest.approx(b["static_limit_n"], rel=0.02), (name, b)
+    json.dumps(bundled)  # metrics.json stays JSON
+
+
+def test_a_missed_criterion_fails_the_run_and_is_named():
+    """5.3 with no stick-slip allowed: its one re-stick at the 11 s stage switch fails the run, by name only."""
+    r = raw("extraction")
+    r["success"]["max_stick_slip_events"] = 0
+    m = sr.run(parse_scenario(r, "strict.toml")).metrics
+    assert m["success"] is False and m["criteria_failed"] == ["stick_slip"]
+    assert "<= 0 stick-slip events" in m["success_criterion"]
