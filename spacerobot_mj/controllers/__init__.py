@@ -8,10 +8,12 @@ arguments; the belief reaches it through ``reset(belief, dt)``.
 from __future__ import annotations
 
 import inspect
+import math
 import typing
 from collections.abc import Callable
 from typing import Any
 
+from ..sensing import ACTUATOR_PRESETS
 from .base import Admittance, ImpedanceController
 from .estimation import EstimatedController, SensorEstimator
 from .interface import STATE_KEYS, Controller, Observation, Reference
@@ -90,14 +92,39 @@ def _computed_torque(**kw: Any) -> ImpedanceController:
 _computed_torque.needs_truth = True  # type: ignore[attr-defined]  # the oracle: handed the true parameters
 
 
-def _nominal_rbf(force_integral: float = 200.0, estimator: dict | None = None, **kw: Any) -> EstimatedController:
+def _nominal_rbf(force_integral: float = 200.0, estimator: dict | None = None, actuators: dict | None = None,
+                 **kw: Any) -> EstimatedController:  # fmt: skip
+    # Drives the robot knows to lag (the `actuators` option): the plug's inertial wrench is taken out of the wrist
+    # feedforward from the first step, as the pre-stage does once it sees real sensors (docs/controllers.md).
+    if drive_lag_s(actuators or {}) > 0.0:
+        kw.setdefault("delay_compensation", True)
     # Gamma 500: effective extra P gain Gamma |Phi|^2 stays near K_P (2000+ chatters; docs/controllers.md).
     ctrl = ModelBasedController(name="nominal_rbf", **_network(kw, default={"gamma": 500.0, "sigma": 0.01}))
     ctrl.admittance.force_integral = force_integral  # static-force integral (docs/controllers.md)
     # The sensor pre-stage (controllers/estimation.py): a pass-through with ideal sensors; once it sees real
-    # ones, the plug's inertial wrench is taken out of the wrist feedforward (unless delay_compensation is given).
+    # ones, the plug's inertial wrench is taken out of the wrist feedforward (unless delay_compensation is set).
     engage = {} if "delay_compensation" in kw else {"delay_compensation": True}
     return EstimatedController(ctrl, _estimator(estimator or {}), engage=engage)
+
+
+def drive_lag_s(actuators: dict[str, Any]) -> float:
+    """The lag of the robot's drives as a controller is told it: a table with the keys of a scenario's
+    ``[actuators]`` (docs/sensing.md; ``preset`` first, then the keys given), the dead time ``delay_s`` plus the time
+    constant 1 / (2 pi ``bandwidth_hz``) of the first-order torque response [s]; 0 for instantaneous drives."""
+    valid = tuple(ACTUATOR_PRESETS["ideal"]) + ("preset",)
+    bad = [k for k in actuators if k not in valid]
+    if bad:
+        raise ValueError(f"actuators: unknown option {bad[0]!r}; valid: {', '.join(valid)}")
+    preset = actuators.get("preset", "ideal")
+    if preset not in ACTUATOR_PRESETS:
+        raise ValueError(f"actuators.preset: unknown preset {preset!r}; valid: {', '.join(ACTUATOR_PRESETS)}")
+    table = {**ACTUATOR_PRESETS[preset], **actuators}
+    for k in ("delay_s", "bandwidth_hz"):
+        v = table[k]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0.0:
+            raise ValueError(f"actuators.{k}: expected a finite number >= 0, got {v!r}")
+    bw = float(table["bandwidth_hz"])
+    return float(table["delay_s"]) + (1.0 / (2.0 * math.pi * bw) if bw > 0.0 else 0.0)
 
 
 def _estimator(options: dict[str, Any]) -> SensorEstimator:
@@ -128,10 +155,11 @@ def _network(kw: dict[str, Any], default: dict[str, Any]) -> dict[str, Any]:
 _NET = _kw("network", None, dict)
 _FI = _kw("force_integral", 200.0, float)
 _EST = _kw("estimator", None, dict)
+_ACT = _kw("actuators", None, dict)
 #: name -> (factory, one-line description), in the order `spacerobot-mj list` shows them.
 _BUNDLED = {
     "nominal_rbf": (
-        _bundled(ModelBasedController, _nominal_rbf, network=_NET, force_integral=_FI, estimator=_EST),
+        _bundled(ModelBasedController, _nominal_rbf, network=_NET, force_integral=_FI, estimator=_EST, actuators=_ACT),
         "default: nominal-model computed torque + adaptive RBF residual + wrist feedforward",
     ),
     "rbf": (
