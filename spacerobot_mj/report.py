@@ -8,9 +8,13 @@ from pathlib import Path
 from .compare import compare
 from .scenario import load_scenario
 
-__all__ = ["write_report", "REPORT_CONTROLLERS", "PAPER_SCENARIOS"]
+__all__ = ["write_report", "REPORT_CONTROLLERS", "PAPER_SCENARIOS", "SENSING_BEGIN", "SENSING_END"]
 
 PAPER_SCENARIOS = ("insertion_constant_friction", "insertion_friction_jump", "extraction")
+#: The part of the report written by ``python benchmarks/sensing.py`` (every controller with ideal and realistic
+#: sensing, and what breaks first): kept as it is when the report is regenerated.
+SENSING_BEGIN = "<!-- begin: written by python benchmarks/sensing.py -->"
+SENSING_END = "<!-- end: benchmarks/sensing.py -->"
 REPORT_CONTROLLERS = ("nominal_rbf", "nominal_rbf@virtual", "rbf", "rbf_ff", "pd", "ppc", "computed_torque")
 
 COMMENTARY = """\
@@ -49,7 +53,8 @@ COMMENTARY = """\
 
 
 def write_report(out: Path, runs: Path, seed: int | None = None) -> Path:
-    """Run every paper scenario with every controller and write the markdown report."""
+    """Run every paper scenario with every controller and write the markdown report (the part between
+    ``SENSING_BEGIN`` and ``SENSING_END`` of an existing ``out`` is kept)."""
     parts = [
         "# Reproduction of Liu & Chen 2023, Tables 3–5, on MuJoCo ground truth",
         "",
@@ -69,6 +74,10 @@ def write_report(out: Path, runs: Path, seed: int | None = None) -> Path:
         depth = ", ".join(f"{c}: {'yes' if r['success'] else 'no'}" for c, r in table["runs"].items())
         parts += [f"Success (target depth reached / plug out, force limit kept): {depth}.", ""]
     parts.append(COMMENTARY)
+    old = out.read_text(encoding="utf-8") if out.exists() else ""
+    if SENSING_BEGIN in old and SENSING_END in old:  # benchmarks/sensing.py's part survives the regeneration
+        kept = old[old.index(SENSING_BEGIN) : old.index(SENSING_END) + len(SENSING_END)]
+        parts += [kept, ""]
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(parts) + "\n", encoding="utf-8")
     return out
