@@ -217,20 +217,28 @@ def _broken(row: dict, ideal: dict) -> bool:
     return not ideal["success"] and _degraded(row, ideal)
 
 
+#: Sweep order, most telling first (a stopped sweep resumes where it was): the default, the paper's controller on
+#: 5.3 (the one it succeeds at ideal), the default told its drives, then the paper's on 5.1 and 5.2.
+ORDER = [("nominal_rbf", sc) for sc in PAPER_SCENARIOS] + [("rbf", "extraction")]
+ORDER += [(TOLD, sc) for sc in PAPER_SCENARIOS] + [
+    ("rbf", "insertion_constant_friction"),
+    ("rbf", "insertion_friction_jump"),
+]
+
+
 def sweep(store: Store) -> None:
-    for sc in PAPER_SCENARIOS:
-        for c in (*SWEPT, TOLD):
-            name = "nominal_rbf" if c == TOLD else c
-            ideal = store.get(f"matrix|{sc}|{name}|ideal", lambda sc=sc, name=name: run_case(sc, name, None, None))
-            for imp, (_, _, levels) in IMPAIRMENTS.items():
-                if c == TOLD and imp not in LAG_IMPAIRMENTS:
-                    continue
-                for level, s, a in levels:
-                    opts = _told(a) if c == TOLD else None
-                    key = f"sweep|{sc}|{c}|{imp}|{level}"
-                    row = store.get(key, lambda sc=sc, name=name, s=s, a=a, o=opts: run_case(sc, name, s, a, o))
-                    if _broken(row, ideal):
-                        break
+    for c, sc in ORDER:
+        name = "nominal_rbf" if c == TOLD else c
+        ideal = store.get(f"matrix|{sc}|{name}|ideal", lambda sc=sc, name=name: run_case(sc, name, None, None))
+        for imp, (_, _, levels) in IMPAIRMENTS.items():
+            if c == TOLD and imp not in LAG_IMPAIRMENTS:
+                continue
+            for level, s, a in levels:
+                opts = _told(a) if c == TOLD else None
+                key = f"sweep|{sc}|{c}|{imp}|{level}"
+                row = store.get(key, lambda sc=sc, name=name, s=s, a=a, o=opts: run_case(sc, name, s, a, o))
+                if _broken(row, ideal):
+                    break
 
 
 # -- the markdown ------------------------------------------------------------------------------------------------
@@ -340,6 +348,57 @@ def thresholds(rows: dict) -> dict:
     return res
 
 
+def _first(levels: list, hit: Any, ran: bool, worst_ok: Any) -> str:
+    if hit is not None:
+        return f"{hit}"
+    return f"> {worst_ok}" if ran else "·"
+
+
+def thresholds_md(rows: dict) -> list[str]:
+    """Per controller: the first level of each impairment that loses the spec, success (or, failing at ideal,
+    triples an axis' error), per scenario; and what already does at the realistic preset's level."""
+    th = thresholds(rows)
+    out: list[str] = []
+    for c in (*SWEPT, TOLD):
+        out += [
+            f"#### {c}: thresholds",
+            "",
+            "First level (mild to severe) at which the run loses the spec, loses success, and has an axis' max "
+            f'|X_c − X| {DEGRADED:g}× its ideal value (the first visible effect), 5.1 / 5.2 / 5.3; "> L": not '
+            'reached up to L, the most severe level run; "—": lost already at ideal; ·: not run.',
+            "",
+            f"| impairment | realistic level | spec lost at | success lost at | error {DEGRADED:g}× at |",
+            "|---|---|---|---|---|",
+        ]
+        at_real: dict[str, list[str]] = {}
+        for imp, (unit, real, levels) in IMPAIRMENTS.items():
+            if c not in th or imp not in th[c] or (c == TOLD and imp not in LAG_IMPAIRMENTS):
+                continue
+            cols = {"spec": [], "success": [], "degraded": []}
+            for sc in PAPER_SCENARIOS:
+                t = th[c][imp].get(sc)
+                name = "nominal_rbf" if c == TOLD else c
+                ideal = rows.get(f"matrix|{sc}|{name}|ideal")
+                ran = [lv for lv, _, _ in levels if f"sweep|{sc}|{c}|{imp}|{lv}" in rows]
+                for k in cols:
+                    applicable = ideal is not None and (
+                        (k == "spec" and ideal["spec_met"]) or (k == "success" and ideal["success"])
+                        or k == "degraded"
+                    )  # fmt: skip
+                    if t is None or not applicable:
+                        cols[k].append("—" if t is not None else "·")
+                        continue
+                    cols[k].append(_first(levels, t[k], bool(ran), ran[-1] if ran else None))
+                    if t[k] is not None and t[k] == real:
+                        at_real.setdefault(k, []).append(f"{imp} ({SHORT[sc]})")
+            r = "off" if real is None else f"{real}"
+            out.append(f"| {imp} [{unit}] | {r} | " + " | ".join(" / ".join(cols[k]) for k in cols) + " |")
+        what = {"spec": "spec lost", "success": "success lost", "degraded": f"an axis' error {DEGRADED:g}×"}
+        lost = "; ".join(f"{what[k]}: {', '.join(at_real[k])}" for k in what if k in at_real) or "nothing"
+        out += ["", f"At the realistic preset's level, each alone: {lost}.", ""]
+    return out
+
+
 def write_docs(rows: dict) -> None:
     body = [
         SENSING_BEGIN,
@@ -358,6 +417,7 @@ def write_docs(rows: dict) -> None:
         "From ideal, one setting of docs/sensing.md at a time (the rest ideal), its level raised until the run "
         f"fails (for a run already failing at ideal: until an axis' error is {DEGRADED:g}× its ideal value).",
         "",
+        *thresholds_md(rows),
         *sweep_md(rows),
         "### The default with lagging drives (the `actuators` option)",
         "",
@@ -379,10 +439,13 @@ def write_docs(rows: dict) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("parts", nargs="*", choices=["matrix", "sweep", "actuators"], help="default: all three")
+    ap.add_argument("parts", nargs="*", help="matrix, sweep, actuators (default: all three)")
     ap.add_argument("--fresh", action="store_true", help="forget the stored runs")
     ap.add_argument("--docs-only", action="store_true", help="only rewrite docs/reproduction.md from stored runs")
     args = ap.parse_args()
+    bad = [p for p in args.parts if p not in ("matrix", "sweep", "actuators")]
+    if bad:
+        ap.error(f"unknown part {bad[0]!r}; valid: matrix, sweep, actuators")
     store = Store(args.fresh)
     if not args.docs_only:
         parts = args.parts or ["matrix", "sweep", "actuators"]
