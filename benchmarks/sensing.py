@@ -399,6 +399,24 @@ def thresholds_md(rows: dict) -> list[str]:
     return out
 
 
+#: A reading of the tables, by hand from the runs of 2026-12 (seed 0); revise it when the numbers move.
+READING = """\
+**Reading (seed 0).** With both realistic presets the default `nominal_rbf` meets the spec and succeeds on
+5.1-5.3 (margins 0.18 / 0.20 / 0.87: 5.3 keeps the least). The paper's `rbf` misses the spec already on ideal
+sensing in all three (y lags by centimetres) and succeeds only on 5.3; there, **1 ms of delay alone, in the
+sensors or in the drives, loses it** (realistic sensors lose it too): for the paper's controller latency breaks
+first, while noise, bias, resolution, filtering and attitude noise up to 100x the realistic figures leave it as
+it is. For the default, the first impairment to cost the spec at its realistic level is the **66 Hz drive
+bandwidth** (alone, ideal sensors: the plug-inertia feedforward through a lagging loop; fixed by telling the
+controller its drives, the `actuators` option, after which 15 Hz or 10 ms of drive delay are needed to break
+it). Next come a pure sensor or drive delay of 2 ms (twice the preset; with gyro-like rates the pre-stage sees no
+evidence and leaves the compensation off), encoders of 14 bits (differenced), wrist-force noise of 6 N (100x)
+and attitude noise 256x the preset. `ppc` misses the spec on 5.3 at ideal already (1.14), and the oracle
+`computed_torque` misses it on 5.3 with both presets (1.08). Not run (time): `rbf` on 5.1 and 5.2 over the
+actuator impairments (·); a gap means a run not stored.
+"""
+
+
 def write_docs(rows: dict) -> None:
     body = [
         SENSING_BEGIN,
@@ -417,6 +435,7 @@ def write_docs(rows: dict) -> None:
         "From ideal, one setting of docs/sensing.md at a time (the rest ideal), its level raised until the run "
         f"fails (for a run already failing at ideal: until an axis' error is {DEGRADED:g}× its ideal value).",
         "",
+        READING,
         *thresholds_md(rows),
         *sweep_md(rows),
         "### The default with lagging drives (the `actuators` option)",
