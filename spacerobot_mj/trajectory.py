@@ -10,17 +10,26 @@ docs/metrics.md. No MuJoCo here.
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
+import zlib
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["CHANNELS", "CONTROLLER_PREFIX", "SCHEMA_VERSION", "Trajectory", "to_jsonable"]
+__all__ = ["CHANNELS", "CONTROLLER_PREFIX", "DEFLATE_BELOW", "SCHEMA_VERSION", "Trajectory", "to_jsonable", "write_npz"]
 
 SCHEMA_VERSION = 1
 CONTROLLER_PREFIX = "controller."
+#: an array of trajectory.npz is stored deflated if a sample of its rows deflates to less than this fraction, else
+#: as it is: piecewise-constant channels (stage, engaged, gains) shrink a hundredfold in microseconds, measured and
+#: noisy ones by 10-25 % only, for most of the 0.35-0.5 s that np.savez_compressed took on a 15 s run
+DEFLATE_BELOW = 0.5
+SAMPLE_ROWS = 256  # rows of an array that decide how it is stored
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # a fixed member date: the same run gives the same bytes
 
 #: The loop's channels: name -> (width (1: a scalar per step), unit, what it is). All ground truth from MuJoCo
 #: except the reference (X_d, F_yd: the scenario) and tau_cmd (what the controller asked).
@@ -133,7 +142,7 @@ class Trajectory(Mapping[str, np.ndarray]):
 
     # -- files -----------------------------------------------------------------------------------
     def save(self, path: Path) -> Path:
-        """Write trajectory.npz (compressed): every channel, ``qpos``, ``__meta__`` (JSON)."""
+        """Write trajectory.npz (:func:`write_npz`): every channel, ``qpos``, ``__meta__`` (JSON)."""
         meta = {
             "schema_version": SCHEMA_VERSION,
             "units": self.units,
@@ -144,9 +153,7 @@ class Trajectory(Mapping[str, np.ndarray]):
         if self.qpos is not None:
             arrays["qpos"] = self.qpos[: self.length]
         arrays["__meta__"] = np.array(json.dumps(meta))
-        path = Path(path)
-        np.savez_compressed(path, **arrays)
-        return path
+        return write_npz(Path(path), arrays)
 
     @classmethod
     def load(cls, path: Path) -> Trajectory:
@@ -164,3 +171,18 @@ class Trajectory(Mapping[str, np.ndarray]):
         traj.qpos = arrays.get("qpos")
         traj.length = n
         return traj
+
+
+def write_npz(path: Path, arrays: Mapping[str, np.ndarray]) -> Path:
+    """An ``.npz`` that ``np.load`` reads like ``np.savez``'s: one ``<name>.npy`` per array, each deflated (level 1)
+    only where a sample of its rows deflates below :data:`DEFLATE_BELOW` of its size, with a fixed date."""
+    with zipfile.ZipFile(path, "w", allowZip64=True) as z:
+        for name, value in arrays.items():
+            a = np.asanyarray(value)
+            sample = np.ascontiguousarray(a[:: max(1, len(a) // SAMPLE_ROWS)] if a.ndim else a).tobytes()
+            deflate = len(zlib.compress(sample, 1)) < DEFLATE_BELOW * max(len(sample), 1)
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, a, allow_pickle=False)
+            kind = zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED
+            z.writestr(zipfile.ZipInfo(f"{name}.npy", date_time=ZIP_DATE), buf.getbuffer(), kind, compresslevel=1)
+    return path

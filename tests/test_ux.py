@@ -275,6 +275,34 @@ def test_a_run_without_video_loads_neither_pyav_nor_matplotlib_nor_mcap_in_its_p
     assert (tmp_path / "r" / "run.mcap").exists() and (tmp_path / "r" / "plots" / "errors.png").exists()
 
 
+def test_trajectory_npz_deflates_only_what_shrinks_and_gives_the_same_bytes_twice(tmp_path):
+    """np.savez_compressed took 0.35-0.5 s of a 15 s run's command to shrink noisy float channels by 10-25 %:
+    those are stored as they are now, piecewise-constant ones still deflated; np.load reads both alike."""
+    import zipfile
+
+    import numpy as np
+
+    from spacerobot_mj.trajectory import Trajectory
+
+    n = 5000
+    traj = Trajectory(n, {"scenario": "synthetic"})
+    traj.length = n
+    rng = np.random.default_rng(0)
+    traj.buffer("X")[:] = rng.standard_normal((n, 4))  # measured: noise in every mantissa bit
+    traj.buffer("stage")[:] = np.repeat([0.0, 1.0], n // 2)  # piecewise constant
+    traj.qpos = rng.standard_normal((n, 8))
+    a, b = traj.save(tmp_path / "a.npz"), traj.save(tmp_path / "b.npz")
+    assert a.read_bytes() == b.read_bytes()  # no member dates from the clock
+    kinds = {i.filename: i.compress_type for i in zipfile.ZipFile(a).infolist()}
+    assert kinds["X.npy"] == kinds["qpos.npy"] == zipfile.ZIP_STORED
+    assert kinds["stage.npy"] == kinds["F_yd.npy"] == zipfile.ZIP_DEFLATED  # F_yd: all NaN, as unrecorded
+    back = Trajectory.load(a)
+    assert all(np.array_equal(back[k], traj[k], equal_nan=True) for k in traj)
+    assert np.array_equal(back.qpos, traj.qpos) and back.meta == traj.meta
+    with np.load(a) as z:  # what a user without this package does
+        assert np.array_equal(z["X"], traj["X"])
+
+
 def test_the_sinks_t0_is_the_loggers():
     from spacerobot_mj.runlog import mcap_log, sink
 
