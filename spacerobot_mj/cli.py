@@ -8,9 +8,13 @@ no folder left behind), 3 the run stopped early (diverged, jammed, or the contro
 from __future__ import annotations
 
 import argparse
+import atexit
+import os
 import sys
+import threading
 import tomllib
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -465,5 +469,26 @@ def main(argv: list[str] | None = None) -> int:
             GUARD.release()
 
 
+def console_main() -> NoReturn:
+    """The ``spacerobot-mj`` program: :func:`main`, then :func:`exit_now` with its exit status."""
+    exit_now(main())
+
+
+def exit_now(code: int) -> NoReturn:
+    """End the program with ``code`` without the interpreter's teardown of its modules (numba, mujoco, numpy:
+    0.1-0.25 s of every command, after the last file was written). The command has closed its files and joined
+    its child processes by then; the atexit handlers still run and stdout and stderr are flushed. A thread that
+    would keep the program alive (non-daemon) gets the ordinary exit instead."""
+    if any(t is not threading.main_thread() and not t.daemon for t in threading.enumerate()):
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (| head): nothing more to say to it
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console_main()

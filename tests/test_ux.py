@@ -303,6 +303,24 @@ def test_trajectory_npz_deflates_only_what_shrinks_and_gives_the_same_bytes_twic
         assert np.array_equal(z["X"], traj["X"])
 
 
+@pytest.mark.parametrize(("argv", "status"), [(["list"], 0), (["run", "nosuch"], cli.EXIT_BAD_INPUT)])
+def test_the_program_ends_without_the_interpreters_teardown(argv, status):
+    """Tearing down numba's, mujoco's and numpy's modules took 0.1-0.25 s after the last file was written: the
+    console script skips it (an object left in __main__ is never finalised) but keeps the exit status, what was
+    printed and the atexit handlers."""
+    code = (
+        "import atexit, sys; from spacerobot_mj import cli\n"
+        "class Teardown:\n    def __del__(self): print('torn down')\n"
+        "left = Teardown(); atexit.register(lambda: print('atexit ran'))\n"
+        f"sys.argv = ['spacerobot-mj', *{argv!r}]; cli.console_main()"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=120)
+    assert r.returncode == status, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[-1] == "atexit ran" and "torn down" not in lines, r.stdout
+    assert ("controllers:" in lines) if status == 0 else r.stderr.startswith("error: "), (r.stdout, r.stderr)
+
+
 def test_the_sinks_t0_is_the_loggers():
     from spacerobot_mj.runlog import mcap_log, sink
 
