@@ -256,6 +256,29 @@ def test_plots_show_errors_with_the_spec_legends_stage_names_and_no_clipping(tmp
     assert lo <= np.nanmin(T["F_virtual"]) and hi >= np.nanmax(T["F_virtual"]), "the force plot clips a series"
 
 
+def test_the_friction_plot_says_mu_and_starts_its_target_where_contact_starts(tmp_path, monkeypatch):
+    from types import SimpleNamespace
+
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from spacerobot_mj.sim import calibrate
+
+    figs = []
+    monkeypatch.setattr(plt, "close", figs.append)  # keep the figure as saved
+    case = SimpleNamespace(name="c", profile=SimpleNamespace(kind="constant"), speed_m_s=0.01)
+    depth = np.linspace(-0.02, 0.09, 12)
+    engaged = depth >= 0.012  # the pads are reached at 12 mm
+    rows = [(0.0, d, 9.5 * e, 0.0, 9.5, 0.01, "in", (), bool(e)) for d, e in zip(depth, engaged, strict=True)]
+    calibrate._plot([case], [0.001], {("c", 0.001): rows}, tmp_path / "friction.png")
+    (ax,) = figs[0].axes
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any("μ" in text for text in labels) and not any("mu" in text.split() for text in labels), labels
+    (target,) = [line for line in ax.lines if line.get_label() == calibrate.TARGET_LABEL]
+    y = np.asarray(target.get_ydata(), dtype=float)
+    assert np.isnan(y[~engaged]).all() and (y[engaged] == 9.5).all()
+
+
 # -- speed of a whole command --------------------------------------------------------------------------------
 
 

@@ -203,6 +203,7 @@ class Rig:
         mujoco.mj_step(m, d)
         mujoco.mj_forward(m, d)  # derived quantities (forces, sensors) of the new state
         st = self.fixture.update(d, d.time)
+        # t, depth, servo force, axial contact force, target, slip speed, tag, events, engaged
         row = (
             d.time,
             st.depth_m,
@@ -212,6 +213,7 @@ class Rig:
             st.slip_speed_m_s,
             tag,
             tuple(st.events),
+            st.engaged,
         )
         self.rows.append(row)
         return row
@@ -372,6 +374,9 @@ def calibrate(
     return out
 
 
+TARGET_LABEL = "target 2μN while engaged"  # friction of the two pads, μ times their normal force each
+
+
 def _plot(cases, dt_list, traces, path: Path) -> None:
     import matplotlib
 
@@ -385,7 +390,8 @@ def _plot(cases, dt_list, traces, path: Path) -> None:
             sign = -1.0 if c.profile.kind == "extraction" else 1.0
             dep = np.array([r[1] for r in rows]) * 1e3
             ax.plot(dep, sign * np.array([r[2] for r in rows]), ls, lw=1, label=f"servo force, dt={dt * 1e3:g} ms")
-        ax.plot(dep, [r[4] for r in rows], "k:", lw=1.5, label="target 2 mu N")
+        target = [r[4] if r[8] else math.nan for r in rows]  # the target line starts where contact starts
+        ax.plot(dep, target, "k:", lw=1.5, label=TARGET_LABEL)
         ax.set_xlabel("plug-tip depth [mm]")
         ax.set_ylabel("resistance [N]")
         ax.set_title(f"{c.name} {c.profile.kind} at {c.speed_m_s * 1e3:g} mm/s")
