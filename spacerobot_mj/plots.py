@@ -21,7 +21,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullLocato
 
 from .metrics import SPEC_ANGLE_RAD, SPEC_POSITION_M  # noqa: E402
 
-__all__ = ["FIGURES", "MAX_POINTS", "WIDTH_PX", "decimate", "plot_comparison", "plot_run"]
+__all__ = ["FIGURES", "MAX_POINTS", "WIDTH_PX", "RunFigures", "decimate", "plot_comparison", "plot_run"]
 
 MAX_POINTS = 2400  # per series: 1200 buckets of (min, max), about one per pixel column of a panel
 WIDTH_PX = 1100  # figure width [px] (the bar: >= 1000)
@@ -101,12 +101,16 @@ def _log_axis(ax) -> None:
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.0e}"))
 
 
+def _layout(fig) -> None:
+    """Fixed margins [px], not tight_layout: that would draw the whole figure once more only to measure it."""
+    w, h = fig.get_size_inches() * DPI
+    fig.subplots_adjust(left=80 / w, right=1 - 20 / w, bottom=50 / h, top=1 - 55 / h, wspace=0.22, hspace=0.25)
+
+
 def _save(fig, path: Path, title: str | None = None) -> Path:
     if title:
         fig.suptitle(title, fontsize=11)
-    # fixed margins [px], not tight_layout: that would draw the whole figure once more only to measure it
-    w, h = fig.get_size_inches() * DPI
-    fig.subplots_adjust(left=80 / w, right=1 - 20 / w, bottom=50 / h, top=1 - 55 / h, wspace=0.22, hspace=0.25)
+    _layout(fig)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
@@ -120,80 +124,174 @@ def _x_c(T: Mapping[str, np.ndarray]) -> np.ndarray | None:
 FIGURES = ("pose", "errors", "force", "torques")  # what plot_run draws, <name>.png each
 
 
+class RunFigures:
+    """The figures of :func:`plot_run`, built before the run's data exists: axes, titles, labels, stage markers,
+    empty lines and legends, drawn once so that matplotlib creates the ticks and lays out the text
+    (``prepare``). A plot process does this while the run simulates; :meth:`save` then only puts the data in and
+    writes the PNGs, about half of the drawing time.
+
+    Args:
+        title: the figures' title.
+        stage_times: the stages' start times [s]; ``stage_names`` their names.
+        t_end: the run's planned end [s] (the x range of the first draw).
+        only: a subset of :data:`FIGURES` (default all).
+        prepare: draw once now (False: only build).
+    """
+
+    def __init__(self, title: str, stage_times: Sequence[float], stage_names: Sequence[str] = (), t_end: float = 1.0,
+                 only: Collection[str] | None = None, prepare: bool = True):  # fmt: skip
+        self.title, self.stage_times, self.stage_names = title, list(stage_times), list(stage_names)
+        build = {"pose": self._pose, "errors": self._errors, "force": self._force, "torques": self._torques}
+        self._figures = {name: build[name]() for name in FIGURES if only is None or name in only}
+        for fig, _ in self._figures.values():
+            _layout(fig)
+            for ax in fig.axes:
+                ax.set_xlim(0.0, t_end)
+            if prepare:
+                fig.canvas.draw()
+
+    def save(self, T: Mapping[str, np.ndarray], out_dir: Path, only: Collection[str] | None = None) -> list[Path]:
+        """Put the channels ``T`` into the figures (those of ``only``, default all built) and write
+        ``out_dir/<name>.png`` each; the figures are closed."""
+        out_dir.mkdir(parents=True, exist_ok=True)
+        paths = []
+        for name, (fig, fill) in self._figures.items():
+            if only is None or name in only:
+                fill(T)
+                for ax in fig.axes:
+                    ax.set_autoscalex_on(True)
+                    ax.relim()
+                    ax.autoscale_view()
+                paths.append(_save(fig, out_dir / f"{name}.png"))
+            else:
+                plt.close(fig)
+        self._figures = {}
+        return paths
+
+    def _axes(self, rows: int, cols: int, height_px: int, xlabel_row: bool = True):
+        fig, axes = _figure(rows, cols, height_px)
+        for ax in axes.flat:
+            _stage_lines(ax, self.stage_times, self.stage_names)
+        for ax in axes[-1] if xlabel_row else ():
+            ax.set_xlabel("t [s]")
+        return fig, axes
+
+    def _pose(self):
+        fig, axes = self._axes(2, 2, 760)
+        fig.suptitle(self.title, fontsize=11)
+        panels = []
+        for i, ax in enumerate(axes.flat):
+            lines = (_empty(ax, "k--", lw=1.2, label="desired X_d"),
+                     _empty(ax, color="tab:green", lw=0.8, label="compliant X_c"),
+                     _empty(ax, color="tab:red", lw=1.0, label="actual X"))  # fmt: skip
+            ax.set_ylabel(POSE_LABELS[i])
+            _title(ax, PANEL[i])
+            panels.append((ax, lines, ax.legend(fontsize=7, loc="upper right")))
+
+        def fill(T):
+            t, X, X_d, X_c = T["t"], T["X"], T["X_d"], _x_c(T)
+            for i, (ax, (d, c, a), legend) in enumerate(panels):
+                _set(d, t, X_d[:, i])
+                _set(a, t, X[:, i])
+                if X_c is None:  # not reported by the controller: not drawn
+                    c.remove()
+                    legend = ax.legend(fontsize=7)
+                else:
+                    _set(c, t, X_c[:, i])
+                legend.set_loc(_free_corner(X[:, i]))
+
+        return fig, fill
+
+    def _errors(self):
+        fig, axes = self._axes(2, 2, 760)
+        fig.suptitle(f"{self.title}: tracking errors (spec: |X − X_c| in impedance stages)", fontsize=11)
+        panels = []
+        for i, ax in enumerate(axes.flat):
+            lines = (_empty(ax, color="0.35", lw=0.8, label="|X − X_d|"),
+                     _empty(ax, color="tab:green", lw=0.8, label="|X − X_c|"))  # fmt: skip
+            ax.axhline(SPEC[i], color="tab:red", ls="--", lw=1.0, label=f"spec {SPEC[i]:g}")
+            _log_axis(ax)
+            ax.set_ylim(FLOOR, 10 * SPEC[i])
+            ax.set_ylabel(ERROR_LABELS[i])
+            _title(ax, PANEL[i])
+            ax.legend(fontsize=7, loc="lower right")
+            panels.append((ax, lines))
+
+        def fill(T):
+            t, X, X_d, X_c = T["t"], T["X"], T["X_d"], _x_c(T)
+            for i, (ax, (d, c)) in enumerate(panels):
+                _set(d, t, np.maximum(np.abs(X[:, i] - X_d[:, i]), FLOOR))
+                if X_c is None:
+                    c.remove()
+                    ax.legend(fontsize=7, loc="lower right")
+                else:
+                    _set(c, t, np.maximum(np.abs(X[:, i] - X_c[:, i]), FLOOR))
+                ax.set_autoscaley_on(True)
+                ax.relim()
+                ax.autoscale_view()
+                ax.set_ylim(FLOOR, None)
+
+        return fig, fill
+
+    def _force(self):
+        fig, axes = self._axes(1, 1, 500)
+        fig.suptitle(self.title, fontsize=11)
+        ax = axes[0, 0]
+        desired = _empty(ax, "k--", label="desired F_yd")
+        measured = _empty(ax, color="tab:red", lw=1.0, zorder=3, label="measured (wrist sensor)")
+        virtual = _empty(ax, color="tab:blue", lw=0.8, alpha=0.8, label="virtual, Liu & Chen 2023 eq. 6")
+        target = _empty(ax, color="tab:gray", lw=1.0, label="friction target while engaged (ground truth)")
+        ax.set_ylabel("output force along the hole axis [N]")
+        ax.margins(y=0.05)  # every series inside the axes: the limits follow the data, nothing is clamped
+        ax.legend(fontsize=8, loc="center left")
+
+        def fill(T):
+            t = T["t"]
+            _set(desired, t, T["F_yd"])
+            _set(measured, t, T["F_meas"])
+            if np.isfinite(T["F_virtual"]).any():
+                _set(virtual, t, T["F_virtual"])
+            else:  # no gains reported: no virtual force
+                virtual.remove()
+                ax.legend(fontsize=8, loc="center left")
+            engaged = np.asarray(T["engaged"]) > 0.5  # the target line starts where contact starts
+            _set(target, t, np.where(engaged, T["F_friction_target"], np.nan))
+
+        return fig, fill
+
+    def _torques(self):
+        fig, axes = self._axes(2, 2, 620)
+        fig.suptitle(self.title, fontsize=11)
+        names = ("(a) the base", "(b) joint 1", "(c) joint 2", "(d) joint 3")
+        lines = []
+        for i, ax in enumerate(axes.flat):
+            lines.append(_empty(ax, color="tab:purple", lw=0.9, label=f"applied τ{'₀₁₂₃'[i]}"))
+            _title(ax, names[i])
+            ax.set_ylabel("τ [N·m]")
+            ax.legend(fontsize=7, loc="lower right")
+
+        def fill(T):
+            for i, line in enumerate(lines):
+                _set(line, T["t"], T["tau"][:, i])
+
+        return fig, fill
+
+
+def _empty(ax, *args, **kw):
+    """A line without data yet (:func:`_set` gives it its series)."""
+    return ax.plot([], [], *args, **kw)[0]
+
+
+def _set(line, t, y) -> None:
+    line.set_data(*decimate(t, np.asarray(y, dtype=float)))
+
+
 def plot_run(T: Mapping[str, np.ndarray], out_dir: Path, title: str, stage_times: Sequence[float],
              stage_names: Sequence[str] = (), only: Collection[str] | None = None) -> list[Path]:  # fmt: skip
     """pose.png (Fig. 3/6/9), errors.png (|X − X_d|, |X − X_c|, spec), force.png (Fig. 4/7/10), torques.png
     (Fig. 5/8/11) in ``out_dir``; ``only`` a subset of :data:`FIGURES`."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    t, X, X_d, X_c = T["t"], T["X"], T["X_d"], _x_c(T)
-    paths = []
-
-    if only is None or "pose" in only:
-        fig, axes = _figure(2, 2, 760)
-        for i, ax in enumerate(axes.flat):
-            _line(ax, t, X_d[:, i], "k--", lw=1.2, label="desired X_d")
-            if X_c is not None:
-                _line(ax, t, X_c[:, i], color="tab:green", lw=0.8, label="compliant X_c")
-            _line(ax, t, X[:, i], color="tab:red", lw=1.0, label="actual X")
-            ax.set_ylabel(POSE_LABELS[i])
-            _title(ax, PANEL[i])
-            _stage_lines(ax, stage_times, stage_names)
-            ax.legend(fontsize=7, loc=_free_corner(X[:, i]))
-        for ax in axes[1]:
-            ax.set_xlabel("t [s]")
-        paths.append(_save(fig, out_dir / "pose.png", title))
-
-    if only is None or "errors" in only:
-        fig, axes = _figure(2, 2, 760)
-        for i, ax in enumerate(axes.flat):
-            _line(ax, t, np.maximum(np.abs(X[:, i] - X_d[:, i]), FLOOR), color="0.35", lw=0.8, label="|X − X_d|")
-            if X_c is not None:
-                _line(ax, t, np.maximum(np.abs(X[:, i] - X_c[:, i]), FLOOR), color="tab:green", lw=0.8,
-                      label="|X − X_c|")  # fmt: skip
-            ax.axhline(SPEC[i], color="tab:red", ls="--", lw=1.0, label=f"spec {SPEC[i]:g}")
-            _log_axis(ax)
-            ax.set_ylim(FLOOR, None)
-            ax.set_ylabel(ERROR_LABELS[i])
-            _title(ax, PANEL[i])
-            _stage_lines(ax, stage_times, stage_names)
-            ax.legend(fontsize=7, loc="lower right")
-        for ax in axes[1]:
-            ax.set_xlabel("t [s]")
-        paths.append(
-            _save(fig, out_dir / "errors.png", f"{title}: tracking errors (spec: |X − X_c| in impedance stages)")
-        )
-
-    if only is None or "force" in only:
-        fig, axes = _figure(1, 1, 500)
-        ax = axes[0, 0]
-        _line(ax, t, T["F_yd"], "k--", label="desired F_yd")
-        _line(ax, t, T["F_meas"], color="tab:red", lw=1.0, zorder=3, label="measured (wrist sensor)")
-        if np.isfinite(T["F_virtual"]).any():
-            _line(ax, t, T["F_virtual"], color="tab:blue", lw=0.8, alpha=0.8, label="virtual, Liu & Chen 2023 eq. 6")
-        engaged = np.asarray(T["engaged"]) > 0.5  # the target line starts where contact starts
-        target = np.where(engaged, T["F_friction_target"], np.nan)
-        _line(ax, t, target, color="tab:gray", lw=1.0, label="friction target while engaged (ground truth)")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("output force along the hole axis [N]")
-        ax.margins(y=0.05)  # every series inside the axes: the limits follow the data, nothing is clamped
-        _stage_lines(ax, stage_times, stage_names)
-        ax.legend(fontsize=8, loc="center left")
-        paths.append(_save(fig, out_dir / "force.png", title))
-
-    if only is None or "torques" in only:
-        fig, axes = _figure(2, 2, 620)
-        names = ("(a) the base", "(b) joint 1", "(c) joint 2", "(d) joint 3")
-        for i, ax in enumerate(axes.flat):
-            _line(ax, t, T["tau"][:, i], color="tab:purple", lw=0.9, label=f"applied τ{'₀₁₂₃'[i]}")
-            _title(ax, names[i])
-            ax.set_ylabel("τ [N·m]")
-            _stage_lines(ax, stage_times, stage_names)
-            ax.legend(fontsize=7, loc="lower right")
-        for ax in axes[1]:
-            ax.set_xlabel("t [s]")
-        paths.append(_save(fig, out_dir / "torques.png", title))
-
-    return paths
+    t_end = float(T["t"][-1]) if len(T["t"]) else 1.0
+    return RunFigures(title, stage_times, stage_names, t_end, only, prepare=False).save(T, out_dir)
 
 
 def plot_comparison(runs: Mapping[str, Mapping[str, np.ndarray]], out_dir: Path, title: str,

@@ -1,11 +1,13 @@
 """A run into a directory: the MCAP and video written live by the sinks, then the run's files (the CLI's
 ``run``, ``compare`` and ``report`` use it).
 
-The plots are drawn by a forked child (:class:`PlotProcess`) started with the run: it imports matplotlib while
-the run simulates, gets the recorded channels as soon as the last row is final (a sink, closed before the MCAP
-sink) and draws them in two processes (it forks once, then) while the MCAP writer finishes its file and this
-process computes the metrics and saves trajectory.npz. metrics.json is written before the plots and rewritten
-with ``complete: false`` if they fail (:func:`~spacerobot_mj.artifacts.write_run_files`).
+The plots are drawn by a forked child (:class:`PlotProcess`) started with the run: while the run simulates, a
+thread of it, niced, imports matplotlib and builds the figures (:class:`~spacerobot_mj.plots.RunFigures`: axes,
+text, stage markers, drawn once); it gets the recorded channels as soon as the last row is final (a sink,
+closed before the MCAP sink) and puts them into the figures in two processes (it forks once, then) at the
+ordinary priority, while the MCAP writer finishes its file and this process computes the metrics and saves
+trajectory.npz. metrics.json is written before the plots and rewritten with ``complete: false`` if they fail
+(:func:`~spacerobot_mj.artifacts.write_run_files`).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import multiprocessing as mp
 import os
 import pickle
 import signal
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -29,39 +32,87 @@ PLOTTED = ("t", "X", "X_d", "controller.X_c", "F_yd", "F_meas", "F_virtual", "F_
 
 #: the figures (plots.FIGURES) each plot process draws: two processes, about the same work each
 SHARES = (("pose", "force"), ("errors", "torques"))
-PLOT_NICENESS = 10  # the plot process's nice increment
+PLOT_NICENESS = 10  # the nice increment of the plot process's preparing thread
+PREPARE_ORDER = ("pose", "errors", "force", "torques")  # one of each share first
 
 
-def _draw(plots: Any, job: tuple, only: tuple[str, ...]) -> tuple[str, Any]:
+class _Prepared:
+    """The figures a plot process builds while the run simulates, one by one (:data:`PREPARE_ORDER`) in a thread
+    of its own that is niced (on Linux a thread's nice value is its own): the import and the building must not
+    slow the simulation they overlap, but the drawing after it, in the process's main thread, must not wait
+    behind other work (an unprivileged process can never lower its nice value again). When the channels arrive
+    the thread stops after the figure it is building; what it had not built yet is built then, unprepared."""
+
+    def __init__(self, layout: tuple) -> None:
+        self.layout, self.error = layout, ""
+        self.figures: dict[str, Any] = {}
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._build, name="spacerobot-plots-prepare", daemon=True)
+        self.thread.start()
+
+    def _build(self) -> None:
+        try:
+            os.nice(PLOT_NICENESS)
+            from . import plots  # noqa: F401 (the slow import, done once, while the run simulates)
+
+            for name in PREPARE_ORDER:
+                if self.stop.is_set():
+                    return
+                self.figures[name] = self._figure(name, prepare=True)
+        except BaseException as exc:  # noqa: BLE001 (the figure is built again when drawn, and fails there)
+            self.error = f"{type(exc).__name__}: {exc}"
+
+    def finish(self) -> None:
+        """Stop preparing (after the figure being built) and wait for the thread."""
+        self.stop.set()
+        self.thread.join()
+
+    def _figure(self, name: str, prepare: bool):
+        from .plots import RunFigures
+
+        title, stage_times, stage_names, t_end = self.layout
+        return RunFigures(title, stage_times, stage_names, t_end, only=(name,), prepare=prepare)
+
+    def save(self, channels: dict, out_dir: Path, only: tuple[str, ...]) -> list[Path]:
+        self.finish()
+        paths: list[Path] = []
+        for name in only:
+            figure = self.figures.pop(name, None) or self._figure(name, prepare=False)
+            paths += figure.save(channels, out_dir)
+        return paths
+
+
+def _draw(prepared: _Prepared, job: tuple, only: tuple[str, ...]) -> tuple[str, Any]:
     try:
-        return "ok", plots.plot_run(*job, only=only)
+        channels, out_dir = job
+        return "ok", prepared.save(channels, out_dir, only)
     except BaseException as exc:  # noqa: BLE001 (reported to the run's process, which raises it)
         return "error", f"{type(exc).__name__}: {exc}"
 
 
-def _serve(conn: Any, parent_end: Any) -> None:
-    """The plot process: import matplotlib (while the run simulates), wait for the job, then fork once so that
-    the two :data:`SHARES` are drawn side by side (the fork shares the imported modules and the job)."""
+def _serve(conn: Any, parent_end: Any, layout: tuple) -> None:
+    """The plot process: prepare the figures (:class:`_Prepared`, while the run simulates), wait for the job,
+    then fork once so that the two :data:`SHARES` are drawn side by side (the fork shares the imported modules,
+    the prepared figures and the job)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the run's process decides (and ends this one)
     parent_end.close()
-    os.nice(PLOT_NICENESS)  # the import must not slow the simulation it overlaps: it takes a free core only
-    from . import plots  # the slow import, done once, while the run simulates
-
+    prepared = _Prepared(layout)
     try:
         job = conn.recv()
     except (EOFError, OSError):
         return
+    prepared.finish()  # no thread left running across the fork
     r, w = os.pipe()
     pid = os.fork()
     if pid == 0:  # the second share; its result back through the pipe
         os.close(r)
         try:
             with os.fdopen(w, "wb") as f:
-                pickle.dump(_draw(plots, job, SHARES[1]), f)
+                pickle.dump(_draw(prepared, job, SHARES[1]), f)
         finally:
             os._exit(0)
     os.close(w)
-    first = _draw(plots, job, SHARES[0])
+    first = _draw(prepared, job, SHARES[0])
     with os.fdopen(r, "rb") as f:
         try:
             second = pickle.load(f)
@@ -73,11 +124,13 @@ def _serve(conn: Any, parent_end: Any) -> None:
 
 
 class PlotProcess:
-    """``plots.plot_run`` in a forked child: start it early (it imports matplotlib meanwhile), :meth:`draw` hands
-    it the channels, :meth:`wait` returns the figures' paths (or raises its error). The child draws the figures in
-    two processes (:data:`SHARES`). Without ``fork``, it draws in process."""
+    """``plots.plot_run`` in a forked child: start it early with the figures' ``title``, stage times [s] and
+    names and the planned end ``t_end`` [s] (it imports matplotlib and builds the figures meanwhile),
+    :meth:`draw` hands it the channels, :meth:`wait` returns the figures' paths (or raises its error). The child
+    draws the figures in two processes (:data:`SHARES`). Without ``fork``, it draws in process."""
 
-    def __init__(self) -> None:
+    def __init__(self, title: str, stage_times: list[float], stage_names: list[str], t_end: float) -> None:
+        self.layout = (title, stage_times, stage_names, t_end)
         self._job: tuple | None = None
         self.sent = False
         self._proc: Any = None
@@ -85,13 +138,13 @@ class PlotProcess:
             return
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, self._conn), name="spacerobot-plots", daemon=True)
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, self.layout), name="spacerobot-plots",
+                                 daemon=True)  # fmt: skip
         self._proc.start()
         child.close()
 
-    def draw(self, traj, out_dir: Path, title: str, stage_times: list[float], stage_names: list[str]) -> None:
-        channels = {k: traj[k] for k in PLOTTED if k in traj}
-        self._job = (channels, out_dir, title, stage_times, stage_names)
+    def draw(self, traj, out_dir: Path) -> None:
+        self._job = ({k: traj[k] for k in PLOTTED if k in traj}, out_dir)
         self.sent = True
         if self._proc is not None:
             self._conn.send(self._job)
@@ -100,7 +153,9 @@ class PlotProcess:
         if self._proc is None:
             from .plots import plot_run
 
-            return plot_run(*self._job) if self._job else []
+            channels, out_dir = self._job if self._job else ({}, None)
+            title, stage_times, stage_names, _ = self.layout
+            return plot_run(channels, out_dir, title, stage_times, stage_names) if self._job else []
         try:
             try:
                 kind, value = self._conn.recv()
@@ -125,8 +180,8 @@ class PlotProcess:
 class PlotSink:
     """A sink that hands the finished trajectory to a :class:`PlotProcess` when the run closes its sinks."""
 
-    def __init__(self, plotter: PlotProcess, out_dir: Path, scenario, controller: str):
-        self.plotter, self.out_dir, self.scenario, self.controller = plotter, out_dir, scenario, controller
+    def __init__(self, plotter: PlotProcess, out_dir: Path):
+        self.plotter, self.out_dir = plotter, out_dir
 
     def start(self, info) -> None:
         pass
@@ -136,9 +191,7 @@ class PlotSink:
 
     def close(self, traj, status: str) -> None:
         if traj.length > 1:
-            sc = self.scenario
-            self.plotter.draw(traj, self.out_dir, f"{sc.name} — {self.controller}", [s.t_start for s in sc.stages],
-                              [s.name for s in sc.stages])  # fmt: skip
+            self.plotter.draw(traj, self.out_dir)
 
 
 def run_to_dir(scenario, controller=None, seed=None, out: Path | None = None, mcap: bool = True, video: bool = False,
@@ -149,9 +202,12 @@ def run_to_dir(scenario, controller=None, seed=None, out: Path | None = None, mc
     loaded = build_controller(scenario, controller, options)  # bad input fails before any file is written
     name = f"{scenario.name}/{loaded.name}"
     sinks: list = [Progress(f"{label} {name}" if label else name)] if progress else []
-    plotter = PlotProcess() if out is not None else None
-    if plotter is not None and out is not None:
-        sinks.append(PlotSink(plotter, out / "plots", scenario, loaded.name))  # before the MCAP sink: see above
+    plotter = None
+    if out is not None:
+        stages = scenario.stages
+        plotter = PlotProcess(f"{scenario.name} — {loaded.name}", [s.t_start for s in stages],
+                              [s.name for s in stages], scenario.duration_s)  # fmt: skip
+        sinks.append(PlotSink(plotter, out / "plots"))  # before the MCAP sink: see above
     if out is not None and (mcap or video):
         from .runlog import make_sinks
 

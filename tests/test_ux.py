@@ -367,6 +367,49 @@ def test_plots_drawn_by_the_plot_process(tmp_path):
     assert json.loads((out / "metrics.json").read_text())["complete"] is True
 
 
+def test_figures_prepared_before_the_data_are_the_figures_drawn_after_it(tmp_path):
+    """The plot process builds and lays out the figures while the run simulates (RunFigures, prepared with the
+    planned end) and only puts the data in afterwards: the PNGs are the bytes plot_run draws in one go, with and
+    without what the controller may not report (X_c, the virtual force)."""
+    from spacerobot_mj import plots
+
+    T = synthetic_channels()
+    bare = {k: v for k, v in T.items() if k != "controller.X_c"}
+    bare["F_virtual"] = T["F_virtual"] * float("nan")
+    for name, channels in (("full", T), ("bare", bare)):
+        layout = ("synthetic", [0.0, 2.0], ["approach", "insert"])
+        prepared = plots.RunFigures(*layout, t_end=6.5).save(channels, tmp_path / name / "prepared")
+        direct = plots.plot_run(channels, tmp_path / name / "direct", *layout)
+        assert [p.name for p in prepared] == [p.name for p in direct] == [f"{f}.png" for f in plots.FIGURES]
+        for a, b in zip(prepared, direct, strict=True):
+            assert a.read_bytes() == b.read_bytes(), f"{name}: {a.name} differs"
+
+
+def test_the_plot_process_prepares_in_a_niced_thread_and_draws_what_it_had_not_prepared(tmp_path):
+    """Linux nices a thread alone: the figures are prepared at a low priority, the drawing (the caller's thread)
+    keeps its own; figures not prepared when the data comes are built then."""
+    import os
+
+    from spacerobot_mj import plots, rundir
+
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    layout = ("synthetic", [0.0, 2.0], ["approach", "insert"], 6.0)
+    ready = rundir._Prepared(layout)
+    ready.thread.join()
+    assert sorted(ready.figures) == sorted(plots.FIGURES) and not ready.error
+    assert os.getpriority(os.PRIO_PROCESS, 0) == before, "the drawing thread was niced too"
+    cut = rundir._Prepared(layout)
+    cut.finish()  # the data came at once: at most the figure being built is ready
+    assert len(cut.figures) <= 1
+    for prepared in (ready, cut):
+        out = tmp_path / str(id(prepared))
+        paths = prepared.save(synthetic_channels(), out, plots.FIGURES)
+        assert sorted(p.name for p in paths) == sorted(f"{f}.png" for f in plots.FIGURES)
+    assert (tmp_path / str(id(ready)) / "errors.png").read_bytes() == (
+        tmp_path / str(id(cut)) / "errors.png"
+    ).read_bytes()
+
+
 # -- one vocabulary ------------------------------------------------------------------------------------------
 
 
