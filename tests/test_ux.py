@@ -279,6 +279,20 @@ def test_the_friction_plot_says_mu_and_starts_its_target_where_contact_starts(tm
     assert np.isnan(y[~engaged]).all() and (y[engaged] == 9.5).all()
 
 
+def test_the_readme_commands_table_names_every_command_and_flag():
+    """Each subcommand has a row in the README's table that names each of its flags (`--help` aside)."""
+    import argparse
+
+    rows = [line for line in (ROOT / "README.md").read_text(encoding="utf-8").splitlines() if line.startswith("| `")]
+    (sub,) = [a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    for name, parser in sub.choices.items():
+        row = [r for r in rows if r.startswith(f"| `spacerobot-mj {name}")]
+        assert row, f"the README's commands table has no row for {name!r}"
+        flags = [o for a in parser._actions for o in a.option_strings if o.startswith("--") and o != "--help"]
+        missing = [f for f in flags if f not in row[0]]
+        assert not missing, f"README row of {name!r} lacks {missing}"
+
+
 # -- speed of a whole command --------------------------------------------------------------------------------
 
 
