@@ -15,7 +15,7 @@ import spacerobot_mj as sr
 from spacerobot_mj.metrics import stick_slip
 from spacerobot_mj.scenario import SCENARIOS_DIR, ScenarioError, load_scenario, parse_scenario
 
-from .scenarios_util import to_toml
+from .helpers import to_toml
 
 MOMENTUM_BAR = 1e-9  # [kg m/s] the bar for linear_momentum_drift in contact
 FLOOR_BAR_N = 0.1  # [N] the default controller's mean sliding e_F within this of the physical floor
