@@ -14,7 +14,7 @@ import pytest
 
 from spacerobot_mj.controllers.base import Observation, Reference  # noqa: E402
 from spacerobot_mj.controllers.ppc import PPCController, barrier  # noqa: E402
-from spacerobot_mj.model import TABLE1, plug_jacobian, plug_pose, reduced_dynamics  # noqa: E402
+from spacerobot_mj.model import TABLE1, TaskModel, plug_pose  # noqa: E402
 
 #: Control period [s]: the MJCF's physics step (models/space_robot/scene.xml, 1 ms).
 DT = 1e-3
@@ -54,12 +54,22 @@ def quintic(x0: np.ndarray, x1: np.ndarray, T: float, t: float) -> tuple[np.ndar
     return x0 + d * p, d * v, d * a
 
 
+_MODELS: dict[int, TaskModel] = {}
+
+
 def rhs(params, y: np.ndarray, tau: np.ndarray, D_ext: np.ndarray) -> np.ndarray:
-    """[q_dot, q_ddot] of M_theta q_ddot + c_theta = tau + J^T D_ext (Liu & Chen 2023, eq. 3)."""
+    """[q_dot, q_ddot] of M_theta q_ddot + c_theta = tau + J^T D_ext (Liu & Chen 2023, eq. 3).
+
+    M_theta, c_theta and J_Bt from the compiled model (TaskModel, checked against the numpy forms
+    ``reduced_dynamics`` and ``plug_jacobian`` to 1e-9 in tests/test_dynamics.py): 16 calls per control step.
+    """
     q, qd = y[:4], y[4:]
-    rd = reduced_dynamics(params, q, qd)
-    gen = tau + plug_jacobian(params, q).T @ D_ext
-    return np.concatenate([qd, np.linalg.solve(rd.M_theta, gen - rd.c_theta)])
+    tm = _MODELS.get(id(params))
+    if tm is None or tm.params is not params:
+        tm = _MODELS[id(params)] = TaskModel(params)
+    tm.update(q, qd)
+    gen = tau + tm.J.T @ D_ext
+    return np.concatenate([qd, np.linalg.solve(tm.M_theta, gen - tm.c_theta)])
 
 
 def simulate(
