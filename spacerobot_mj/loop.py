@@ -1,4 +1,4 @@
-"""The run loop: observe -> compute -> actuate -> step -> record, once per control step (STYLE.md rule 3).
+"""The run loop: observe -> compute -> actuate -> step -> record, once per control step, and nothing else.
 
 ``run(scenario, controller)`` builds the plant (:mod:`spacerobot_mj.sim.plant`), the controller (any object
 with ``compute(obs, ref)``, or a name, ``file.py:Name``, ``package.module:Name``), the reference and the

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..controllers.base import wrist_force_along_rows
 from ..trajectory import CONTROLLER_PREFIX, Trajectory
+from .angles import clockwise_angle, near
 from .clearance import WALL_SENSORS
 from .hole import CONTACT_STATES  # noqa: F401  (the values of contact_state)
 from .mjcf import _id
@@ -53,16 +54,6 @@ class ControllerStateError(ValueError):
 def _perp(r: np.ndarray) -> np.ndarray:
     """z x r for rows of planar vectors r (n, 2): (-r_y, r_x)."""
     return np.stack([-r[:, 1], r[:, 0]], axis=1)
-
-
-def _ccw_angle(quat: np.ndarray) -> np.ndarray:
-    """Counter-clockwise rotation about z of planar frames, from quaternions (n, 4: w, x, y, z) [rad]."""
-    return 2.0 * np.arctan2(quat[:, 3], quat[:, 0])
-
-
-def _near(angle: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """``angle`` shifted by multiples of 2 pi to lie within pi of ``ref`` (the joint-angle branch)."""
-    return ref + (angle - ref + np.pi) % (2.0 * np.pi) - np.pi
 
 
 class Recorder:
@@ -175,9 +166,10 @@ class Recorder:
         # The tracked point P and frame: the plug tip and the plug, or the gripper and link 3.
         rho = np.where(tip, s("plug_tip_in_carrier", 2), s("gripper_in_carrier", 2))
         branch = q[:, 1] + q[:, 2] + q[:, 3]
-        theta_plug = _near(-_ccw_angle(s("plug_quat_in_carrier", 4)), branch)
-        theta_t = np.where(tip[:, 0], theta_plug, _near(-_ccw_angle(s("gripper_quat_in_carrier", 4)), branch))
-        phi0 = _ccw_angle(s("carrier_quat", 4))
+        qp, qg, qc = s("plug_quat_in_carrier", 4), s("gripper_quat_in_carrier", 4), s("carrier_quat", 4)
+        theta_plug = near(clockwise_angle(qp[:, 0], qp[:, 3]), branch)
+        theta_t = np.where(tip[:, 0], theta_plug, near(clockwise_angle(qg[:, 0], qg[:, 3]), branch))
+        phi0 = -clockwise_angle(qc[:, 0], qc[:, 3])  # the carrier's counter-clockwise attitude
         c, si = np.cos(phi0)[:, None], np.sin(phi0)[:, None]
         w0 = s("carrier_angvel", 3)[:, 2:3]
         al0 = s("carrier_angacc", 3)[:, 2:3]
