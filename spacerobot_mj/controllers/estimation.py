@@ -173,9 +173,6 @@ class SensorEstimator:
         return out
 
 
-_NONE = np.zeros(4)  # rate_observed of a pass-through stage (read-only by the recorder)
-
-
 class EstimatedController:
     """A controller behind a :class:`SensorEstimator`: compute(obs, ref) = inner.compute(estimate(obs), ref).
 
@@ -194,6 +191,7 @@ class EstimatedController:
         self._saved = {k: getattr(inner, k) for k in self.engage}
         self.engaged = False
         self.name = name or getattr(inner, "name", type(inner).__name__)
+        self._rate_observed = np.zeros(4)  # state()'s rate_observed: one buffer, rewritten in place
 
     def reset(self, belief: Any = None, dt: float | None = None) -> None:
         for k, v in self._saved.items():
@@ -215,7 +213,9 @@ class EstimatedController:
     def state(self) -> dict[str, Any]:
         out = self.inner.state() if hasattr(self.inner, "state") else {}
         e = self.estimator
-        out["rate_observed"] = _NONE if e.passthrough else e.observed.astype(float)
+        if not e.passthrough:  # a pass-through stage observes no channel: the buffer holds the zeros of its last step
+            self._rate_observed[:] = e.observed
+        out["rate_observed"] = self._rate_observed
         out["lateral_filtered"] = 0.0 if e.passthrough else float(e.lateral_filtered)
         out["engaged"] = float(self.engaged)
         return out

@@ -88,7 +88,9 @@ class Controller(Protocol):
       ``needs_truth = True``) and the control period [s];
     - ``state() -> Mapping[str, float | np.ndarray]``: called after every ``compute``; each key is
       recorded as the trajectory channel ``controller.<key>`` (fixed shape per key). The names of
-      :data:`STATE_KEYS` feed the spec check, the virtual force and the plots.
+      :data:`STATE_KEYS` feed the spec check, the virtual force and the plots. Values are copied at once, so
+      they may be views of buffers the controller rewrites in place; returning the *same* view objects every
+      step (and plain numbers) lets the recorder copy each buffer once per step (:mod:`spacerobot_mj.sim.state_log`).
     """
 
     def compute(self, obs: Observation, ref: Reference) -> np.ndarray:

@@ -29,6 +29,7 @@ from .angles import clockwise_angle, near
 from .clearance import WALL_SENSORS
 from .hole import CONTACT_STATES  # noqa: F401  (the values of contact_state)
 from .mjcf import _id
+from .state_log import ControllerStateError, StateLog
 
 STUCK_SPEED_M_S = 1e-3  # |plug speed along n| below this counts as not moving [m/s]
 PUSHED_N = 1.0  # |F_meas| above this counts as pushed [N]
@@ -45,10 +46,6 @@ _SENSORS = (
     "system_com_vel",
 )  # fmt: skip
 _SENSED = ("q_theta", "q_theta_dot", "wrist_force", "wrist_torque")
-
-
-class ControllerStateError(ValueError):
-    """A controller's ``state()`` returned something the recorder cannot record (a changed shape, not numbers)."""
 
 
 def _perp(r: np.ndarray) -> np.ndarray:
@@ -88,7 +85,7 @@ class Recorder:
         # The hole is fixed on the carrier: its outward axis in the carrier frame is a constant.
         self._hole_out_carrier = (R0.T @ d.site_xmat[ix.site_mouth].reshape(3, 3)[:, 1])[:2]
         self.P0 = plant.momentum().copy()
-        self._slots: list[tuple[str, np.ndarray]] | None = None
+        self._state = StateLog(traj, BLOCK_STEPS)  # the controller.<key> channels
         self.rows = 0  # raw rows recorded
         self.flushed = 0  # rows whose channels are derived
 
@@ -120,31 +117,8 @@ class Recorder:
         self._depth[k] = fr.depth_m
         self._engaged[k] = fr.engaged
         if state is not None:
-            slots = self._slots if self._slots is not None else self._open_slots(state)
-            for key, buf in slots:
-                try:
-                    buf[k] = state[key]
-                except KeyError:
-                    pass  # a key missing this step stays NaN
-                except (TypeError, ValueError) as exc:
-                    raise ControllerStateError(
-                        f"state()[{key!r}] at step {k}: {exc} (each key keeps the shape of its first value)"
-                    ) from None
+            self._state.record(k, state)
         self.rows = k + 1
-
-    def _open_slots(self, state: Any) -> list[tuple[str, np.ndarray]]:
-        """One ``controller.<key>`` channel per key of the first ``state()``, of that value's shape."""
-        slots = []
-        if not hasattr(state, "items"):
-            raise ControllerStateError(f"state() must return a mapping of names to numbers, got {type(state).__name__}")
-        for key, value in state.items():
-            try:
-                shape = np.shape(np.asarray(value, dtype=float))
-            except (TypeError, ValueError):
-                raise ControllerStateError(f"state()[{key!r}] is not a number or an array: {value!r}") from None
-            slots.append((str(key), self.traj.add_channel(CONTROLLER_PREFIX + str(key), shape)))
-        self._slots = slots
-        return slots
 
     # -- per block -----------------------------------------------------------------------------
     def flush(self) -> tuple[int, int]:
@@ -152,6 +126,7 @@ class Recorder:
         k0, k1 = self.flushed, self.rows
         if k1 <= k0:
             return k0, k0
+        self._state.flush(k1)  # the controller's channels first: F_virtual below reads its gains
         T, R, a = self.traj, self.ref, self._a
         rows = slice(k0, k1)
         sd = self._sens[np.arange(k0, k1) % BLOCK_STEPS]

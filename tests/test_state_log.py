@@ -1,0 +1,96 @@
+"""The recording of a controller's state() (spacerobot_mj.sim.state_log): the fast path (views of buffers the
+controller rewrites in place, plain scalars) records exactly what the general path records, across ring blocks,
+and gives way to the general path as soon as a state() breaks its assumptions."""
+
+import numpy as np
+import pytest
+
+from spacerobot_mj.sim.state_log import ControllerStateError, StateLog
+from spacerobot_mj.trajectory import Trajectory
+
+RING = 250  # the recorder's block (sim.recorder.BLOCK_STEPS)
+N = 700  # steps: three blocks and a part
+
+
+class InPlace:
+    """state() of views of one structured record rewritten each step (as the bundled controllers' kernels do)."""
+
+    def __init__(self):
+        self.rec = np.zeros(1, dtype=[("a", float, (3,)), ("pad", float), ("b", float)])
+        self.flags = np.zeros(2, dtype=bool)
+        self.out = {"a": self.rec["a"][0], "b": self.rec["b"].reshape(()), "flags": self.flags, "x": 0.0}
+
+    def state(self, k: int):
+        self.rec["a"][0] = [k, 2.0 * k, -k]
+        self.rec["b"] = 0.25 * k
+        self.flags[:] = (k % 2 == 0, k % 3 == 0)
+        self.out["x"] = float(k) ** 0.5
+        return self.out
+
+
+def expected(k: int) -> dict:
+    return {"a": [k, 2.0 * k, -k], "b": 0.25 * k, "flags": [k % 2 == 0, k % 3 == 0], "x": float(k) ** 0.5}
+
+
+def run(states) -> tuple[Trajectory, StateLog]:
+    traj = Trajectory(N)
+    log = StateLog(traj, RING)
+    flushed = 0
+    for k in range(N):
+        if k - flushed >= RING:  # as Recorder.snapshot does, before row k
+            log.flush(k)
+            flushed = k
+        log.record(k, states(k))
+    log.flush(N)
+    return traj, log
+
+
+def check(traj: Trajectory, rows=range(N)) -> None:
+    for k in rows:
+        for key, want in expected(k).items():
+            np.testing.assert_array_equal(traj.buffer("controller." + key)[k], np.asarray(want, dtype=float))
+
+
+def test_views_and_scalars_take_the_fast_path_and_record_every_row():
+    c = InPlace()
+    traj, log = run(c.state)
+    assert log._fast, "the in-place views should be recorded by the fast path"
+    check(traj)
+
+
+def test_a_fresh_array_mid_run_hands_over_to_the_general_path_without_losing_a_row():
+    c = InPlace()
+
+    def states(k):
+        out = c.state(k)
+        if k >= 333:  # from here on a new array each step (the fast path cannot copy a buffer it has not seen)
+            out = dict(out, a=np.array(out["a"]))
+        return out
+
+    traj, log = run(states)
+    assert not log._fast
+    check(traj)
+
+
+def test_a_missing_key_leaves_its_row_nan_and_the_rest_recorded():
+    c = InPlace()
+
+    def states(k):
+        out = c.state(k)
+        return {key: v for key, v in out.items() if key != "b"} if k == 400 else out
+
+    traj, _ = run(states)
+    assert np.isnan(traj.buffer("controller.b")[400])
+    check(traj, [k for k in range(N) if k != 400 and k < 400])
+    check(traj, range(401, N))
+
+
+def test_a_value_of_another_shape_is_a_one_line_error_naming_the_key():
+    c = InPlace()
+
+    def states(k):
+        out = c.state(k)
+        return dict(out, x=np.zeros(5)) if k == 10 else out
+
+    with pytest.raises(ControllerStateError, match=r"state\(\)\['x'\] at step 10"):
+        run(states)
