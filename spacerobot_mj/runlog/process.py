@@ -57,9 +57,9 @@ def _serve(conn: Any, parent_end: Any, path: Path) -> None:
             raise failed
         log = RunLogger(path, handle_signals=False, **kwargs)
     except BaseException as exc:  # noqa: BLE001 (reported to the parent, which raises it)
-        conn.send(("error", exc))
+        _tell(conn, ("error", exc))
         return
-    conn.send(("ready", None))
+    _tell(conn, ("ready", None))
     try:
         while True:
             try:
@@ -70,14 +70,23 @@ def _serve(conn: Any, parent_end: Any, path: Path) -> None:
                 for name, args in calls:
                     if name == "close":
                         log.close()
-                        conn.send(("closed", None))
+                        _tell(conn, ("closed", None))
                         return
                     getattr(log, name)(*args)
             except BaseException as exc:  # noqa: BLE001
-                conn.send(("error", exc))
+                _tell(conn, ("error", exc))
                 return
     finally:
         log.close()
+
+
+def _tell(conn: Any, message: tuple) -> None:
+    """Report to the parent; a parent that is gone (killed) hears nothing, and the child goes on with what it
+    received: the calls already in the pipe are still read, and the file is finished."""
+    try:
+        conn.send(message)
+    except OSError:
+        pass
 
 
 class LoggerProcess:
