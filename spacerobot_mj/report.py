@@ -8,7 +8,7 @@ from pathlib import Path
 from .compare import compare
 from .scenario import load_scenario
 
-__all__ = ["write_report", "REPORT_CONTROLLERS", "PAPER_SCENARIOS", "SENSING_BEGIN", "SENSING_END"]
+__all__ = ["write_report", "keep_generated", "REPORT_CONTROLLERS", "PAPER_SCENARIOS", "SENSING_BEGIN", "SENSING_END"]
 
 PAPER_SCENARIOS = ("insertion_constant_friction", "insertion_friction_jump", "extraction")
 #: The part of the report written by ``python benchmarks/sensing.py`` (every controller with ideal and realistic
@@ -75,9 +75,17 @@ def write_report(out: Path, runs: Path, seed: int | None = None) -> Path:
         parts += [f"Success (target depth reached / plug out, force limit kept): {depth}.", ""]
     parts.append(COMMENTARY)
     old = out.read_text(encoding="utf-8") if out.exists() else ""
-    if SENSING_BEGIN in old and SENSING_END in old:  # benchmarks/sensing.py's part survives the regeneration
-        kept = old[old.index(SENSING_BEGIN) : old.index(SENSING_END) + len(SENSING_END)]
-        parts += [kept, ""]
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(parts) + "\n", encoding="utf-8")
+    out.write_text(keep_generated("\n".join(parts) + "\n", old), encoding="utf-8")
     return out
+
+
+def keep_generated(new: str, old: str) -> str:
+    """The regenerated report ``new`` with the part of the previous file ``old`` that benchmarks/sensing.py wrote
+    (``SENSING_BEGIN`` to the first ``SENSING_END`` after it, markers included) appended as it is; ``new`` alone
+    when ``old`` has no such part (no file yet, or a begin marker without its end)."""
+    i = old.find(SENSING_BEGIN)
+    j = old.find(SENSING_END, i) if i >= 0 else -1
+    if j < 0:
+        return new
+    return new + old[i : j + len(SENSING_END)] + "\n\n"
