@@ -1,8 +1,10 @@
-"""The default controller told that its drives lag: the ``actuators`` option of nominal_rbf (docs/controllers.md).
+"""The default controller told that its drives lag: the ``actuators`` option of nominal_rbf (docs/controllers.md);
+and that its sensors are late: the estimator's ``delay_s``.
 
 Ideal sensors give the sensor pre-stage no evidence, so with the realistic ``[actuators]`` alone the default
 keeps feeding the plug's inertia forward through a lagging loop; told the drives (the scenario's table), it takes
 the plug's inertial wrench out from the first step. Told nothing, or instantaneous drives, it is the default.
+A pure sensor delay with rate sensors (no differenced encoder) is the same case on the sensor side.
 """
 
 import math
@@ -56,6 +58,30 @@ def test_told_drives_meet_the_spec_with_realistic_actuators():
     sc = parse_scenario(raw, "drive_lag")
     default = sr.run(sc, "nominal_rbf")
     told = sr.run(sc, "nominal_rbf", options={"actuators": raw["actuators"]})
+    assert default.status == told.status == "ok"
+    assert not default.metrics["spec"]["met"], default.metrics["spec"]["max_abs"]
+    assert told.metrics["spec"]["met"] and max(told.metrics["spec"]["max_abs"].values()) < 1e-4
+
+
+def test_told_sensor_delay_engages_the_compensation_at_construction():
+    told = load_controller("nominal_rbf", {"estimator": {"delay_s": 0.002}}).controller
+    assert told.inner.delay_compensation is True and told.engage == {} and told.estimator.delay_s == 0.002
+    quiet = load_controller("nominal_rbf", {"estimator": {"delay_s": 0.0}}).controller
+    assert quiet.inner.delay_compensation is False and quiet.engage == {"delay_compensation": True}
+    explicit = load_controller("nominal_rbf", {"estimator": {"delay_s": 0.002}, "delay_compensation": False})
+    assert explicit.controller.inner.delay_compensation is False  # an explicit setting wins
+
+
+def test_told_sensor_delay_meets_the_spec_with_gyro_rates():
+    """5.1's free-space approach with a pure 2 ms sensor delay (rates from rate sensors: no evidence for the
+    pre-stage): by default the delayed plug-inertia feedforward misses the spec; told the delay, it is met."""
+    raw = tomllib.loads(resolve_path("insertion_constant_friction").read_text())
+    raw["sensors"] = {"delay_s": 0.002}
+    raw["duration_s"] = 10.0
+    raw["stages"] = raw["stages"][:2]
+    sc = parse_scenario(raw, "sensor_delay")
+    default = sr.run(sc, "nominal_rbf")
+    told = sr.run(sc, "nominal_rbf", options={"estimator": {"delay_s": 0.002}})
     assert default.status == told.status == "ok"
     assert not default.metrics["spec"]["met"], default.metrics["spec"]["max_abs"]
     assert told.metrics["spec"]["met"] and max(told.metrics["spec"]["max_abs"].values()) < 1e-4

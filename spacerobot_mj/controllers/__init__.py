@@ -96,7 +96,10 @@ def _nominal_rbf(force_integral: float = 200.0, estimator: dict | None = None, a
                  **kw: Any) -> EstimatedController:  # fmt: skip
     # Drives the robot knows to lag (the `actuators` option): the plug's inertial wrench is taken out of the wrist
     # feedforward from the first step, as the pre-stage does once it sees real sensors (docs/controllers.md).
-    if drive_lag_s(actuators or {}) > 0.0:
+    # Sensors the robot knows to be late (the estimator's `delay_s`): the same. Rate sensors (gyro-like, no
+    # differenced encoder) leave the pre-stage no evidence, so without being told it would not engage it.
+    est = _estimator(estimator or {})
+    if drive_lag_s(actuators or {}) > 0.0 or est.delay_s > 0.0:
         kw.setdefault("delay_compensation", True)
     # Gamma 500: effective extra P gain Gamma |Phi|^2 stays near K_P (2000+ chatters; docs/controllers.md).
     ctrl = ModelBasedController(name="nominal_rbf", **_network(kw, default={"gamma": 500.0, "sigma": 0.01}))
@@ -104,7 +107,7 @@ def _nominal_rbf(force_integral: float = 200.0, estimator: dict | None = None, a
     # The sensor pre-stage (controllers/estimation.py): a pass-through with ideal sensors; once it sees real
     # ones, the plug's inertial wrench is taken out of the wrist feedforward (unless delay_compensation is set).
     engage = {} if "delay_compensation" in kw else {"delay_compensation": True}
-    return EstimatedController(ctrl, _estimator(estimator or {}), engage=engage)
+    return EstimatedController(ctrl, est, engage=engage)
 
 
 def drive_lag_s(actuators: dict[str, Any]) -> float:
