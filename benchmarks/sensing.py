@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import hashlib
 import json
 import math
 import os
@@ -132,8 +133,19 @@ def run_case(scenario: str, controller: str, sensors: dict | None, actuators: di
         "force_near_floor": spec.get("force_within_0p1_of_floor"),
         "sliding_excess_n": f["sliding"]["excess_over_floor_n"],
         "static_mean_n": f["static"]["mean"],
+        "criteria_failed": m.get("criteria_failed", []),
+        "inputs": inputs_sha(scenario),
         "wall_s": time.perf_counter() - t0,
     }
+
+
+def inputs_sha(scenario: str) -> str:
+    """What a stored row's verdict depends on besides the controllers: the scenario file (its [success] table
+    among the rest) and the metrics that judge the run (spacerobot_mj/metrics.py). A row whose value differs
+    from the current one is stale: rerun, never shown."""
+    h = hashlib.sha256(resolve_path(scenario).read_bytes())
+    h.update((Path(sr.__file__).parent / "metrics.py").read_bytes())
+    return h.hexdigest()[:16]
 
 
 def _told(actuators: dict | None) -> dict:
@@ -142,8 +154,17 @@ def _told(actuators: dict | None) -> dict:
 
 
 class Store:
+    """The stored runs, keyed "part|scenario|...". On loading, rows computed from other inputs (``inputs_sha``:
+    another scenario file or other metrics, e.g. before a change of the success criteria) are dropped, so they
+    are rerun and never tabulated; run_case's row for a key is a pure function of the key and those inputs."""
+
     def __init__(self, fresh: bool) -> None:
-        self.rows: dict[str, dict] = {} if fresh or not RESULTS.exists() else json.loads(RESULTS.read_text())
+        rows: dict[str, dict] = {} if fresh or not RESULTS.exists() else json.loads(RESULTS.read_text())
+        current = {sc: inputs_sha(sc) for sc in PAPER_SCENARIOS}
+        self.rows = {k: r for k, r in rows.items() if r.get("inputs") == current.get(k.split("|")[1])}
+        if len(self.rows) < len(rows):
+            print(f"{len(rows) - len(self.rows)} of {len(rows)} stored runs are stale (other scenario files or "
+                  "metrics): dropped, to be rerun", file=sys.stderr)  # fmt: skip
 
     def get(self, key: str, make) -> dict:
         if key not in self.rows:
