@@ -4,7 +4,8 @@
 
 ``matrix``: each controller of the REGISTRY on 5.1-5.3 with ideal sensing, ``[sensors] preset = "realistic"``,
 and both ``[sensors]`` and ``[actuators]`` realistic. ``sweep``: for the paper's controller (``rbf``) and the
-default (``nominal_rbf``), from ideal, one impairment at a time over a range of levels, until the run fails.
+default (``nominal_rbf``), from ideal, one impairment at a time over a range of levels, until the run fails; and
+the default told its hardware's lag (``TOLD``) over the sensor and actuator delays and the drive bandwidth.
 ``actuators``: the default with the realistic ``[actuators]`` alone, with its default options and told its
 drives (the ``actuators`` option, docs/controllers.md). Without a subcommand all three. One process, one run
 at a time (seed 0, the scenario's default belief). Every finished run is stored at once in
@@ -45,9 +46,15 @@ CASES = {  # matrix columns: name -> (sensors table, actuators table)
     "both realistic": ({"preset": "realistic"}, {"preset": "realistic"}),
 }
 SWEPT = ("rbf", "nominal_rbf")
-#: The default told its drives' lag (the ``actuators`` option of nominal_rbf, docs/controllers.md): swept on
-#: the actuator delay and bandwidth only, told the figures the scenario's [actuators] table has.
+#: The default told its hardware's lag (docs/controllers.md): the ``actuators`` option of nominal_rbf (the figures
+#: of the scenario's [actuators] table) and the estimator's ``delay_s`` (the [sensors] delay); swept on the actuator
+#: delay and bandwidth and the sensor delay only.
 TOLD = "nominal_rbf, told"
+TOLD_NOTE = (
+    "`nominal_rbf` told its hardware's lag at each level (docs/controllers.md): for the actuator delay and "
+    "bandwidth the `actuators` option set to the scenario's `[actuators]` table, for the sensor delay "
+    "`estimator = {delay_s = ...}` set to the scenario's `[sensors] delay_s`."
+)
 ENC = [20, 18, 16, 14, 12, 10]  # encoder bits
 
 
@@ -103,7 +110,7 @@ IMPAIRMENTS: dict[str, tuple[str, Any, list[tuple[Any, dict | None, dict | None]
     ),
     "actuator resolution": ("N·m", 0.01, [(v, None, {"resolution_nm": v}) for v in (0.01, 0.1, 0.3, 1.0, 3.0)]),
 }
-LAG_IMPAIRMENTS = ("actuator delay", "actuator bandwidth")  # the ones the `actuators` option is about
+LAG_IMPAIRMENTS = ("sensor delay", "actuator delay", "actuator bandwidth")  # the ones the told variant is about
 
 
 def _margin(max_abs: dict) -> float:
@@ -148,9 +155,13 @@ def inputs_sha(scenario: str) -> str:
     return h.hexdigest()[:16]
 
 
-def _told(actuators: dict | None) -> dict:
-    """The ``actuators`` option of nominal_rbf: the scenario's [actuators] table as the controller is told it."""
-    return {"actuators": {"preset": "ideal", **(actuators or {})}}
+def _told(actuators: dict | None, sensors: dict | None = None) -> dict:
+    """What nominal_rbf is told of its hardware: the scenario's [actuators] table (its ``actuators`` option) and,
+    with ``sensors``, their ``delay_s`` (the estimator's ``delay_s``; docs/controllers.md)."""
+    opts: dict = {"actuators": {"preset": "ideal", **(actuators or {})}}
+    if sensors and sensors.get("delay_s"):
+        opts["estimator"] = {"delay_s": sensors["delay_s"]}
+    return opts
 
 
 class Store:
@@ -217,7 +228,7 @@ def actuators_md(rows: dict) -> list[str]:
                     told = "`actuators` = the scenario's" if variant == "told" else "default options"
                     out.append(
                         f"| {SHORT[sc]} | {case.split()[-1]} | {s_name.split()[0]} | {told} | {r['status']} | "
-                        f"{_yn(r['success'])} | {_yn(r['spec_met'])} | "
+                        f"{_succ(r)} | {_yn(r['spec_met'])} | "
                         + " | ".join(_f(ma[k]) for k in TOL)
                         + f" | {_f(r['sliding_excess_n'], '+.4f')} | {_f(r['static_mean_n'], '+.4f')} |"
                     )
@@ -239,7 +250,7 @@ def _broken(row: dict, ideal: dict) -> bool:
 
 
 #: Sweep order, most telling first (a stopped sweep resumes where it was): the default, the paper's controller on
-#: 5.3 (the one it succeeds at ideal), the default told its drives, then the paper's on 5.1 and 5.2.
+#: 5.3 (the one it succeeds at ideal), the default told its hardware, then the paper's on 5.1 and 5.2.
 ORDER = [("nominal_rbf", sc) for sc in PAPER_SCENARIOS] + [("rbf", "extraction")]
 ORDER += [(TOLD, sc) for sc in PAPER_SCENARIOS] + [
     ("rbf", "insertion_constant_friction"),
@@ -255,7 +266,7 @@ def sweep(store: Store) -> None:
             if c == TOLD and imp not in LAG_IMPAIRMENTS:
                 continue
             for level, s, a in levels:
-                opts = _told(a) if c == TOLD else None
+                opts = _told(a, s) if c == TOLD else None
                 key = f"sweep|{sc}|{c}|{imp}|{level}"
                 row = store.get(key, lambda sc=sc, name=name, s=s, a=a, o=opts: run_case(sc, name, s, a, o))
                 if _broken(row, ideal):
@@ -265,6 +276,12 @@ def sweep(store: Store) -> None:
 # -- the markdown ------------------------------------------------------------------------------------------------
 def _yn(v: bool) -> str:
     return "yes" if v else "**no**"
+
+
+def _succ(r: dict) -> str:
+    """success, with the criteria missed (metrics.json ``criteria_failed``) when it is not."""
+    missed = r.get("criteria_failed") or []
+    return _yn(r["success"]) + (f" ({', '.join(missed)})" if missed and not r["success"] else "")
 
 
 def _f(v: float | None, fmt: str = ".1e") -> str:
@@ -288,7 +305,7 @@ def matrix_md(rows: dict) -> list[str]:
                     continue
                 ma = r["max_abs"]
                 out.append(
-                    f"| {c} | {case} | {r['status']} | {_yn(r['success'])} | {_yn(r['spec_met'])} | "
+                    f"| {c} | {case} | {r['status']} | {_succ(r)} | {_yn(r['spec_met'])} | "
                     + " | ".join(_f(ma[k]) for k in TOL)
                     + f" | {r['margin']:.2f} | {_f(r['sliding_excess_n'], '+.3f')} | {_f(r['static_mean_n'], '+.3f')} |"
                 )
@@ -317,6 +334,7 @@ def sweep_md(rows: dict) -> list[str]:
         out += [
             f"#### {c}",
             "",
+            *([TOLD_NOTE, ""] if c == TOLD else []),
             "Spec margin (max over θ0, x, y, θt of max |X_c − X| / 1e-3; > 1 misses the spec) per level, mild to "
             "severe; ◦ the spec lost (met at ideal), ✗ success lost (held at ideal), † an axis' max |X_c − X| "
             f"{DEGRADED:g}× its ideal value (runs failing already at ideal), · not run (an earlier level failed); "
@@ -384,6 +402,7 @@ def thresholds_md(rows: dict) -> list[str]:
         out += [
             f"#### {c}: thresholds",
             "",
+            *([TOLD_NOTE, ""] if c == TOLD else []),
             "First level (mild to severe) at which the run loses the spec, loses success, and has an axis' max "
             f'|X_c − X| {DEGRADED:g}× its ideal value (the first visible effect), 5.1 / 5.2 / 5.3; "> L": not '
             'reached up to L, the most severe level run; "—": lost already at ideal; ·: not run.',
@@ -420,21 +439,30 @@ def thresholds_md(rows: dict) -> list[str]:
     return out
 
 
-#: A reading of the tables, by hand from the runs of 2026-12 (seed 0); revise it when the numbers move.
+#: A reading of the tables, by hand from the runs of 2026-12 (seed 0, the [success] tables of the bundled
+#: scenarios); revise it when the numbers move.
 READING = """\
-**Reading (seed 0).** With both realistic presets the default `nominal_rbf` meets the spec and succeeds on
+**Reading (seed 0).** Success is every criterion of metrics.json, the force behaviour of each scenario's
+`[success]` table included (sliding force on its floor, stick-slip, breakaways; docs/scenarios.md); the cells
+name the criteria missed. With both realistic presets the default `nominal_rbf` meets the spec and succeeds on
 5.1-5.3 (margins 0.18 / 0.20 / 0.87: 5.3 keeps the least). The paper's `rbf` misses the spec already on ideal
 sensing in all three (y lags by centimetres) and succeeds only on 5.3; there, **1 ms of delay alone, in the
-sensors or in the drives, loses it** (realistic sensors lose it too): for the paper's controller latency breaks
-first, while noise, bias, resolution, filtering and attitude noise up to 100x the realistic figures leave it as
-it is. For the default, the first impairment to cost the spec at its realistic level is the **66 Hz drive
-bandwidth** (alone, ideal sensors: the plug-inertia feedforward through a lagging loop; fixed by telling the
-controller its drives, the `actuators` option, after which 15 Hz or 10 ms of drive delay are needed to break
-it). Next come a pure sensor or drive delay of 2 ms (twice the preset; with gyro-like rates the pre-stage sees no
-evidence and leaves the compensation off), encoders of 14 bits (differenced), wrist-force noise of 6 N (100x)
-and attitude noise 256x the preset. `ppc` misses the spec on 5.3 at ideal already (1.14), and the oracle
-`computed_torque` misses it on 5.3 with both presets (1.08). Not run (time): `rbf` on 5.1 and 5.2 over the
-actuator impairments (·); a gap means a run not stored.
+sensors or in the drives, loses it** (target, force limit, stick-slip), as do 18-bit differenced encoders
+(breakaway force) and a 3 Hz drive bandwidth: for the paper's controller latency breaks first. On 5.1 and 5.2,
+failing at ideal, its errors triple only from 3 ms of delay, 12-bit encoders or 1-3 N·m of torque resolution;
+noise, bias, force resolution, filtering and attitude noise up to the most severe levels change no verdict. For
+the default, the force criteria go before the spec: the first impairment to cost success and the spec at its
+realistic level is the **66 Hz drive bandwidth** (alone, ideal sensors: the plug-inertia feedforward through a
+lagging loop; success lost on 5.1 and 5.2, the spec on all three; fixed by telling the controller its drives,
+the `actuators` option, after which 15 Hz or 10 ms of drive delay break it). Next come a pure sensor or drive
+delay of 2 ms (twice the preset; with gyro-like rates the pre-stage sees no evidence and leaves the compensation
+off; told the sensor delay, the estimator's `delay_s`, it holds up to 5 ms, and 10 ms diverges), then, with the
+spec still met, 18-bit differenced encoders (sliding force excess, all three; the preset's 20 bits pass),
+wrist-force noise of 2 N (5.2, 5.3: the breakaway force), attitude noise 16x (5.2) to 256x (5.1) and 1 N·m of
+torque resolution (5.2). `ppc` misses the spec on 5.3 at ideal already (1.14); the oracle `computed_torque`
+meets it with realistic sensors but misses the sliding force criterion on all three, and with both presets
+succeeds and misses the spec on 5.3 (1.08); `rbf_ff` stick-slips on 5.2 at ideal. A gap means a run not stored
+(·: not run, an earlier level failed).
 """
 
 
