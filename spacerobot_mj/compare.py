@@ -29,7 +29,8 @@ ERRORS = (
 )
 LEGEND = (
     "spec = max |X_c − X| < 1e-3 rad, 1e-3 m outside settle windows (the paper's accuracy); "
-    "success = the task done (target depth / plug out) within the force limit, no divergence."
+    "success = the task done (target depth / plug out) within the force limit, no divergence, and the force "
+    "behaviour of the scenario's [success] table (sliding force on its floor, stick-slip, breakaways)."
 )
 
 
@@ -94,7 +95,12 @@ def compare(scenario: Scenario, controllers: list[str], out: Path, seed: int | N
                             label=f"run {done}/{total}")  # fmt: skip
         metrics = result.metrics
         rows[name] = table_row(metrics)
-        runs[name] = {"status": metrics["status"], "success": metrics["success"], "metrics": str(sub / "metrics.json")}
+        runs[name] = {
+            "status": metrics["status"],
+            "success": metrics["success"],
+            "criteria_failed": metrics.get("criteria_failed", []),
+            "metrics": str(sub / "metrics.json"),
+        }
         trajs[name] = result.trajectory
     md = markdown(scenario.name, rows)
     from .plots import plot_comparison  # here: matplotlib only when plots are drawn

@@ -23,12 +23,13 @@ COMMENTARY = """\
 - **The paper's controller (`rbf`, Table 2 gains) does not meet its own spec on ground truth.**
   Its task-space stiffness is K_v K_P = 100 N/m: against 9.5 N of real friction it lags metres of
   error per newton, and the adaptive network (b = 3, so Φ ∈ 0.37–1: a leaky adaptive bias) only
-  partly makes up for it. Measured: it falls centimetres behind X_d during insertion (see ‖e‖Y and
+  partly makes up for it. Measured: it falls centimetres behind X_d during insertion (see max|e y| and
   the final depth in the tables and `runs/report/*/rbf/metrics.json`). The paper's 1e-3 accuracy
   cannot be reproduced with its gains against contact that really resists.
 - **Eq. 28 read as a force feedforward (`rbf_ff`) rescues the paper's task, not its accuracy**: with
-  J_Btᵀ n F_yd added, the paper's gains complete all three insertions/extractions, but the 10 N
-  pushed in free space against 100 N/m of stiffness leaves centimetre position errors.
+  J_Btᵀ n F_yd added, the paper's gains reach the depth (or pull the plug out) in all three, but the 10 N
+  pushed in free space against 100 N/m of stiffness leaves centimetre position errors, and on 5.2 the
+  plug stick-slips (twice: the `stick_slip` criterion of the scenario's `[success]` table fails).
 - **The RBFNN ablation holds qualitatively**: `pd` (network off) reaches less depth than `rbf`,
   as in the paper's Figure 3 ("insertion fails").
 - **‖e‖Y ≈ 8e-4 m in the paper is the designed compliance offset F_yd/K_Bt = 10/12000**, not a
@@ -37,7 +38,7 @@ COMMENTARY = """\
   while sliding cannot get closer to F_yd than |F_yd − F_friction| = 0.5 N (the physical floor):
   our measured e_F sits on the floor (within ~0.01 N for the default controller), and that floor is
   the abstract's "< 0.5 N". The bundled scenarios use the *measured* impedance (F_ref = F_meas),
-  so their ‖e‖F virtual column is ≈ F_meas, not comparable; the `nominal_rbf@virtual` rows run the
+  so their max|e_F virt| column is ≈ F_meas, not comparable; the `nominal_rbf@virtual` rows run the
   paper's reading (F_ref = 0), where the virtual error is comparable with the paper's — and where
   the stuck phases of 5.2 and 5.3 go wrong, because a virtual impedance cannot regulate the force
   on a stuck plug (measured e_F of several newtons).
@@ -71,13 +72,18 @@ def write_report(out: Path, runs: Path, seed: int | None = None) -> Path:
         count = (i * len(REPORT_CONTROLLERS), total)  # progress lines "run k/21"
         table = compare(sc, list(REPORT_CONTROLLERS), sub, seed=seed, mcap=False, count=count)
         parts += [table["markdown"], ""]
-        depth = ", ".join(f"{c}: {'yes' if r['success'] else 'no'}" for c, r in table["runs"].items())
-        parts += [f"Success (target depth reached / plug out, force limit kept): {depth}.", ""]
+        ok = ", ".join(f"{c}: {_success(r)}" for c, r in table["runs"].items())
+        parts += [f"Success (every criterion of metrics.json `success`; the missed ones named): {ok}.", ""]
     parts.append(COMMENTARY)
     old = out.read_text(encoding="utf-8") if out.exists() else ""
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(keep_generated("\n".join(parts) + "\n", old), encoding="utf-8")
     return out
+
+
+def _success(run: dict) -> str:
+    missed = run.get("criteria_failed") or []
+    return "yes" if run["success"] else "no" + (f" ({', '.join(missed)})" if missed else "")
 
 
 def keep_generated(new: str, old: str) -> str:
@@ -88,4 +94,4 @@ def keep_generated(new: str, old: str) -> str:
     j = old.find(SENSING_END, i) if i >= 0 else -1
     if j < 0:
         return new
-    return new + old[i : j + len(SENSING_END)] + "\n\n"
+    return new + old[i : j + len(SENSING_END)] + "\n"

@@ -11,7 +11,7 @@ NEW = "# Report\n\nnew tables\n"
 def test_the_generated_block_is_kept_as_it_is_and_once():
     old = f"# Report\n\nold tables\n\n{BLOCK}\nafter the block\n"
     merged = keep_generated(NEW, old)
-    assert merged == NEW + BLOCK + "\n\n"  # the new report, then the block byte for byte; old text elsewhere gone
+    assert merged == NEW + BLOCK + "\n"  # the new report, then the block byte for byte; old text elsewhere gone
     assert keep_generated(NEW, merged) == merged  # regenerating again: the block once, not twice
 
 
@@ -23,7 +23,7 @@ def test_nothing_to_keep_without_a_complete_block():
 
 def test_the_end_marker_is_the_one_after_the_begin():
     old = f"a stray {SENSING_END} in the text\n\n{BLOCK}\n"
-    assert keep_generated(NEW, old) == NEW + BLOCK + "\n\n"
+    assert keep_generated(NEW, old) == NEW + BLOCK + "\n"
 
 
 def test_write_report_keeps_the_block_of_the_file_it_replaces(tmp_path, monkeypatch):
@@ -36,4 +36,4 @@ def test_write_report_keeps_the_block_of_the_file_it_replaces(tmp_path, monkeypa
     report.write_report(out, tmp_path / "runs")
     text = out.read_text(encoding="utf-8")
     assert "stale report" not in text and "### extraction" in text
-    assert text.count(SENSING_BEGIN) == 1 and text.endswith(BLOCK + "\n\n")
+    assert text.count(SENSING_BEGIN) == 1 and text.endswith(BLOCK + "\n")
