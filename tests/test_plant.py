@@ -78,14 +78,28 @@ def test_split_step_is_bit_identical_to_mj_step_for_every_integrator(integrator)
     assert checked == [12_000]
 
 
+CHECK_EVERY = 10  # steps between two checks away from events
+CHECK_AFTER_EVENT = 5  # steps checked from each event on
+
+
 def test_split_step_matches_mj_step_through_a_whole_extraction():
-    """Every step of 5.3, grasp included (its equalities change the constraints), against mj_step on a copy."""
+    """Steps of 5.3, against mj_step on a copy: every step from an event on (the grasp's equalities change the
+    constraints; the hole lock's switches rebuild them) to CHECK_AFTER_EVENT steps later, and one step in
+    CHECK_EVERY otherwise (each check copies MjData: checking all 16 000 steps took 12 s)."""
     from spacerobot_mj.sim.plant import Plant
 
-    worst = [0.0]
+    worst, checked_steps, since_event, n_events, step = [0.0], [0], [CHECK_AFTER_EVENT], [0], [0]
     integrate = Plant._integrate
 
     def checked(self, substeps):
+        if len(self.events) != n_events[0]:  # an event this step (grasp, lock, breakaway, plug out)
+            n_events[0], since_event[0] = len(self.events), 0
+        since_event[0] += 1
+        step[0] += 1
+        if since_event[0] > CHECK_AFTER_EVENT and step[0] % CHECK_EVERY:
+            integrate(self, substeps)
+            return
+        checked_steps[0] += 1
         ref = copy.copy(self.data)
         mujoco.mj_step(self.model, ref, substeps)
         mujoco.mj_forward(self.model, ref)
@@ -99,6 +113,7 @@ def test_split_step_matches_mj_step_through_a_whole_extraction():
     finally:
         Plant._integrate = integrate
     assert r.status == "ok" and any("grasp closed" in e[2] for e in r.events)
+    assert checked_steps[0] >= len(r.events) * CHECK_AFTER_EVENT
     assert worst[0] == 0.0
 
 
