@@ -49,7 +49,8 @@ def cpu_s() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def raw_physics(steps: int) -> float:
+def raw_go(steps: int):
+    """One raw-physics pass: ``mj_step(m, d, steps)`` from the keyframe, zero torques, no contact."""
     model, _ = load_model()
     data = mujoco.MjData(model)
 
@@ -57,7 +58,11 @@ def raw_physics(steps: int) -> float:
         mujoco.mj_resetDataKeyframe(model, data, 0)
         mujoco.mj_step(model, data, steps)
 
-    return best(go, 3)
+    return go
+
+
+def raw_physics(steps: int) -> float:
+    return best(raw_go(steps), 3)
 
 
 def in_loop_physics() -> float:
@@ -86,11 +91,20 @@ def scenario_at(control_dt_s: float):
     return parse_scenario(raw, f"{SCENARIO} (control {control_dt_s * 1e3:g} ms)")
 
 
-def full_run(controller: str, mcap: str, repeat: int, sc=None) -> tuple[float, float]:
-    """(best wall time, its CPU time incl. the writer process) of one 5.1 run; mcap: "none", "process", "inline"."""
+#: the raw-physics pass each run is paired with (set by main)
+RAW = {"go": None}
+
+
+def full_run(controller: str, mcap: str, repeat: int, sc=None) -> tuple[float, float, float]:
+    """(best wall time, its CPU time incl. the writer process, median ratio to raw physics) of one 5.1 run; mcap:
+    "none", "process", "inline". Each run is paired with a raw-physics pass timed just before it: this machine's
+    speed drifts by +-25 % over minutes (a shared VM), so a ratio of two figures taken minutes apart is not one."""
     sc = sc or load_scenario(SCENARIO)
-    best_wall, best_cpu = float("inf"), float("inf")
+    best_wall, best_cpu, ratios = float("inf"), float("inf"), []
     for _ in range(repeat):
+        t = time.perf_counter()
+        RAW["go"]()
+        raw = time.perf_counter() - t
         with tempfile.TemporaryDirectory() as tmp:
             sinks = [] if mcap == "none" else [RunSink(Path(tmp), sc, mcap=True, writer_process=mcap == "process")]
             c, t = cpu_s(), time.perf_counter()
@@ -99,7 +113,8 @@ def full_run(controller: str, mcap: str, repeat: int, sc=None) -> tuple[float, f
         assert r.status == "ok", r.message
         if wall < best_wall:
             best_wall, best_cpu = wall, cpu
-    return best_wall, best_cpu
+        ratios.append(wall / raw)
+    return best_wall, best_cpu, float(np.median(ratios))
 
 
 def model_calls(n: int) -> tuple[float, float]:
@@ -151,19 +166,21 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="only the default controller, fewer repeats")
     args = ap.parse_args()
-    repeat = 2 if args.quick else 3
+    repeat = 3 if args.quick else 5
     sc = load_scenario(SCENARIO)
     steps = round(sc.duration_s / sc.physics_dt_s)
     run(sc)  # warm-up: loads the compiled kernels (compiles them on a fresh checkout)
+    RAW["go"] = raw_go(steps)
     raw = raw_physics(steps)
     physics = in_loop_physics()
     per = {}
     for name in [DEFAULT_CONTROLLER] if args.quick else list(REGISTRY):
-        no_w, no_c = full_run(name, "none", repeat)
-        mc_w, mc_c = full_run(name, "process", repeat)
-        per[name] = {"no_mcap_s": no_w, "mcap_s": mc_w, "no_mcap_cpu_s": no_c, "mcap_cpu_s": mc_c}
-    inline_w, inline_c = full_run(DEFAULT_CONTROLLER, "inline", repeat)
-    slow_w, slow_c = full_run(DEFAULT_CONTROLLER, "process", repeat, scenario_at(0.002))
+        no_w, no_c, no_r = full_run(name, "none", repeat)
+        mc_w, mc_c, mc_r = full_run(name, "process", repeat)
+        per[name] = {"no_mcap_s": no_w, "mcap_s": mc_w, "no_mcap_cpu_s": no_c, "mcap_cpu_s": mc_c,
+                     "no_mcap_over_raw": no_r, "mcap_over_raw": mc_r}  # fmt: skip
+    inline_w, inline_c, inline_r = full_run(DEFAULT_CONTROLLER, "inline", repeat)
+    slow_w, slow_c, slow_r = full_run(DEFAULT_CONTROLLER, "process", repeat, scenario_at(0.002))
     full = per[DEFAULT_CONTROLLER]["mcap_s"]
     a_us, m_us = model_calls(5000)
     res = {
@@ -173,7 +190,7 @@ def main() -> None:
         "in_loop_physics_s": physics,
         "full_run_s": full,
         "full_run_cpu_s": per[DEFAULT_CONTROLLER]["mcap_cpu_s"],
-        "full_over_raw": full / raw,
+        "full_over_raw": per[DEFAULT_CONTROLLER]["mcap_over_raw"],  # paired: see full_run
         "full_no_mcap_s": per[DEFAULT_CONTROLLER]["no_mcap_s"],
         "full_inline_mcap_s": inline_w,
         "full_inline_mcap_cpu_s": inline_c,
@@ -191,21 +208,24 @@ def main() -> None:
     nd = per[DEFAULT_CONTROLLER]["no_mcap_s"]
     lines = [
         f"Measured by `python benchmarks/run.py` ({SCENARIO}, {steps} steps of 1 ms, RK4, control at 1 kHz; "
-        f"{os.cpu_count()} cores). Best of {repeat} runs; CPU time includes the MCAP writer process.",
+        f"{os.cpu_count()} cores). Best of {repeat} runs; CPU time includes the MCAP writer process. "
+        "A ratio × raw is the median over the runs of each run's time over a raw-physics pass timed just before "
+        "it: this VM's speed drifts by ±25 % over minutes.",
         "",
         "| what | figure | target |",
         "|---|---|---|",
         f"| raw physics: `mj_step(m, d, {steps})`, zero torques, no contact | {raw:.3f} s | the limit |",
         f"| MuJoCo's share of the full run: its physics calls, with contacts and the clamp | {physics:.3f} s "
         f"({physics / raw:.1f}× raw) | |",
-        f"| full 5.1 run, {DEFAULT_CONTROLLER}, no MCAP | {nd:.3f} s ({nd / raw:.1f}× raw) | |",
+        f"| full 5.1 run, {DEFAULT_CONTROLLER}, no MCAP | {nd:.3f} s "
+        f"({per[DEFAULT_CONTROLLER]['no_mcap_over_raw']:.1f}× raw) | |",
         f"| **full 5.1 run, {DEFAULT_CONTROLLER}, with MCAP** (writer process) | **{full:.3f} s "
-        f"({full / raw:.1f}× raw)**, CPU {res['full_run_cpu_s']:.2f} s | ≤ 5× raw (goal 3×) |",
-        f"| the same, MCAP written in the run's process | {inline_w:.3f} s ({inline_w / raw:.1f}× raw), "
+        f"({res['full_over_raw']:.1f}× raw)**, CPU {res['full_run_cpu_s']:.2f} s | ≤ 4.2× raw |",
+        f"| the same, MCAP written in the run's process | {inline_w:.3f} s ({inline_r:.1f}× raw), "
         f"CPU {inline_c:.2f} s | |",
         f"| real-time factor | {sc.duration_s / full:.1f} | ≥ 30 |",
         f"| full 5.1 run with MCAP, control at 500 Hz (physics 1 kHz, `mj_step` twice per update) | {slow_w:.3f} s "
-        f"({slow_w / raw:.1f}× raw), CPU {slow_c:.2f} s | |",
+        f"({slow_r:.1f}× raw), CPU {slow_c:.2f} s | |",
         f"| analytic model call (`TaskModel.update`: X, J_Bt, J̇_Bt, J_Bt⁻¹, M_θ, c_θ, M_X, c_X) | {a_us:.2f} µs "
         f"({a_us / m_us:.2f}× MuJoCo) | ≤ 2× MuJoCo |",
         f"| MuJoCo reference (`mj_fullM` + Schur complement, numpy) | {m_us:.2f} µs | |",
@@ -215,7 +235,7 @@ def main() -> None:
         "|---|---|---|---|---|",
     ]
     lines += [
-        f"| {k} | {v['no_mcap_s']:.3f} | {v['mcap_s']:.3f} | {v['mcap_s'] / raw:.1f} | {v['mcap_cpu_s']:.2f} |"
+        f"| {k} | {v['no_mcap_s']:.3f} | {v['mcap_s']:.3f} | {v['mcap_over_raw']:.1f} | {v['mcap_cpu_s']:.2f} |"
         for k, v in per.items()
     ]
     (HERE / "results.md").write_text("\n".join(lines) + "\n")
