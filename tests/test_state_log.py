@@ -94,3 +94,64 @@ def test_a_value_of_another_shape_is_a_one_line_error_naming_the_key():
 
     with pytest.raises(ControllerStateError, match=r"state\(\)\['x'\] at step 10"):
         run(states)
+
+
+def test_steps_without_a_state_stay_nan_whenever_they_come():
+    """No state() at steps 0-4 (the first state comes late) and at 100 and 300 (after the fast path began)."""
+    c = InPlace()
+    gaps = {0, 1, 2, 3, 4, 100, 300}
+    traj, _ = run(lambda k: None if k in gaps else c.state(k))
+    for key in ("a", "b", "flags", "x"):
+        assert np.isnan(traj.buffer("controller." + key)[sorted(gaps)]).all(), key
+    check(traj, [k for k in range(N) if k not in gaps])
+
+
+def test_a_large_buffer_and_a_list_are_copied_one_by_one_beside_the_fast_path():
+    c = InPlace()
+    big = np.zeros(10_000)  # 80 kB: above MAX_ROOT_BYTES
+
+    def states(k):
+        out = c.state(k)
+        big[:2] = k, -k
+        return {**out, "big": big[:2], "lst": [k, k + 1]}
+
+    traj, log = run(states)
+    assert log._fast and [key for key, _ in log._others] == ["big", "lst"]
+    check(traj)
+    np.testing.assert_array_equal(traj.buffer("controller.big")[:, 0], np.arange(N))
+    np.testing.assert_array_equal(traj.buffer("controller.lst")[:, 1], np.arange(N) + 1)
+
+
+def test_a_mapping_with_items_only_and_keys_that_are_not_strings():
+    class ItemsOnly:  # what the protocol asks: items() and [key]
+        def __init__(self, d):
+            self.d = d
+
+        def items(self):
+            return self.d.items()
+
+        def __getitem__(self, key):
+            return self.d[key]
+
+    c = InPlace()
+    traj, _ = run(lambda k: ItemsOnly(c.state(k)))
+    check(traj)
+    with pytest.raises(ControllerStateError, match="keys must be strings"):
+        run(lambda k: {0: float(k)})
+
+
+@pytest.mark.parametrize("controller", ["nominal_rbf", "rbf"])
+def test_the_bundled_controllers_record_the_same_numbers_on_both_paths(controller, monkeypatch):
+    """5.1: every controller.* channel, fast path on and off (the default and the paper's controller: their state()
+    are views of the kernels' records; ppc copies its arrays, so it takes the general path either way)."""
+    import spacerobot_mj as sr
+    from spacerobot_mj.sim.state_log import StateLog
+
+    sc = sr.load_scenario("insertion_constant_friction")
+    fast = sr.run(sc, controller=controller).trajectory
+    monkeypatch.setattr(StateLog, "fast_path", False)
+    slow = sr.run(sc, controller=controller).trajectory
+    keys = fast.controller_keys()
+    assert keys and keys == slow.controller_keys()
+    for key in keys:
+        np.testing.assert_array_equal(fast["controller." + key], slow["controller." + key], err_msg=key)

@@ -116,8 +116,7 @@ class Recorder:
         self._target[k] = fr.target_n if fr.engaged else 0.0
         self._depth[k] = fr.depth_m
         self._engaged[k] = fr.engaged
-        if state is not None:
-            self._state.record(k, state)
+        self._state.record(k, state)
         self.rows = k + 1
 
     # -- per block -----------------------------------------------------------------------------
