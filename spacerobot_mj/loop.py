@@ -173,18 +173,20 @@ def _loop(scenario: Scenario, controller: Any, seed: int | None, sinks: Iterable
     def emit() -> None:  # the rows derived since the last hand-over, to every sink, as one uncut step
         nonlocal emitted
         rec.flush()
-        if traj.length > emitted and sinks:
+        if traj.length > emitted and started:
             from .runlog.interrupts import GUARD  # here: a run without sinks does not load the logging stack
 
             with GUARD.critical():
-                for s in sinks:
+                for s in started:
                     s.block(traj, emitted, traj.length)
                 emitted = traj.length
 
-    for s in sinks:
-        s.start(info)
+    started: list[Any] = []  # the sinks whose start() returned: they get the blocks and close()
     try:
         try:
+            for s in sinks:
+                s.start(info)
+                started.append(s)
             if reset is not None:
                 _call(reset, "reset", 0, 0.0, belief, scenario.control_dt_s)
             stage, dt, compute = -1, scenario.control_dt_s, ctrl.compute
@@ -249,7 +251,7 @@ def _loop(scenario: Scenario, controller: Any, seed: int | None, sinks: Iterable
             traj.events = plant.events
             emit()
     finally:
-        for s in sinks:
+        for s in started:
             s.close(traj, status)
     traj.meta.update(status=status, message=message, wall_time_s=time.perf_counter() - t_wall)
     metrics = compute_metrics(traj, scenario)

@@ -649,3 +649,25 @@ def test_sinks_get_every_row_once_in_order_and_the_mcap_holds_them(tmp_path):
     assert blocks.ranges[-1][1] == blocks.final == r.trajectory.length
     states = read_run(tmp_path / "run.mcap")[0]["messages"]["/state"]
     assert [m[3].t for m in states] == r.trajectory["t"].tolist()
+
+
+UNSTARTED_SINK = """
+import sys, tempfile
+from pathlib import Path
+import spacerobot_mj as sr
+from spacerobot_mj.runlog import make_sinks
+sc = sr.load_scenario("insertion_constant_friction")
+SINKS = make_sinks(Path(tempfile.mkdtemp()), sc)  # a module global: still referenced at exit
+if sys.argv[1] == "raise":
+    sr.run(sc, seed="one", sinks=SINKS)  # fails before the sinks start
+"""
+
+
+@pytest.mark.parametrize("how", ["plain", "raise"])
+def test_a_sink_that_never_started_does_not_hold_the_interpreter(how, tmp_path):
+    """RunSink forks its MCAP writer when it is made; a run that never starts it must still let Python exit
+    (the writer waits for "open": the pipe is closed before multiprocessing joins its children)."""
+    script = tmp_path / "unstarted.py"
+    script.write_text(UNSTARTED_SINK)
+    p = subprocess.run([sys.executable, str(script), how], capture_output=True, text=True, timeout=60)
+    assert p.returncode == (1 if how == "raise" else 0), p.stderr[-500:]

@@ -22,6 +22,7 @@ Failure behaviour:
 from __future__ import annotations
 
 import multiprocessing as mp
+import multiprocessing.util as mp_util
 import os
 import signal
 from pathlib import Path
@@ -110,6 +111,9 @@ class LoggerProcess:
         self._proc = ctx.Process(target=_serve, args=(child, self._conn, self.path), name="spacerobot-mcap")
         self._proc.start()
         child.close()
+        # Before multiprocessing joins its children at exit, the pipe is closed: a child still waiting for
+        # "open" (its sink never started) or for calls then ends, so the interpreter never waits on it.
+        mp_util.Finalize(self, self._conn.close, exitpriority=10)
         self._opened = False
         self._closed = False
         self._pending: list[tuple[str, tuple]] = []
