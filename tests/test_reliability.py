@@ -149,7 +149,9 @@ def test_interrupt_exit_130_partial_results(tmp_path, sig):
     deadline = time.time() + 120
     while not (out / "run.mcap.part").exists() and time.time() < deadline:
         time.sleep(0.05)
-    time.sleep(1.0)
+    # The .part is made when the sink starts, before the first step (and before the process's first kernel call
+    # loads the compiled code, ~1 s): 2.5 s later the run is well into its steps.
+    time.sleep(2.5)
     p.send_signal(sig)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
