@@ -37,6 +37,18 @@ def test_drive_lag_from_the_scenario_table():
         load_controller("nominal_rbf", {"actuators": {"lag_s": 0.001}})
 
 
+def test_the_controllers_datasheets_name_the_simulated_drives_figures():
+    """The controller's own copy of the drive classes (it does not read the simulator's presets) agrees with them:
+    same classes, same delay and bandwidth, and the [actuators] keys it accepts are the scenario's."""
+    from spacerobot_mj.controllers import DRIVE_DATASHEETS, DRIVE_KEYS
+    from spacerobot_mj.sensing import ACTUATOR_PRESETS
+
+    assert set(DRIVE_DATASHEETS) == set(ACTUATOR_PRESETS)
+    for name, sheet in DRIVE_DATASHEETS.items():
+        assert sheet == {k: ACTUATOR_PRESETS[name][k] for k in sheet}, name
+    assert set(DRIVE_KEYS) == {*ACTUATOR_PRESETS["ideal"], "preset"}
+
+
 def test_told_lag_engages_the_compensation_at_construction_only_if_it_lags():
     told = load_controller("nominal_rbf", {"actuators": {"preset": "realistic"}}).controller
     assert told.inner.delay_compensation is True and told.engage == {}

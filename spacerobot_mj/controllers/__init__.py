@@ -13,7 +13,6 @@ import typing
 from collections.abc import Callable
 from typing import Any
 
-from ..sensing import ACTUATOR_PRESETS
 from .base import Admittance, ImpedanceController
 from .estimation import EstimatedController, SensorEstimator
 from .interface import STATE_KEYS, Controller, Observation, Reference
@@ -110,18 +109,28 @@ def _nominal_rbf(force_integral: float = 200.0, estimator: dict | None = None, a
     return EstimatedController(ctrl, est, engage=engage)
 
 
+#: What the controller is told of its drives by class name: the datasheet figures of the hardware classes of
+#: docs/sensing.md (the controller's own copy: it never reads the simulator's ``sensing.ACTUATOR_PRESETS``;
+#: tests/test_drive_lag.py checks that the two tables name the same figures).
+DRIVE_DATASHEETS: dict[str, dict[str, float]] = {
+    "ideal": {"delay_s": 0.0, "bandwidth_hz": 0.0},
+    "realistic": {"delay_s": 0.001, "bandwidth_hz": 66.0},
+}
+#: the keys of a scenario's ``[actuators]`` table (torque_limit_nm and resolution_nm are accepted, not used)
+DRIVE_KEYS = ("preset", "torque_limit_nm", "bandwidth_hz", "resolution_nm", "delay_s")
+
+
 def drive_lag_s(actuators: dict[str, Any]) -> float:
     """The lag of the robot's drives as a controller is told it: a table with the keys of a scenario's
     ``[actuators]`` (docs/sensing.md; ``preset`` first, then the keys given), the dead time ``delay_s`` plus the time
     constant 1 / (2 pi ``bandwidth_hz``) of the first-order torque response [s]; 0 for instantaneous drives."""
-    valid = tuple(ACTUATOR_PRESETS["ideal"]) + ("preset",)
-    bad = [k for k in actuators if k not in valid]
+    bad = [k for k in actuators if k not in DRIVE_KEYS]
     if bad:
-        raise ValueError(f"actuators: unknown option {bad[0]!r}; valid: {', '.join(valid)}")
+        raise ValueError(f"actuators: unknown option {bad[0]!r}; valid: {', '.join(DRIVE_KEYS)}")
     preset = actuators.get("preset", "ideal")
-    if preset not in ACTUATOR_PRESETS:
-        raise ValueError(f"actuators.preset: unknown preset {preset!r}; valid: {', '.join(ACTUATOR_PRESETS)}")
-    table = {**ACTUATOR_PRESETS[preset], **actuators}
+    if preset not in DRIVE_DATASHEETS:
+        raise ValueError(f"actuators.preset: unknown preset {preset!r}; valid: {', '.join(DRIVE_DATASHEETS)}")
+    table = {**DRIVE_DATASHEETS[preset], **actuators}
     for k in ("delay_s", "bandwidth_hz"):
         v = table[k]
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0.0:
