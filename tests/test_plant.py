@@ -83,17 +83,20 @@ CHECK_AFTER_EVENT = 5  # steps checked from each event on
 
 
 def test_split_step_matches_mj_step_through_a_whole_extraction():
-    """Steps of 5.3, against mj_step on a copy: every step from an event on (the grasp's equalities change the
-    constraints; the hole lock's switches rebuild them) to CHECK_AFTER_EVENT steps later, and one step in
-    CHECK_EVERY otherwise (each check copies MjData: checking all 16 000 steps took 12 s)."""
+    """Steps of 5.3, against mj_step on a copy: every step from an event or a switch of the hole lock on (the
+    grasp's equalities change the constraints; the lock's switches rebuild them) to CHECK_AFTER_EVENT steps
+    later, and one step in CHECK_EVERY otherwise (each check copies MjData: all 16 000 steps took 12 s)."""
     from spacerobot_mj.sim.plant import Plant
 
-    worst, checked_steps, since_event, n_events, step = [0.0], [0], [CHECK_AFTER_EVENT], [0], [0]
+    worst, checked_steps, since_event, step = [0.0], [0], [CHECK_AFTER_EVENT], [0]
+    n_events: list[tuple[int, bool]] = [(0, False)]
     integrate = Plant._integrate
 
     def checked(self, substeps):
-        if len(self.events) != n_events[0]:  # an event this step (grasp, lock, breakaway, plug out)
-            n_events[0], since_event[0] = len(self.events), 0
+        # an event this step (grasp, breakaway, plug out), or the hole lock switched (no event of its own)
+        mark = (len(self.events), getattr(self.fixture, "locked", False))
+        if mark != n_events[0]:
+            n_events[0], since_event[0] = mark, 0
         since_event[0] += 1
         step[0] += 1
         if since_event[0] > CHECK_AFTER_EVENT and step[0] % CHECK_EVERY:
