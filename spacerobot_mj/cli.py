@@ -477,8 +477,9 @@ def console_main() -> NoReturn:
 def exit_now(code: int) -> NoReturn:
     """End the program with ``code`` without the interpreter's teardown of its modules (numba, mujoco, numpy:
     0.1-0.25 s of every command, after the last file was written). The command has closed its files and joined
-    its child processes by then; the atexit handlers still run and stdout and stderr are flushed. A thread that
-    would keep the program alive (non-daemon) gets the ordinary exit instead."""
+    its child processes by then; the atexit handlers still run, and stdout and stderr are flushed, Python's and
+    C's (MuJoCo prints through C stdio, fully buffered into a pipe). A thread that would keep the program alive
+    (non-daemon; concurrent.futures' workers are) gets the ordinary exit instead, with its own exit hooks."""
     if any(t is not threading.main_thread() and not t.daemon for t in threading.enumerate()):
         sys.exit(code)
     atexit._run_exitfuncs()
@@ -487,6 +488,9 @@ def exit_now(code: int) -> NoReturn:
             stream.flush()
         except (OSError, ValueError):  # a closed pipe (| head): nothing more to say to it
             pass
+    import ctypes
+
+    ctypes.CDLL(None).fflush(None)  # C stdio's buffers: os._exit skips the C library's exit
     os._exit(code)
 
 

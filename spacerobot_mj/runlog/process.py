@@ -58,6 +58,9 @@ def _serve(conn: Any, parent_end: Any, path: Path) -> None:
             raise failed
         log = RunLogger(path, handle_signals=False, **kwargs)
     except BaseException as exc:  # noqa: BLE001 (reported to the parent, which raises it)
+        part = path.with_name(path.name + ".part")
+        if part.exists() and part.stat().st_size == 0:
+            part.unlink()  # the parent's empty .part: nothing of a log that never began stays (the parent may be gone)
         _tell(conn, ("error", exc))
         return
     _tell(conn, ("ready", None))
