@@ -44,7 +44,7 @@ class _Prepared:
     the thread stops after the figure it is building; what it had not built yet is built then, unprepared."""
 
     def __init__(self, layout: tuple) -> None:
-        self.layout, self.error = layout, ""
+        self.layout = layout
         self.figures: dict[str, Any] = {}
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._build, name="spacerobot-plots-prepare", daemon=True)
@@ -59,8 +59,8 @@ class _Prepared:
                 if self.stop.is_set():
                     return
                 self.figures[name] = self._figure(name, prepare=True)
-        except BaseException as exc:  # noqa: BLE001 (the figure is built again when drawn, and fails there)
-            self.error = f"{type(exc).__name__}: {exc}"
+        except BaseException:  # noqa: BLE001 (the figure is built again when drawn, and its error is reported there)
+            return
 
     def finish(self) -> None:
         """Stop preparing (after the figure being built) and wait for the thread."""

@@ -123,7 +123,9 @@ DRIVE_KEYS = ("preset", "torque_limit_nm", "bandwidth_hz", "resolution_nm", "del
 def drive_lag_s(actuators: dict[str, Any]) -> float:
     """The lag of the robot's drives as a controller is told it: a table with the keys of a scenario's
     ``[actuators]`` (docs/sensing.md; ``preset`` first, then the keys given), the dead time ``delay_s`` plus the time
-    constant 1 / (2 pi ``bandwidth_hz``) of the first-order torque response [s]; 0 for instantaneous drives."""
+    constant 1 / (2 pi ``bandwidth_hz``) of the first-order torque response [s]; 0 for instantaneous drives.
+    nominal_rbf uses only whether it is > 0 (the compensation on from the first step); the value itself is for a
+    user's own controller, which may use it."""
     bad = [k for k in actuators if k not in DRIVE_KEYS]
     if bad:
         raise ValueError(f"actuators: unknown option {bad[0]!r}; valid: {', '.join(DRIVE_KEYS)}")
