@@ -44,7 +44,7 @@ class _Prepared:
     the thread stops after the figure it is building; what it had not built yet is built then, unprepared."""
 
     def __init__(self, layout: tuple) -> None:
-        self.layout = layout
+        self.layout, self.error = layout, ""
         self.figures: dict[str, Any] = {}
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._build, name="spacerobot-plots-prepare", daemon=True)
@@ -59,8 +59,8 @@ class _Prepared:
                 if self.stop.is_set():
                     return
                 self.figures[name] = self._figure(name, prepare=True)
-        except BaseException:  # noqa: BLE001 (the figure is built again when drawn, and its error is reported there)
-            return
+        except BaseException as exc:  # noqa: BLE001 (the figure is built again when drawn, and fails there)
+            self.error = f"{type(exc).__name__}: {exc}"  # what went wrong ahead of the data (read by tests/test_ux.py)
 
     def finish(self) -> None:
         """Stop preparing (after the figure being built) and wait for the thread."""
