@@ -5,7 +5,8 @@ MODE raise: raise RuntimeError after N /state messages; MODE wait: print "ready"
 writing flat out (so the signal lands inside a record write as often as not) until the parent sends SIGTERM,
 SIGINT or SIGKILL. MODE unguarded: like wait, but with RunLogger(handle_signals=False) (for experiments).
 MODE process: N /state messages through a LoggerProcess (blocks of 100, flushed), print "ready", then sleep
-until killed: the forked writer must finish the file on its own.
+until killed: the forked writer must finish the file on its own. MODE process-exit: the same, then os._exit at
+once, without a word to the writer (which is then still building its logger: its "ready" is never read).
 """
 
 import sys
@@ -35,11 +36,17 @@ def columns(k0: int, k1: int) -> dict:
     return {f.name: kinds[f.kind] for f in STATE_FIELDS}
 
 
-def main_process(path: str, n: int) -> None:
+def main_process(path: str, n: int, exit_at_once: bool = False) -> None:
     from spacerobot_mj.runlog.process import LoggerProcess
 
     model, _ = load_model()
     log = LoggerProcess(path, model=model, metadata={"mode": "process"})
+    if exit_at_once:  # one block, then gone: the writer is still building its logger (~10 ms) when this exits
+        log.write_states([DEFAULT_T0_NS + k * 1_000_000 for k in range(n)], columns(0, n))
+        log.flush()
+        import os
+
+        os._exit(0)
     for k0 in range(0, n, 100):
         k1 = min(k0 + 100, n)
         log.write_states([DEFAULT_T0_NS + k * 1_000_000 for k in range(k0, k1)], columns(k0, k1))
@@ -49,8 +56,8 @@ def main_process(path: str, n: int) -> None:
 
 
 def main(path: str, mode: str, n: int) -> None:
-    if mode == "process":
-        main_process(path, n)
+    if mode in ("process", "process-exit"):
+        main_process(path, n, exit_at_once=mode == "process-exit")
         return
     model, _ = load_model()
     data = mujoco.MjData(model)

@@ -266,7 +266,7 @@ def test_same_run_same_bytes(tmp_path):
 
 def _child(tmp_path: Path, mode: str, n: int = 500) -> tuple[subprocess.Popen, Path]:
     out = tmp_path / f"{mode}.mcap"
-    how = mode if mode in ("raise", "process") else "wait"
+    how = mode if mode in ("raise", "process", "process-exit") else "wait"
     proc = subprocess.Popen(
         [sys.executable, str(HERE / "_killed_writer.py"), str(out), how, str(n)],
         stdout=subprocess.PIPE,
@@ -523,6 +523,21 @@ def test_killed_run_leaves_a_finished_file_when_a_process_writes_it(tmp_path):
     proc, out = _child(tmp_path, "process", n)
     _wait_ready(proc)
     proc.kill()
+    proc.communicate(timeout=CHILD_TIMEOUT_S)
+    deadline = time.time() + CHILD_TIMEOUT_S
+    while not out.exists() and time.time() < deadline:
+        time.sleep(0.05)
+    read, summary = read_run(out)
+    assert summary is not None and not out.with_name(out.name + ".part").exists()
+    states = read["messages"]["/state"]
+    assert len(states) == n and states[-1][3].t == n - 1
+
+
+def test_a_parent_gone_before_the_writer_was_ready_still_gets_its_file(tmp_path):
+    """The run does not wait for its writer to start: a parent that dies right after its last flush, before it
+    ever read the writer's "ready", still leaves the whole file (the writer reads what is in the pipe)."""
+    n = 1000
+    proc, out = _child(tmp_path, "process-exit", n)
     proc.communicate(timeout=CHILD_TIMEOUT_S)
     deadline = time.time() + CHILD_TIMEOUT_S
     while not out.exists() and time.time() < deadline:
