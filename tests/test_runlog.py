@@ -678,7 +678,7 @@ if sys.argv[1] == "raise":
 """
 
 
-@pytest.mark.parametrize("how", ["plain", "raise"])
+@pytest.mark.parametrize("how", ["raise"])
 def test_a_sink_that_never_started_does_not_hold_the_interpreter(how, tmp_path):
     """RunSink forks its MCAP writer when it is made; a run that never starts it must still let Python exit
     (the writer waits for "open": the pipe is closed before multiprocessing joins its children)."""

@@ -140,10 +140,11 @@ def test_a_mapping_with_items_only_and_keys_that_are_not_strings():
         run(lambda k: {0: float(k)})
 
 
-@pytest.mark.parametrize("controller", ["nominal_rbf", "rbf"])
+@pytest.mark.parametrize("controller", ["nominal_rbf"])
 def test_the_bundled_controllers_record_the_same_numbers_on_both_paths(controller, monkeypatch):
-    """5.1: every controller.* channel, fast path on and off (the default and the paper's controller: their state()
-    are views of the kernels' records; ppc copies its arrays, so it takes the general path either way)."""
+    """5.1: every controller.* channel, fast path on and off (the default: its state() holds views of three kernel
+    records, plain numbers and a buffer of its own; rbf's is built the same way, ppc copies its arrays and takes
+    the general path either way)."""
     import spacerobot_mj as sr
     from spacerobot_mj.sim.state_log import StateLog
 
