@@ -137,6 +137,9 @@ def test_jam_beyond_the_force_limit_exit_3(tmp_path):
     assert _readable(tmp_path / "out" / "run.mcap")["/log"] > 0
 
 
+PART_STEPPING_BYTES = 1_000_000  # run.mcap.part this large holds chunks of /state [bytes]
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupt_exit_130_partial_results(tmp_path, sig):
     # 5.1 runs in about a second now: a 300 s hold is long enough to be interrupted mid-run.
@@ -147,11 +150,12 @@ def test_interrupt_exit_130_partial_results(tmp_path, sig):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
     )  # fmt: skip
     deadline = time.time() + 120
-    while not (out / "run.mcap.part").exists() and time.time() < deadline:
-        time.sleep(0.05)
+    part = out / "run.mcap.part"
     # The .part is made when the sink starts, before the first step (and before the process's first kernel call
-    # loads the compiled code, ~1 s): 2.5 s later the run is well into its steps.
-    time.sleep(2.5)
+    # loads the compiled code): wait until the writer has written /state chunks (the header and attachments are
+    # ~10 kB), i.e. the run is well into its steps, whatever the machine's load.
+    while not (part.exists() and part.stat().st_size > PART_STEPPING_BYTES) and time.time() < deadline:
+        time.sleep(0.05)
     p.send_signal(sig)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
