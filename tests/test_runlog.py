@@ -517,13 +517,8 @@ def test_scene_primitives_land_on_mujoco_geoms():
     assert checked == 16  # carrier 3 boxes; links 3 cylinders + 3 capsules + 1 box; plug; hole 3 boxes; 2 pads
 
 
-def test_killed_run_leaves_a_finished_file_when_a_process_writes_it(tmp_path):
-    """SIGKILL of the run's process: the forked writer sees the pipe close and finishes the file itself."""
-    n = 1000
-    proc, out = _child(tmp_path, "process", n)
-    _wait_ready(proc)
-    proc.kill()
-    proc.communicate(timeout=CHILD_TIMEOUT_S)
+def _assert_writer_finished(out: Path, n: int) -> None:
+    """The writer child, left alone by its parent, finished ``out`` with all ``n`` /state messages."""
     deadline = time.time() + CHILD_TIMEOUT_S
     while not out.exists() and time.time() < deadline:
         time.sleep(0.05)
@@ -531,6 +526,16 @@ def test_killed_run_leaves_a_finished_file_when_a_process_writes_it(tmp_path):
     assert summary is not None and not out.with_name(out.name + ".part").exists()
     states = read["messages"]["/state"]
     assert len(states) == n and states[-1][3].t == n - 1
+
+
+def test_killed_run_leaves_a_finished_file_when_a_process_writes_it(tmp_path):
+    """SIGKILL of the run's process: the forked writer sees the pipe close and finishes the file itself."""
+    n = 1000
+    proc, out = _child(tmp_path, "process", n)
+    _wait_ready(proc)
+    proc.kill()
+    proc.communicate(timeout=CHILD_TIMEOUT_S)
+    _assert_writer_finished(out, n)
 
 
 def test_a_parent_gone_before_the_writer_was_ready_still_gets_its_file(tmp_path):
@@ -539,13 +544,7 @@ def test_a_parent_gone_before_the_writer_was_ready_still_gets_its_file(tmp_path)
     n = 1000
     proc, out = _child(tmp_path, "process-exit", n)
     proc.communicate(timeout=CHILD_TIMEOUT_S)
-    deadline = time.time() + CHILD_TIMEOUT_S
-    while not out.exists() and time.time() < deadline:
-        time.sleep(0.05)
-    read, summary = read_run(out)
-    assert summary is not None and not out.with_name(out.name + ".part").exists()
-    states = read["messages"]["/state"]
-    assert len(states) == n and states[-1][3].t == n - 1
+    _assert_writer_finished(out, n)
 
 
 def _block_columns(rng: np.random.Generator, n: int) -> dict:
