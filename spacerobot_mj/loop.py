@@ -248,7 +248,6 @@ def _loop(scenario: Scenario, controller: Any, seed: int | None, sinks: Iterable
         finally:
             if status != "ok":
                 plant.event(k * scenario.control_dt_s, "WARNING" if status == "interrupted" else "ERROR", message)
-            traj.events = plant.events
             emit()
     finally:
         for s in started:
