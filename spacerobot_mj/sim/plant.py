@@ -169,7 +169,6 @@ class Plant:
         self._clamp_warned = False
         self._unsat = 0
         self._over = 0
-        self._k = 0
         # Views of data's arrays (MjData buffers never move), read or written every step.
         self._v_qpos, self._v_qvel, self._v_sens = d.qpos, d.qvel, d.sensordata
         self._v_ctrl = d.ctrl[self._act_ix]
