@@ -16,7 +16,7 @@ Failure behaviour:
 - The run does not wait for the child to start (it imports mcap and protobuf and builds the logger: ~50 ms):
   the parent creates the ``.part`` file first, so a folder that cannot be written fails at once, as in
   process; the child's "ready" is read with its first report, at the next flush or at close.
-- Where ``fork`` is not available, :func:`open_logger` returns an in-process RunLogger instead.
+- Where ``fork`` is not available, the run sink writes the MCAP in its own process (a RunLogger) instead.
 """
 
 from __future__ import annotations
@@ -26,14 +26,12 @@ import multiprocessing.util as mp_util
 import os
 import signal
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from .interrupts import GUARD
 
-if TYPE_CHECKING:
-    from .mcap_log import RunLogger
 
-__all__ = ["LoggerProcess", "open_logger"]
+__all__ = ["LoggerProcess"]
 
 
 def _serve(conn: Any, parent_end: Any, path: Path) -> None:
@@ -239,12 +237,3 @@ class LoggerProcess:
         self._release()
         if self._proc.exitcode != 0 or not self.path.exists():
             raise RuntimeError(f"the MCAP writer process did not finish {self.path} (exit {self._proc.exitcode})")
-
-
-def open_logger(path: str | os.PathLike[str], **kwargs: Any) -> LoggerProcess | RunLogger:
-    """A :class:`LoggerProcess` where ``fork`` exists (Linux), else an in-process :class:`RunLogger`."""
-    if "fork" in mp.get_all_start_methods():
-        return LoggerProcess(path, **kwargs)
-    from .mcap_log import RunLogger
-
-    return RunLogger(path, **kwargs)

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from .process import LoggerProcess, open_logger
+from .process import LoggerProcess
 from .scene import BodyFrames
 
 if TYPE_CHECKING:
@@ -95,11 +95,9 @@ class RunSink:
             }
             xml = scenario_spec(sc).to_xml().encode()
             make_logger: Any
-            if self._child is not None:
+            if self._child is not None:  # the writer process forked when the sink was made
                 make_logger = self._open_child
-            elif self.writer_process:
-                make_logger = open_logger
-            else:
+            else:  # asked for in-process, or no fork on this platform
                 from .mcap_log import RunLogger
 
                 make_logger = RunLogger
