@@ -30,7 +30,6 @@ from typing import Any
 
 from .interrupts import GUARD
 
-
 __all__ = ["LoggerProcess"]
 
 
