@@ -665,6 +665,67 @@ def test_sinks_get_every_row_once_in_order_and_the_mcap_holds_them(tmp_path):
     assert [m[3].t for m in states] == r.trajectory["t"].tolist()
 
 
+class _Stateless:
+    """A controller with compute() only: the /state fields it does not report (X_c, V, W_norm) are zeros."""
+
+    def compute(self, obs, ref):
+        return np.zeros(4)
+
+
+@pytest.mark.parametrize("controller", ["rbf", "stateless"])
+def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tmp_path):
+    """/state, /state_100hz and /tf of a run are built by the writer process from the rows the sink hands it
+    (runlog/blocks.py): each field equals its trajectory channel (or the error derived from them), the
+    controller's own channels or zeros, /tf the kinematics of the recorded qpos; and the file is byte for byte
+    the one replayed in process from the finished trajectory."""
+    from spacerobot_mj.loop import run
+    from spacerobot_mj.runlog import RunSink, replay_to_sinks
+    from spacerobot_mj.scenario import parse_scenario
+    from spacerobot_mj.sim.mjcf import scenario_spec
+
+    from .helpers import hold_scenario
+
+    sc = parse_scenario(hold_scenario("rbf", duration=2.6), "hold.toml")
+    live, again = tmp_path / "live", tmp_path / "replay"
+    live.mkdir(), again.mkdir()
+    r = run(sc, controller=_Stateless() if controller == "stateless" else None, sinks=[RunSink(live, sc)])
+    assert r.status == "ok", r.message
+    replay_to_sinks(r, again)
+    assert (live / "run.mcap").read_bytes() == (again / "run.mcap").read_bytes()
+    T = r.trajectory
+    msgs = read_run(live / "run.mcap")[0]["messages"]
+    states = [m[3] for m in msgs["/state"]]
+    assert len(states) == T.length
+
+    def pose(rows):
+        return np.array([[getattr(p, f) for f in POSE4_FIELDS] for p in rows])
+
+    X = pose(s.X for s in states)
+    np.testing.assert_array_equal(X, T["X"])
+    np.testing.assert_array_equal(pose(s.e for s in states), T["X_d"] - T["X"])
+    np.testing.assert_array_equal([s.e_F for s in states], T["F_yd"] - T["F_meas"])
+    np.testing.assert_array_equal([list(s.qd) for s in states], T["true.q_theta_dot"])
+    names = T.meta["stage_names"]
+    assert [s.stage for s in states] == [names[int(i)] for i in T["stage"]]
+    reported = {"X_c": pose(s.X_c for s in states), "W_norm": np.array([list(s.W_norm) for s in states])}
+    for key, got in reported.items():
+        want = T.controller(key)
+        np.testing.assert_array_equal(got, np.zeros((T.length, 4)) if want is None else want)
+    assert (T.controller("W_norm") is None) == (controller == "stateless")
+    slow = [m[3].t for m in msgs["/state_100hz"]]
+    assert slow == T["t"][::10].tolist()
+    tf = msgs["/tf"]
+    assert len(tf) == len(range(0, T.length, 10))
+    model = scenario_spec(sc).compile()
+    data = mujoco.MjData(model)
+    frames = BodyFrames(model)
+    k = 10 * (len(tf) - 1)
+    data.qpos[:] = T.qpos[k]
+    mujoco.mj_kinematics(model, data)
+    last = tf[-1][3].transforms
+    np.testing.assert_array_equal([[p.translation.x, p.translation.y] for p in last], data.xpos[frames.ids, :2])
+
+
 UNSTARTED_SINK = """
 import sys, tempfile
 from pathlib import Path

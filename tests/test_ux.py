@@ -358,12 +358,6 @@ def test_the_program_ends_without_the_interpreters_teardown(argv, status):
     assert ("controllers:" in lines) if status == 0 else r.stderr.startswith("error: "), (r.stdout, r.stderr)
 
 
-def test_the_sinks_t0_is_the_loggers():
-    from spacerobot_mj.runlog import mcap_log, sink
-
-    assert sink.DEFAULT_T0_NS == mcap_log.DEFAULT_T0_NS
-
-
 def test_plots_drawn_by_the_plot_process(tmp_path):
     """run_to_dir hands the plots to child processes; when it returns they are all on disk and the run is
     complete."""

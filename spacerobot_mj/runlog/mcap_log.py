@@ -47,13 +47,14 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
+from .blocks import DEFAULT_T0_NS, BlockLayout, BlockWriter
 from .interrupts import GUARD, SignalGuard, Terminated
 from .scene import WORLD_FRAME, BodyFrames, scene_entities
 from .state import STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
 
 __all__ = ["COMPANION_TOPICS", "DEFAULT_T0_NS", "LOG_LEVELS", "TOPICS", "RunLogger", "Terminated"]
 
-DEFAULT_T0_NS = 1_700_000_000_000_000_000  # 2023-11-14T22:13:20Z: a fixed epoch makes files reproducible
+# DEFAULT_T0_NS (from .blocks) = 2023-11-14T22:13:20Z: a fixed epoch makes files reproducible
 SCENE_PERIOD_NS = 1_000_000_000  # /scene republished every 1 s of log time (late joiners, paused viewers)
 METADATA_NAME = "run"
 CAMERA_FRAME = "camera"
@@ -132,6 +133,7 @@ class RunLogger:
         handle_signals: while open, defer Ctrl-C/SIGTERM out of record writes and turn SIGTERM into
             :class:`~.interrupts.Terminated` (main thread, default handlers only; see :mod:`.interrupts`).
         chunk_size: uncompressed bytes per zstd chunk [B].
+        blocks: the run's :class:`~.blocks.BlockLayout`; needed by :meth:`write_block` (with ``model``).
     """
 
     def __init__(
@@ -146,6 +148,7 @@ class RunLogger:
         scene_period_ns: int = SCENE_PERIOD_NS,
         handle_signals: bool = True,
         chunk_size: int = 1024 * 1024,
+        blocks: BlockLayout | None = None,
     ) -> None:
         self.path = Path(path)
         self.t0_ns = int(t0_ns)
@@ -155,6 +158,7 @@ class RunLogger:
         self._state = StateEncoder(state_fields)  # schema errors raise before any file is created
         self._state_block: StateBlockEncoder | None = None
         self._frames = BodyFrames(model) if model is not None else None
+        self._blocks = BlockWriter(blocks, model) if blocks is not None and model is not None else None
         self._scene = SceneUpdate(entities=scene_entities(model)) if model is not None else None
         guarded = handle_signals and GUARD.acquire()
         self._guard = GUARD if guarded else SignalGuard()  # an uninstalled guard never defers anything
@@ -284,6 +288,13 @@ class RunLogger:
             self._state_block = StateBlockEncoder(self._state.fields, lengths)
         for t, payload in zip(t_ns, self._state_block.encode(t_ns, columns), strict=True):
             self._add(key, cid, int(t), payload)
+
+    def write_block(self, k0: int, k1: int, rows: Mapping[str, Any]) -> None:
+        """Log steps [k0, k1) of a run on ``/state``, ``/state_100hz`` and ``/tf`` from the recorded rows
+        (:func:`.blocks.block_rows`); needs ``blocks=`` and ``model=``."""
+        if self._blocks is None:
+            raise ValueError("RunLogger needs blocks= and model= to write a block")
+        self._blocks.write(self, k0, k1, rows)
 
     def _tf_message(self) -> tuple[FrameTransforms | None, list[tuple[Any, Any, Any]]]:
         """The reused /tf message and its per-body (timestamp, translation, rotation) handles."""

@@ -204,6 +204,9 @@ class LoggerProcess:
     def write_states(self, t_ns, columns, key: str = "state") -> None:
         self._call("write_states", list(t_ns), dict(columns), key)
 
+    def write_block(self, k0: int, k1: int, rows) -> None:
+        self._call("write_block", k0, k1, rows)  # the rows are views: flush() sends them before they can change
+
     def write_tf_poses(self, t_ns: int, pos, quat) -> None:
         self._call("write_tf_poses", t_ns, pos, quat)
 

@@ -2,10 +2,10 @@
 
 It is a sink of :func:`spacerobot_mj.run` (:class:`spacerobot_mj.sinks.Sink`: ``start``, ``block``, ``step``,
 ``close``): ``block`` gets rows of the recorded trajectory as they become final, ``step`` the live plant for
-video frames; it computes nothing about the run. :func:`replay_to_sinks` feeds it a finished run instead.
-Log times come from the integer control-step counter: t_ns = T0 + k * dt_ns. ``/state`` has one message per
-control step, ``/state_100hz`` the same every 10 ms; ``/tf`` one every 10 ms from t = 0, the body poses of the
-recorded state of that step (``mj_kinematics`` of its qpos). Each block's messages go out in log-time order
+video frames; it computes nothing about the run. It hands each block's rows to the log as they are
+(:func:`.blocks.block_rows`), which builds /state and /tf from them (:mod:`.blocks`), in the writer process
+unless asked otherwise. :func:`replay_to_sinks` feeds it a finished run instead. Log times come from the
+integer control-step counter: t_ns = T0 + k * dt_ns. Each block's messages go out in log-time order
 (RunLogger.flush), and ``/log`` events with the block they happened in.
 """
 
@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
+from .blocks import DEFAULT_T0_NS, TF_RATE_HZ, BlockLayout, block_rows
 from .process import LoggerProcess
-from .scene import BodyFrames
 
 if TYPE_CHECKING:
     from .mcap_log import RunLogger
@@ -28,23 +28,7 @@ if TYPE_CHECKING:
 
 __all__ = ["RunSink", "TF_RATE_HZ", "VIDEO_FPS", "replay_to_sinks"]
 
-#: log time of step 0 [ns]; the value of mcap_log.DEFAULT_T0_NS (checked by tests/test_ux.py), here so that the
-#: run's process need not import mcap and protobuf
-DEFAULT_T0_NS = 1_700_000_000_000_000_000
-TF_RATE_HZ = 100  # /tf rate [Hz]; /scene is republished from it about once a second
-STATE_100HZ_PERIOD_S = 0.01  # /state_100hz: every 10 ms [s] (the viewer warns about topics above 60 Hz)
 VIDEO_FPS = 30
-SCALARS = ("F_yd", "F_meas", "F_virtual", "F_friction_target", "F_contact", "plug_depth", "F_meas_sensed")
-#: /state field -> trajectory channel, where the names differ
-RENAMED = {
-    "q": "true.q_theta",
-    "qd": "true.q_theta_dot",
-    "q_sensed": "sensed.q_theta",
-    "qd_sensed": "sensed.q_theta_dot",
-    "wrist_force": "true.wrist_force",
-    "wrist_force_sensed": "sensed.wrist_force",
-    "tau_cmd": "tau_cmd",
-}
 
 
 class RunSink:
@@ -78,9 +62,8 @@ class RunSink:
         from ..sim.mjcf import scenario_spec
 
         sc = self.scenario
-        self.dt_ns = round(sc.control_dt_s * 1e9)
-        self.tf_every = max(1, round(1.0 / (TF_RATE_HZ * sc.control_dt_s)))
-        self.state_100hz_every = max(1, round(STATE_100HZ_PERIOD_S / sc.control_dt_s))
+        self.layout = BlockLayout.of(sc, self.t0_ns)
+        self.dt_ns = self.layout.dt_ns
         self.n_steps = info.n_steps
         model = info.model if info.model is not None else scenario_spec(sc).compile()
         text = sc.text()
@@ -109,65 +92,25 @@ class RunSink:
                     ("scenario.toml", "application/toml", text.encode()),
                 ],
                 model=model,
+                blocks=self.layout,
             )
         if self.video:
             from .video import VideoRecorder  # here: a run without video does not load PyAV and EGL
 
             self.rec = VideoRecorder(model, self.out / "video.mp4", fps=VIDEO_FPS, camera=self.camera)
             self._next_frame = 0
-        self._model = model
-        self._scratch = mujoco.MjData(model)  # kinematics of recorded states, for /tf
-        self._frames = BodyFrames(model)
 
     def _open_child(self, path: Path, **kwargs: Any) -> LoggerProcess:
         assert self._child is not None
         self._child.open(**kwargs)
         return self._child
 
-    def _t_ns(self, k: int) -> int:
-        return self.t0_ns + k * self.dt_ns
-
     def block(self, traj, k0: int, k1: int) -> None:
-        """Rows [k0, k1) of ``traj`` are final: write /state, /tf (from the recorded qpos) and /log."""
+        """Rows [k0, k1) of ``traj`` are final: to /state, /tf (built by the log, :mod:`.blocks`) and /log."""
         if self.log is None:
             return
-        rows = slice(k0, k1)
-        X = traj.buffer("X")[rows]
-        stage = traj.buffer("stage")[rows].astype(int)
-        names = [s.name for s in self.scenario.stages]
-        n = k1 - k0
-        columns = {key: traj.buffer(key)[rows] for key in ("t", "X_d", "tau", *SCALARS)}
-        columns.update({field: traj.buffer(channel)[rows] for field, channel in RENAMED.items()})
-        cs = traj.buffer("contact_state")[rows] if "contact_state" in traj else np.full(n, -1.0)
-        columns["contact_state"] = cs.astype(int).tolist()
-        X_c = _reported(traj, "X_c", rows, (n, 4))
-        columns.update(
-            stage=[names[i] for i in stage],
-            stage_index=stage.tolist(),
-            X=X,
-            X_c=X_c,
-            e=traj.buffer("X_d")[rows] - X,
-            e_c=X_c - X,
-            V=_reported(traj, "V", rows, (n,)),
-            W_norm=_reported(traj, "W_norm", rows, (n, 4)),
-            e_F=columns["F_yd"] - columns["F_meas"],
-        )
-        self.log.write_states([self._t_ns(k) for k in range(k0, k1)], columns)
-        keep = [i for i in range(n) if (k0 + i) % self.state_100hz_every == 0]
-        if keep:
-            self.log.write_states(
-                [self._t_ns(k0 + i) for i in keep],
-                {
-                    key: [v[i] for i in keep] if isinstance(v, list) else np.asarray(v)[keep]
-                    for key, v in columns.items()
-                },
-                key="state_100hz",
-            )
-        for k in range(k0 + (-k0) % self.tf_every, k1, self.tf_every):
-            self._scratch.qpos[:] = traj.qpos[k]
-            mujoco.mj_kinematics(self._model, self._scratch)
-            self.log.write_tf_poses(self._t_ns(k), *self._frames.poses(self._scratch))
-        self._flush_events(traj, self._t_ns(k1))
+        self.log.write_block(k0, k1, block_rows(traj, k0, k1, self.layout))
+        self._flush_events(traj, self.layout.t_ns(k1))
         self.log.flush()
 
     def step(self, plant, k: int) -> None:
@@ -211,16 +154,6 @@ class RunSink:
                     self.log.close()
                 elif self._child is not None:
                     self._child.discard()  # never started: the child goes, no file
-
-
-def _reported(traj, key: str, rows: slice, shape: tuple[int, ...]) -> np.ndarray:
-    """A controller-reported channel's rows, zeros where the controller did not report it."""
-    name = "controller." + key
-    if name in traj:
-        v = traj.buffer(name)[rows]
-        if v.shape == shape:
-            return np.nan_to_num(v, nan=0.0)
-    return np.zeros(shape)
 
 
 class _Replayed:
