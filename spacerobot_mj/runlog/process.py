@@ -224,7 +224,8 @@ class LoggerProcess:
         return self._closed
 
     def close(self) -> None:
-        """Finish the file in the child and wait for it; raises if the file could not be finished. Idempotent."""
+        """Finish the file in the child and wait until it is renamed; raises if it could not be finished.
+        Idempotent."""
         if self._closed:
             return
         if not self._opened:
@@ -232,10 +233,12 @@ class LoggerProcess:
             return
         calls, self._pending = [*self._pending, ("close", ())], []
         self._send(calls)
-        self._expect("closed")
+        self._expect("closed")  # said once the file is finished and renamed
         self._closed = True
-        self._proc.join()
         self._conn.close()
         self._release()
-        if self._proc.exitcode != 0 or not self.path.exists():
-            raise RuntimeError(f"the MCAP writer process did not finish {self.path} (exit {self._proc.exitcode})")
+        # Not joined: the child exits after "closed", and the kernel's teardown of its copy of this process's
+        # memory takes ~10 ms, which a run need not wait for. multiprocessing reaps it (at the next Process
+        # start, or at exit).
+        if not self.path.exists():
+            raise RuntimeError(f"the MCAP writer process did not finish {self.path}")
