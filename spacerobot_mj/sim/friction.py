@@ -191,7 +191,7 @@ def clamp_closure(depth: float) -> float:
     the entry gentle (the nose meets pads on their shallow stop, under a small force) and lets the pads
     release the nose on the way out without a force step (docs/contact.md)."""
     x = (depth - CLAMP_OPEN_DEPTH_M) / (FULL_ENGAGEMENT_DEPTH_M - CLAMP_OPEN_DEPTH_M)
-    return min(max(x, 0.0), 1.0)
+    return 0.0 if x <= 0.0 else 1.0 if x >= 1.0 else x  # clip to [0, 1] (min/max: 3x the time, every step)
 
 
 def effective_pad_mu(model: mujoco.MjModel, ix: Any) -> float:
@@ -265,7 +265,9 @@ class FrictionFixture:
         self._forcerange = model.actuator_forcerange  # a view: writes act on the next step
         self._act0, self._act1 = int(self._act[0]), int(self._act[1])
         self._pad_sensors = (int(ix.sensor_pads[0]), int(ix.sensor_pads[1]))
+        self._pad0, self._pad1 = self._pad_sensors
         self._tip_sensor = int(ix.sensor_tip_in_mouth)
+        self._tip_y = self._tip_sensor + 1  # the mouth frame's y of the tip
         from .mjcf import _id
 
         self._lock = _id(model, mujoco.mjtObj.mjOBJ_TENDON, LOCK_TENDON, "tendon", model.ntendon)
@@ -299,6 +301,7 @@ class FrictionFixture:
         self._clamp_n = 0.0
         self._closure = 0.0
         self._limit_set = False
+        self._f_lock = 0.0  # the lock's frictionloss as last written [N]
         self._set_lock(0.0)
 
     def reset(self, data: mujoco.MjData) -> None:
@@ -313,12 +316,12 @@ class FrictionFixture:
         return self._depth(data.sensordata)
 
     def _depth(self, sd: np.ndarray) -> float:
-        return -float(sd[self._tip_sensor + 1])
+        return -float(sd[self._tip_y])
 
     def _engaged(self, sd: np.ndarray) -> bool:
         """The plug touches a pad (the ``pad_*_contact`` sensors; tests/test_friction.py checks them against the
         contact list)."""
-        return bool(sd[self._pad_sensors[0]] > 0 or sd[self._pad_sensors[1]] > 0)
+        return bool(sd[self._pad0] > 0 or sd[self._pad1] > 0)
 
     def _target(self, depth: float) -> float:
         p = self.profile
@@ -358,10 +361,10 @@ class FrictionFixture:
         """Hole lock frictionloss [N]; while it is > 0 the pads are frictionless (condim 1) and the noslip
         solver runs (the scene's noslip_iterations), else condim as built and no noslip. Returns whether
         anything changed: these are position-stage settings (constraint rows), see :meth:`update`."""
-        m = self.model
-        if m.tendon_frictionloss[self._lock] == f_lock and self._limit_set:
+        if f_lock == self._f_lock and self._limit_set:
             return False
-        m.tendon_frictionloss[self._lock] = f_lock
+        m = self.model
+        m.tendon_frictionloss[self._lock] = self._f_lock = f_lock
         for g, c in zip(self._pads, self._pad_condim):
             m.geom_condim[g] = 1 if f_lock > 0.0 else c
         # noslip only while the lock holds: it is all it is for, and it costs ~8 % of a 5.1 run.
@@ -393,31 +396,31 @@ class FrictionFixture:
         Reads sensors: call it after ``mj_forward`` (under RK4, ``mj_step`` leaves them one step old).
         """
         sd = data.sensordata
-        depth = self._depth(sd)
+        depth = -float(sd[self._tip_y])  # as :meth:`depth`, inline: this runs every control step
         prev = self._prev
         speed = 0.0 if prev is None or t <= prev[1] else (depth - prev[0]) / (t - prev[1])
         self._prev = (depth, t)
-        engaged = self._engaged(sd)
+        engaged = bool(sd[self._pad0] > 0 or sd[self._pad1] > 0)  # as :meth:`_engaged`
         stuck = engaged and abs(speed) < self.breakaway_speed
         events: list[str] = []
         if not self._touched and sd[self._sensor] > 0:
             self._touched = True
             events.append("first contact")
-        if self.profile.kind == "jam" and not self._jammed and depth >= self.profile.jam_depth_m:
+        kind = self.profile.kind
+        if kind == "jam" and not self._jammed and depth >= self.profile.jam_depth_m:
             self._jammed = True
             events.append("jam")
         if engaged and self._was_stuck and not stuck:
             events.append("breakaway")
             self._broken = True
         # Out only when the tip has cleared the pads (a momentary contact loss at breakaway is not it).
-        clear = depth < PLUG_OUT_DEPTH_M
-        if not engaged and clear and self._broken and not self._out and self.profile.kind == "extraction":
+        if not engaged and depth < PLUG_OUT_DEPTH_M and self._broken and not self._out and kind == "extraction":
             self._out = True
             events.append("plug out")
         self._was_engaged, self._was_stuck = engaged, stuck
         sat = True
         if engaged:
-            n_prev = self._forcerange[self._act0, 1] * (1.0 - 1e-6)
+            n_prev = self._clamp_n * (1.0 - 1e-6)  # the limit written last step (_set_target)
             force = data.actuator_force
             sat = bool(force[self._act0] >= n_prev and force[self._act1] >= n_prev)
         self._set_target(self._target(depth), self._clamp_target(depth), depth, data)
