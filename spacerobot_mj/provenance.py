@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import subprocess
 from importlib import metadata
@@ -20,20 +21,26 @@ def _git_sha() -> str | None:
         return None
 
 
-def provenance(scenario) -> dict:
-    """Versions, git sha and the scenario file's hash (what makes a run reproducible)."""
+def _version(package: str) -> str | None:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return None
 
-    def ver(p: str) -> str | None:
-        try:
-            return metadata.version(p)
-        except metadata.PackageNotFoundError:
-            return None
 
+@functools.cache
+def _installed() -> dict:
+    """What this process runs: its versions and the package's commit, read once (~15 ms: a run's setup would
+    pay it every run). Once is also right: a commit made while the process runs does not change its code."""
     return {
         "package": "spacerobot-mj",
-        "package_version": ver("spacerobot-mj"),
-        "mujoco_version": ver("mujoco"),
-        "numpy_version": ver("numpy"),
+        "package_version": _version("spacerobot-mj"),
+        "mujoco_version": _version("mujoco"),
+        "numpy_version": _version("numpy"),
         "git_sha": _git_sha(),
-        "scenario_sha256": hashlib.sha256(scenario.text().encode()).hexdigest(),
     }
+
+
+def provenance(scenario) -> dict:
+    """Versions, git sha and the scenario file's hash (what makes a run reproducible)."""
+    return {**_installed(), "scenario_sha256": hashlib.sha256(scenario.text().encode()).hexdigest()}
