@@ -148,6 +148,7 @@ class Plant:
         self._wf = slice(ix.sensor_wrist_force, ix.sensor_wrist_force + 2)
         self._wt = ix.sensor_wrist_torque + 2
         self._c = ix.sensor_contact
+        self._limit2 = scenario.force_limit_n**2  # [N^2]: the force-limit watch compares |F|^2
         self._act_ix = _as_index(ix.act_robot)
         self.reset()
 
@@ -203,11 +204,11 @@ class Plant:
             self._saturated += 1
         else:
             self._saturated = 0
-        d = self.data
-        fr = self.fixture.update(d, t)
+        fr = self.fixture.update(self.data, t)
         self.fixture_state = fr
-        for e in fr.events:
-            self.event(t, "INFO", e)
+        if fr.events:
+            for e in fr.events:
+                self.event(t, "INFO", e)
         # Below target while fully engaged (the nose ramp-in at entry and exit is expected).
         if not fr.clamp_saturated and fr.depth_m >= FULL_ENGAGEMENT_DEPTH_M:
             self._unsat += 1
@@ -218,7 +219,7 @@ class Plant:
             self._unsat = 0
         sd, c = self._v_sens, self._c
         f2 = float(sd[c + 1]) ** 2 + float(sd[c + 2]) ** 2 + float(sd[c + 3]) ** 2
-        self._over = self._over + 1 if f2 > self.scenario.force_limit_n**2 else 0
+        self._over = self._over + 1 if f2 > self._limit2 else 0
         return fr
 
     def step(self, k: int, t: float) -> None:
