@@ -44,9 +44,23 @@ def best(fn, repeat: int) -> float:
 
 
 def cpu_s() -> float:
-    """CPU time of this process and of its finished children (the MCAP writer) [s]."""
+    """CPU time of this process and of its children [s]: the finished ones (getrusage) and the live ones, read from
+    /proc (the MCAP writer child lives on between runs, waiting for the next log: runlog/process.py)."""
     me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime + live_children_cpu_s()
+
+
+def live_children_cpu_s() -> float:
+    """utime + stime of this process's children that have not been reaped yet [s] (Linux; 0 elsewhere)."""
+    tick, total = os.sysconf("SC_CLK_TCK"), 0.0
+    for listing in Path("/proc/self/task").glob("*/children"):
+        for pid in listing.read_text().split():
+            try:
+                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:  # gone meanwhile: then counted by getrusage once reaped
+                continue
+            total += (int(fields[11]) + int(fields[12])) / tick  # fields 14 and 15 of proc(5): utime, stime
+    return total
 
 
 def raw_go(steps: int):
