@@ -7,7 +7,6 @@ SIGINT or SIGKILL. MODE unguarded: like wait, but with RunLogger(handle_signals=
 MODE process: N /state messages through a LoggerProcess (blocks of 100, flushed), print "ready", then sleep
 until killed: the forked writer must finish the file on its own. MODE process-exit: the same, then os._exit at
 once, without a word to the writer (which is then still building its logger: its "ready" is never read).
-MODE process-reused: like process, after a first log closed through the same writer child (OUT.first.mcap).
 """
 
 import sys
@@ -37,19 +36,11 @@ def columns(k0: int, k1: int) -> dict:
     return {f.name: kinds[f.kind] for f in STATE_FIELDS}
 
 
-def main_process(path: str, n: int, exit_at_once: bool = False, reused: bool = False) -> None:
+def main_process(path: str, n: int, exit_at_once: bool = False) -> None:
     from spacerobot_mj.runlog.process import LoggerProcess
 
     model, _ = load_model()
-    first_pid = None
-    if reused:  # a first log, closed: its writer waits for the next, which is the one below
-        first = LoggerProcess(path.removesuffix(".mcap") + ".first.mcap", model=model, metadata={"mode": "first"})
-        first.write_states([DEFAULT_T0_NS + k * 1_000_000 for k in range(n)], columns(0, n))
-        first.close()
-        first_pid = first._proc.pid
     log = LoggerProcess(path, model=model, metadata={"mode": "process"})
-    if reused and log._proc.pid != first_pid:
-        raise SystemExit("the second log did not get the first one's writer")
     if exit_at_once:  # one block, then gone: the writer is still building its logger (~10 ms) when this exits
         log.write_states([DEFAULT_T0_NS + k * 1_000_000 for k in range(n)], columns(0, n))
         log.flush()
@@ -65,8 +56,8 @@ def main_process(path: str, n: int, exit_at_once: bool = False, reused: bool = F
 
 
 def main(path: str, mode: str, n: int) -> None:
-    if mode in ("process", "process-exit", "process-reused"):
-        main_process(path, n, exit_at_once=mode == "process-exit", reused=mode == "process-reused")
+    if mode in ("process", "process-exit"):
+        main_process(path, n, exit_at_once=mode == "process-exit")
         return
     model, _ = load_model()
     data = mujoco.MjData(model)

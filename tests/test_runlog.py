@@ -266,7 +266,7 @@ def test_same_run_same_bytes(tmp_path):
 
 def _child(tmp_path: Path, mode: str, n: int = 500) -> tuple[subprocess.Popen, Path]:
     out = tmp_path / f"{mode}.mcap"
-    how = mode if mode in ("raise", "process", "process-exit", "process-reused") else "wait"
+    how = mode if mode in ("raise", "process", "process-exit") else "wait"
     proc = subprocess.Popen(
         [sys.executable, str(HERE / "_killed_writer.py"), str(out), how, str(n)],
         stdout=subprocess.PIPE,
@@ -528,18 +528,14 @@ def _assert_writer_finished(out: Path, n: int) -> None:
     assert len(states) == n and states[-1][3].t == n - 1
 
 
-@pytest.mark.parametrize("mode", ["process", "process-reused"])
-def test_killed_run_leaves_a_finished_file_when_a_process_writes_it(tmp_path, mode):
-    """SIGKILL of the run's process: the forked writer sees the pipe close and finishes the file itself; also a
-    writer on its second log (the first one closed, the writer reused)."""
+def test_killed_run_leaves_a_finished_file_when_a_process_writes_it(tmp_path):
+    """SIGKILL of the run's process: the forked writer sees the pipe close and finishes the file itself."""
     n = 1000
-    proc, out = _child(tmp_path, mode, n)
+    proc, out = _child(tmp_path, "process", n)
     _wait_ready(proc)
     proc.kill()
     proc.communicate(timeout=CHILD_TIMEOUT_S)
     _assert_writer_finished(out, n)
-    if mode == "process-reused":
-        _assert_writer_finished(out.with_name(out.stem + ".first.mcap"), n)
 
 
 def test_a_parent_gone_before_the_writer_was_ready_still_gets_its_file(tmp_path):
@@ -607,51 +603,6 @@ def test_logger_process_writes_the_same_bytes_as_in_process(tmp_path):
     _logger_calls(LoggerProcess(b, metadata=METADATA, attachments=ATTACHMENTS, model=model), model)
     assert a.read_bytes() == b.read_bytes()
     assert len(read_run(b)[0]["messages"]["/state"]) == 200
-
-
-def test_a_writer_child_writes_one_log_after_another_and_a_failed_one_is_not_reused(tmp_path, monkeypatch):
-    """A closed log's writer child takes the next log (no new fork: the run's pages were copied once); its files
-    are byte for byte an in-process logger's. A writer that reported an error, or that died while it waited, is
-    not reused; a process forked from this one has none of its writers."""
-    from spacerobot_mj.runlog import process
-
-    model, _ = load_model()
-    ref = tmp_path / "ref.mcap"
-    _logger_calls(RunLogger(ref, metadata=METADATA, attachments=ATTACHMENTS, model=model), model)
-    pids = []
-    for name in ("a.mcap", "b.mcap", "c.mcap"):
-        log = process.LoggerProcess(tmp_path / name, metadata=METADATA, attachments=ATTACHMENTS, model=model)
-        pids.append(log._proc.pid)
-        _logger_calls(log, model)
-        assert (tmp_path / name).read_bytes() == ref.read_bytes()
-    assert pids[1] == pids[2] == pids[0]
-    (tmp_path / "sub").mkdir()
-    monkeypatch.chdir(tmp_path / "sub")  # a relative path is this process's, not the reused child's
-    rel = process.LoggerProcess(Path("rel.mcap"), model=model)
-    assert rel._proc.pid == pids[0]
-    rel.close()
-    assert read_run(tmp_path / "sub" / "rel.mcap")[1] is not None
-    never = process.LoggerProcess(tmp_path / "never.mcap", deferred=True, model=model)
-    never.discard()  # a sink that never started gives its writer back
-    bad = process.LoggerProcess(tmp_path / "e.mcap", model=model)
-    assert bad._proc.pid == never._proc.pid == pids[0]
-    bad.write_states([DEFAULT_T0_NS + 10, DEFAULT_T0_NS + 5], _block_columns(np.random.default_rng(0), 2))
-    with pytest.raises(ValueError, match="before the previous"):
-        bad.close()
-    after = process.LoggerProcess(tmp_path / "f.mcap", model=model)
-    assert after._proc.pid != pids[0]  # the failed writer is gone
-    after.close()
-    os.kill(after._proc.pid, signal.SIGKILL)  # an idle writer that dies
-    after._proc.join()
-    fresh = process.LoggerProcess(tmp_path / "g.mcap", model=model)
-    assert fresh._proc.pid != after._proc.pid
-    fresh.close()
-    assert read_run(tmp_path / "g.mcap")[1] is not None
-    pid = os.fork()
-    if pid == 0:  # the child of a fork: none of the parent's writers
-        os._exit(0 if not process._IDLE and not list(process._WRITERS) else 1)
-    assert os.waitpid(pid, 0)[1] == 0
-    assert process._IDLE  # the parent still has its idle writer
 
 
 def test_logger_process_reports_the_childs_errors(tmp_path):

@@ -1,17 +1,10 @@
 """A :class:`~.mcap_log.RunLogger` in a child process, so that a run does not wait for MCAP encoding.
 
 The mcap writer is pure Python: about 5 µs per message, 15 000 ``/state`` messages in a 15 s run at
-1 kHz. :class:`LoggerProcess` hands the RunLogger to a writer child; the run's process sends it whole
-blocks (the rows of BLOCK_STEPS = 250 steps, one pipe message each) and goes on stepping while the child encodes,
-indexes and compresses on the other core. The file is byte-for-byte the one an in-process RunLogger writes
+1 kHz. :class:`LoggerProcess` forks a child that owns the RunLogger; the run's process sends it whole
+blocks (columns of BLOCK_STEPS = 250 rows, one pipe message each) and goes on stepping while the child encodes, indexes
+and compresses on the other core. The file is byte-for-byte the one an in-process RunLogger writes
 (``tests/test_runlog.py``).
-
-A writer child writes one log after another: once a log is closed it waits for the next, and the next
-LoggerProcess of the same process takes it instead of forking (at most :data:`IDLE_WRITERS` wait). A fork
-shares the run's memory with the child, so every page the run's process writes afterwards is copied first
-(~7 800 pages, ~25 ms in a 5.1 run): a reused writer has had those pages copied once, for the first run only.
-A child that reported an error or died is never reused; a process forked from this one (``fork``) does not
-inherit the writers.
 
 Failure behaviour:
 
@@ -32,7 +25,6 @@ import multiprocessing as mp
 import multiprocessing.util as mp_util
 import os
 import signal
-import weakref
 from pathlib import Path
 from typing import Any
 
@@ -41,10 +33,9 @@ from .interrupts import GUARD
 __all__ = ["LoggerProcess"]
 
 
-def _serve(conn: Any, parent_end: Any) -> None:
-    """The child: import the logger, then write the logs that arrive, one after another: wait for ``open``, build
-    the logger, run the calls that arrive until ``close``, and wait for the next ``open``; end at the pipe's end
-    (which, before an ``open``, leaves no file) or after an error."""
+def _serve(conn: Any, parent_end: Any, path: Path) -> None:
+    """The child: import the logger, wait for ``open``, build it, then run the calls that arrive until ``close`` or
+    the pipe's end (which, before ``open``, leaves no file)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     parent_end.close()  # the fork copied it: held open here, the pipe would never end when the parent dies
@@ -53,112 +44,50 @@ def _serve(conn: Any, parent_end: Any) -> None:
         from .mcap_log import RunLogger  # at once, while the run's process sets up its run
     except BaseException as exc:  # noqa: BLE001 (reported when the parent opens the log)
         failed = exc
-    while True:
-        try:
-            what, (path, kwargs) = conn.recv()
-        except Exception:  # noqa: BLE001 (EOF: no log to write, or the run's process is gone)
-            return
-        if what != "open" or not _write_one(conn, Path(path), kwargs, RunLogger if failed is None else failed):
-            return
-
-
-def _write_one(conn: Any, path: Path, kwargs: dict, logger: Any) -> bool:
-    """One log, from ``open`` to ``close``; True if it was closed as asked (the child may write the next)."""
     try:
-        if isinstance(logger, BaseException):
-            raise logger
-        log = logger(path, handle_signals=False, **kwargs)
+        what, kwargs = conn.recv()
+    except Exception:  # noqa: BLE001 (EOF: the sink was dropped before its run started)
+        return
+    if what != "open":
+        return
+    try:
+        if failed is not None:
+            raise failed
+        log = RunLogger(path, handle_signals=False, **kwargs)
     except BaseException as exc:  # noqa: BLE001 (reported to the parent, which raises it)
         part = path.with_name(path.name + ".part")
         if part.exists() and part.stat().st_size == 0:
             part.unlink()  # the parent's empty .part: nothing of a log that never began stays (the parent may be gone)
         _tell(conn, ("error", exc))
-        return False
+        return
     _tell(conn, ("ready", None))
     try:
         while True:
             try:
                 calls = conn.recv()
             except Exception:  # noqa: BLE001 (EOF: the run's process is gone) finish what was received
-                return False
+                return
             try:
                 for name, args in calls:
                     if name == "close":
                         log.close()
-                        return _tell(conn, ("closed", None))
+                        _tell(conn, ("closed", None))
+                        return
                     getattr(log, name)(*args)
             except BaseException as exc:  # noqa: BLE001
                 _tell(conn, ("error", exc))
-                return False
+                return
     finally:
         log.close()
 
 
-def _tell(conn: Any, message: tuple) -> bool:
-    """Report to the parent (True if it was sent); a parent that is gone (killed) hears nothing, and the child goes
-    on with what it received: the calls already in the pipe are still read, and the file is finished."""
+def _tell(conn: Any, message: tuple) -> None:
+    """Report to the parent; a parent that is gone (killed) hears nothing, and the child goes on with what it
+    received: the calls already in the pipe are still read, and the file is finished."""
     try:
         conn.send(message)
     except OSError:
-        return False
-    return True
-
-
-IDLE_WRITERS = 2  # writer children kept waiting for a next log, at most
-
-
-class _Writer:
-    """A writer child (:func:`_serve`) and this process's end of its pipe."""
-
-    def __init__(self) -> None:
-        ctx = mp.get_context("fork")
-        self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_serve, args=(child, self.conn), name="spacerobot-mcap")
-        self.proc.start()
-        child.close()
-        # Before multiprocessing joins its children at exit, the pipe is closed: a child waiting for "open" (an
-        # idle writer, or one whose sink never started) or for calls then ends, so the interpreter never waits.
-        mp_util.Finalize(self, self.conn.close, exitpriority=10)
-        _WRITERS.add(self)
-
-    def retire(self) -> None:
-        """Let the child go (it ends at the pipe's end); not waited for."""
-        _WRITERS.discard(self)
-        self.conn.close()
-
-
-_IDLE: list[_Writer] = []  # writers of this process waiting for their next log, the newest last
-_WRITERS: weakref.WeakSet[_Writer] = weakref.WeakSet()  # every writer of this process with its pipe open
-
-
-def _take_writer() -> _Writer:
-    """An idle writer of this process that is still alive, else a new one."""
-    while _IDLE:
-        writer = _IDLE.pop()
-        if writer.proc.is_alive():
-            return writer
-        writer.retire()
-    return _Writer()
-
-
-def _give_back(writer: _Writer) -> None:
-    """A writer whose log is closed (or was never opened) waits for the next one, if there is room."""
-    if len(_IDLE) < IDLE_WRITERS:
-        _IDLE.append(writer)
-    else:
-        writer.retire()
-
-
-def _forget_writers() -> None:
-    """In a process forked from this one: the writers are the parent's (their pipe ends here are copies)."""
-    for writer in list(_WRITERS):
-        writer.conn.close()
-    _WRITERS.clear()
-    _IDLE.clear()
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_forget_writers)
+        pass
 
 
 class LoggerProcess:
@@ -173,13 +102,18 @@ class LoggerProcess:
 
     def __init__(self, path: str | os.PathLike[str], *, handle_signals: bool = True, deferred: bool = False,
                  **kwargs: Any) -> None:  # fmt: skip
-        """Take a writer child (an idle one, else a new fork); open the log with ``kwargs`` at once unless
-        ``deferred`` (then :meth:`open` later)."""
+        """Fork the child; open the log with ``kwargs`` at once unless ``deferred`` (then :meth:`open` later)."""
         self.path = Path(path)
         self._part = self.path.with_name(self.path.name + ".part")
         self._handle_signals = handle_signals
-        self._writer = _take_writer()
-        self._conn, self._proc = self._writer.conn, self._writer.proc
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, self.path), name="spacerobot-mcap")
+        self._proc.start()
+        child.close()
+        # Before multiprocessing joins its children at exit, the pipe is closed: a child still waiting for
+        # "open" (its sink never started) or for calls then ends, so the interpreter never waits on it.
+        mp_util.Finalize(self, self._conn.close, exitpriority=10)
         self._opened = False
         self._closed = False
         self._pending: list[tuple[str, tuple]] = []
@@ -191,21 +125,22 @@ class LoggerProcess:
     def open(self, **kwargs: Any) -> None:
         """Start the log: the child builds ``RunLogger(path, **kwargs)`` (the run does not wait for it).
 
-        A fork is best done before the run allocates its buffers (the run sink takes its writer when it is made):
-        pages the parent writes after a fork are copied, which costs a late fork ~0.1 s over a 15 s run.
+        The fork is best done before the run allocates its buffers (the run sink forks when it is made): pages
+        the parent writes after a fork are copied, which costs a late fork ~0.1 s over a 15 s run.
         """
         if self._opened or self._closed:
             raise ValueError("the logger is already open or closed")
         open(self._part, "wb").close()  # a folder that cannot be written fails here, at once
         self._opened = True
         self._guarded = self._handle_signals and GUARD.acquire()
-        self._send(("open", (self.path.absolute(), kwargs)))  # a reused child may have another working directory
+        self._send(("open", kwargs))
 
     def discard(self) -> None:
-        """Give the writer back without a file (a sink whose run never started). Idempotent."""
+        """Let the child go without a file (a sink whose run never started). Idempotent."""
         if not self._opened and not self._closed:
             self._closed = True
-            _give_back(self._writer)  # still waiting for "open": the next log can have it
+            self._conn.close()
+            self._proc.join()
 
     def _release(self) -> None:
         if self._guarded:
@@ -215,7 +150,7 @@ class LoggerProcess:
     def _died(self) -> RuntimeError:
         self._closed = True
         self._proc.join()
-        self._writer.retire()
+        self._conn.close()
         self._release()
         left = f"; {self._part.name} holds what it wrote" if self._part.exists() else ""
         return RuntimeError(f"the MCAP writer process died (exit code {self._proc.exitcode}){left}")
@@ -230,7 +165,7 @@ class LoggerProcess:
         if kind == "error":  # the child has closed the file on its way out
             self._closed = True
             self._proc.join()
-            self._writer.retire()
+            self._conn.close()
             self._release()
             if not self._ready and self._part.exists() and self._part.stat().st_size == 0:
                 self._part.unlink()  # the logger was never built: leave nothing behind
@@ -300,7 +235,10 @@ class LoggerProcess:
         self._send(calls)
         self._expect("closed")  # said once the file is finished and renamed
         self._closed = True
+        self._conn.close()
         self._release()
-        _give_back(self._writer)  # it waits for the next log (or ends, not waited for, if there are enough)
+        # Not joined: the child exits after "closed", and the kernel's teardown of its copy of this process's
+        # memory takes ~10 ms, which a run need not wait for. multiprocessing reaps it (at the next Process
+        # start, or at exit).
         if not self.path.exists():
             raise RuntimeError(f"the MCAP writer process did not finish {self.path}")

@@ -46,9 +46,8 @@ class RunSink:
     ):
         self.out, self.scenario, self.mcap, self.video, self.camera = Path(out), scenario, mcap, video, camera
         self.writer_process = writer_process  # MCAP written by a forked child (runlog/process.py)
-        # The writer child is taken now (an idle one of an earlier run, else forked now), before the run allocates
-        # its buffers: a fork at start() would have the run's process copy every page it writes afterwards (~0.1 s
-        # of a 5.1 run). It opens the file at start().
+        # The child is forked now, before the run allocates its buffers (a fork at start() would have the run's
+        # process copy every page it writes afterwards: ~0.1 s of a 5.1 run); it opens the file at start().
         self._child: LoggerProcess | None = None
         if mcap and writer_process and "fork" in mp.get_all_start_methods():
             self._child = LoggerProcess(self.out / "run.mcap", deferred=True)
