@@ -605,6 +605,45 @@ def test_logger_process_writes_the_same_bytes_as_in_process(tmp_path):
     assert len(read_run(b)[0]["messages"]["/state"]) == 200
 
 
+FORK_AFTER_A_LOG = """
+import os, sys
+from spacerobot_mj.runlog.process import LoggerProcess
+from spacerobot_mj.sim.mjcf import load_model
+log = LoggerProcess(sys.argv[1], model=load_model()[0])
+log.close()  # the writer says "closed" and exits on its own: not joined by close()
+pid = os.fork()
+if pid == 0:
+    sys.exit(0)  # a plain fork's child exits the normal way: multiprocessing's exit handler runs in it
+sys.exit(os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]))
+"""
+
+
+def test_a_fork_after_a_closed_log_does_not_inherit_its_writer(tmp_path):
+    """close() does not wait for the writer's exit; the next fork of the process joins it first, so that a plain
+    forked child (not multiprocessing's) does not take it for its own child and fail at exit."""
+    script = tmp_path / "fork_after.py"
+    script.write_text(FORK_AFTER_A_LOG)
+    p = subprocess.run([sys.executable, str(script), str(tmp_path / "a.mcap")], capture_output=True, text=True,
+                       timeout=CHILD_TIMEOUT_S)  # fmt: skip
+    assert p.returncode == 0 and "Error" not in p.stderr, p.stderr[-800:]
+    assert read_run(tmp_path / "a.mcap")[1] is not None
+
+
+def test_logger_process_takes_a_relative_path_where_it_was_made(tmp_path, monkeypatch):
+    """The child is forked when the logger is made, the file opened later: a relative path means the working
+    directory of when it was made, for both processes."""
+    from spacerobot_mj.runlog.process import LoggerProcess
+
+    (tmp_path / "made").mkdir(), (tmp_path / "later").mkdir()
+    monkeypatch.chdir(tmp_path / "made")
+    log = LoggerProcess(Path("rel.mcap"), deferred=True)
+    monkeypatch.chdir(tmp_path / "later")
+    log.open(metadata=METADATA)
+    log.close()
+    assert read_run(tmp_path / "made" / "rel.mcap")[1] is not None
+    assert not list((tmp_path / "later").iterdir())
+
+
 def test_logger_process_reports_the_childs_errors(tmp_path):
     from spacerobot_mj.runlog.process import LoggerProcess
 

@@ -90,6 +90,21 @@ def _tell(conn: Any, message: tuple) -> None:
         pass
 
 
+_CLOSED_WRITERS: list[Any] = []  # writer processes whose log is closed, not joined yet (they exit on their own)
+
+
+def _join_closed_writers() -> None:
+    """Join the writers whose log is closed. Run before every fork of this process: a child forked while one is
+    still listed as a child of this process would inherit it, and multiprocessing would try to join it at that
+    child's exit ("can only join a child process")."""
+    while _CLOSED_WRITERS:
+        _CLOSED_WRITERS.pop().join()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(before=_join_closed_writers)
+
+
 class LoggerProcess:
     """The RunLogger methods the run sink uses, carried out in a forked child (same arguments).
 
@@ -102,8 +117,9 @@ class LoggerProcess:
 
     def __init__(self, path: str | os.PathLike[str], *, handle_signals: bool = True, deferred: bool = False,
                  **kwargs: Any) -> None:  # fmt: skip
-        """Fork the child; open the log with ``kwargs`` at once unless ``deferred`` (then :meth:`open` later)."""
-        self.path = Path(path)
+        """Fork the child; open the log with ``kwargs`` at once unless ``deferred`` (then :meth:`open` later).
+        A relative ``path`` is taken in the working directory of now, for the child and this process alike."""
+        self.path = Path(path).absolute()
         self._part = self.path.with_name(self.path.name + ".part")
         self._handle_signals = handle_signals
         ctx = mp.get_context("fork")
@@ -237,8 +253,9 @@ class LoggerProcess:
         self._closed = True
         self._conn.close()
         self._release()
-        # Not joined: the child exits after "closed", and the kernel's teardown of its copy of this process's
-        # memory takes ~10 ms, which a run need not wait for. multiprocessing reaps it (at the next Process
-        # start, or at exit).
+        # Not joined now: the child exits after "closed", and the kernel's teardown of its copy of this process's
+        # memory takes ~10 ms, which a run need not wait for. It is joined before the next fork of this process
+        # (_join_closed_writers), or by multiprocessing at exit.
+        _CLOSED_WRITERS.append(self._proc)
         if not self.path.exists():
             raise RuntimeError(f"the MCAP writer process did not finish {self.path}")
