@@ -23,8 +23,8 @@ import numpy as np
 
 __all__ = ["BlockLayout", "BlockWriter", "block_rows", "DEFAULT_T0_NS", "STATE_100HZ_PERIOD_S", "TF_RATE_HZ"]
 
-#: log time of step 0 [ns]; the value of mcap_log.DEFAULT_T0_NS (checked by tests/test_ux.py), here so that the
-#: run's process need not import mcap and protobuf
+#: log time of step 0 [ns] (2023-11-14T22:13:20Z: a fixed epoch makes files reproducible); mcap_log imports it from
+#: here, so that the run's process need not import mcap and protobuf for it
 DEFAULT_T0_NS = 1_700_000_000_000_000_000
 TF_RATE_HZ = 100  # /tf rate [Hz]; /scene is republished from it about once a second
 STATE_100HZ_PERIOD_S = 0.01  # /state_100hz: every 10 ms [s] (the viewer warns about topics above 60 Hz)

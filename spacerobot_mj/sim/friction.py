@@ -298,10 +298,10 @@ class FrictionFixture:
         self._depth0 = 0.0
         self._prev: tuple[float, float] | None = None
         self.target_n = 0.0
-        self._clamp_n = 0.0
+        self._clamp_n = float(self._forcerange[self._act0, 1])  # the limit in force (update() tests saturation on it)
         self._closure = 0.0
         self._limit_set = False
-        self._f_lock = 0.0  # the lock's frictionloss as last written [N]
+        self._f_lock = 0.0  # the lock's frictionloss as last written [N] (the fixture is its only writer)
         self._set_lock(0.0)
 
     def reset(self, data: mujoco.MjData) -> None:
