@@ -266,7 +266,7 @@ def test_same_run_same_bytes(tmp_path):
 
 def _child(tmp_path: Path, mode: str, n: int = 500) -> tuple[subprocess.Popen, Path]:
     out = tmp_path / f"{mode}.mcap"
-    how = mode if mode in ("raise", "process", "process-exit") else "wait"
+    how = mode if mode in ("raise", "process", "process-exit", "process-spare") else "wait"
     proc = subprocess.Popen(
         [sys.executable, str(HERE / "_killed_writer.py"), str(out), how, str(n)],
         stdout=subprocess.PIPE,
@@ -528,10 +528,11 @@ def _assert_writer_finished(out: Path, n: int) -> None:
     assert len(states) == n and states[-1][3].t == n - 1
 
 
-def test_killed_run_leaves_a_finished_file_when_a_process_writes_it(tmp_path):
-    """SIGKILL of the run's process: the forked writer sees the pipe close and finishes the file itself."""
+@pytest.mark.parametrize("mode", ["process", "process-spare"])
+def test_killed_run_leaves_a_finished_file_when_a_process_writes_it(tmp_path, mode):
+    """SIGKILL of the run's process: the writer (forked, or the spare) sees the pipe close and finishes the file."""
     n = 1000
-    proc, out = _child(tmp_path, "process", n)
+    proc, out = _child(tmp_path, mode, n)
     _wait_ready(proc)
     proc.kill()
     proc.communicate(timeout=CHILD_TIMEOUT_S)
@@ -642,6 +643,54 @@ def test_logger_process_takes_a_relative_path_where_it_was_made(tmp_path, monkey
     log.close()
     assert read_run(tmp_path / "made" / "rel.mcap")[1] is not None
     assert not list((tmp_path / "later").iterdir())
+
+
+def _spare_ready(process, timeout: float = CHILD_TIMEOUT_S) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if process._SPARE is not None and process._SPARE.ready():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_the_spare_writer_writes_log_after_log_and_holds_nothing_of_this_process(tmp_path):
+    """From a second log on, a process has a spare writer: a fresh interpreter that writes the next logs, byte for
+    byte an in-process logger's, and holds none of this process's file descriptors (a subprocess whose stdin this
+    process closes ends at once). A spare that died is replaced; a forked child has none."""
+    from spacerobot_mj.runlog import process
+
+    model, _ = load_model()
+    ref = tmp_path / "ref.mcap"
+    _logger_calls(RunLogger(ref, metadata=METADATA, attachments=ATTACHMENTS, model=model), model)
+    cat = subprocess.Popen(["cat"], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL)
+    for k in range(2):  # the second makes sure there is a spare
+        process.LoggerProcess(tmp_path / f"fork{k}.mcap", model=model).close()
+    assert _spare_ready(process)
+    pids = []
+    for name in ("a.mcap", "b.mcap"):
+        log = process.LoggerProcess(tmp_path / name, metadata=METADATA, attachments=ATTACHMENTS, model=model)
+        assert log._spare is not None
+        pids.append(log._proc.pid)
+        _logger_calls(log, model)
+        assert (tmp_path / name).read_bytes() == ref.read_bytes()
+        assert _spare_ready(process)
+    assert pids[0] == pids[1]  # the same spare, log after log
+    fds = {os.readlink(f"/proc/{pids[0]}/fd/{fd}") for fd in os.listdir(f"/proc/{pids[0]}/fd")}
+    assert all(not f.startswith("pipe:") for f in fds), fds  # /dev/null, its socket, what it opens itself
+    cat.stdin.close()
+    assert cat.wait(timeout=10) == 0
+    pid = os.fork()
+    if pid == 0:  # the child of a fork: none of the parent's spare
+        os._exit(0 if process._SPARE is None else 1)
+    assert os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) == 0
+    assert process._SPARE is not None  # the parent keeps its own
+    os.kill(pids[0], signal.SIGKILL)  # a spare that dies while it waits
+    process._SPARE.popen.wait()
+    log = process.LoggerProcess(tmp_path / "c.mcap", model=model)
+    assert log._spare is None and log._proc.pid != pids[0]  # forked instead
+    log.close()
+    assert read_run(tmp_path / "c.mcap")[1] is not None
 
 
 def test_logger_process_reports_the_childs_errors(tmp_path):

@@ -17,6 +17,13 @@ Failure behaviour:
   the parent creates the ``.part`` file first, so a folder that cannot be written fails at once, as in
   process; the child's "ready" is read with its first report, at the next flush or at close.
 - Where ``fork`` is not available, the run sink writes the MCAP in its own process (a RunLogger) instead.
+
+A fork shares the run's memory with the child, so every page the run's process writes afterwards is copied
+first: ~7 800 minor faults, ~25 ms of a 5.1 run. A process that writes a second log therefore also starts a
+**spare writer**: a fresh interpreter (not a fork: it shares neither this process's memory nor its file
+descriptors, only its socket), which writes the third log and every one after it, one after another, and
+waits between them. It is taken only once it has said it is ready (it imports mcap and protobuf: ~0.6 s); one
+that died or failed is dropped, and a process forked from this one has none. It ends when this process ends.
 """
 
 from __future__ import annotations
@@ -25,6 +32,10 @@ import multiprocessing as mp
 import multiprocessing.util as mp_util
 import os
 import signal
+import socket
+import subprocess
+import sys
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
@@ -33,61 +44,180 @@ from .interrupts import GUARD
 __all__ = ["LoggerProcess"]
 
 
-def _serve(conn: Any, parent_end: Any, path: Path) -> None:
-    """The child: import the logger, wait for ``open``, build it, then run the calls that arrive until ``close`` or
-    the pipe's end (which, before ``open``, leaves no file)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+def _serve(conn: Any, parent_end: Any) -> None:
+    """The forked child: import the logger, wait for ``open``, then write that one log (:func:`_one_log`); the pipe's
+    end before ``open`` (the sink was dropped before its run started) leaves no file."""
+    _ignore_signals()
     parent_end.close()  # the fork copied it: held open here, the pipe would never end when the parent dies
-    failed: BaseException | None = None
+    logger: Any
     try:
         from .mcap_log import RunLogger  # at once, while the run's process sets up its run
+
+        logger = RunLogger
     except BaseException as exc:  # noqa: BLE001 (reported when the parent opens the log)
-        failed = exc
+        logger = exc
     try:
-        what, kwargs = conn.recv()
+        what, (path, kwargs) = conn.recv()
     except Exception:  # noqa: BLE001 (EOF: the sink was dropped before its run started)
         return
-    if what != "open":
-        return
+    if what == "open":
+        _one_log(conn, Path(path), kwargs, logger)
+
+
+def _serve_spare(fd: int) -> None:
+    """The spare writer (a fresh interpreter, :class:`_Spare`): import the logger, say ``idle``, then write the logs
+    that arrive one after another, saying ``idle`` after each; end at the socket's end or after a failed log."""
+    _ignore_signals()
+    conn = Connection(fd)
+    from .mcap_log import RunLogger
+
+    while _tell(conn, ("idle", None)):
+        try:
+            what, (path, kwargs) = conn.recv()
+        except Exception:  # noqa: BLE001 (EOF: the process it wrote for has ended)
+            return
+        if what != "open" or not _one_log(conn, Path(path), kwargs, RunLogger):
+            return
+
+
+def _ignore_signals() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+def _one_log(conn: Any, path: Path, kwargs: dict, logger: Any) -> bool:
+    """Build ``logger(path, **kwargs)`` (or report the import error it is), then run the calls that arrive until
+    ``close`` or the pipe's end (then the file is finished with what was received). True if closed as asked."""
     try:
-        if failed is not None:
-            raise failed
-        log = RunLogger(path, handle_signals=False, **kwargs)
+        if isinstance(logger, BaseException):
+            raise logger
+        log = logger(path, handle_signals=False, **kwargs)
     except BaseException as exc:  # noqa: BLE001 (reported to the parent, which raises it)
         part = path.with_name(path.name + ".part")
         if part.exists() and part.stat().st_size == 0:
             part.unlink()  # the parent's empty .part: nothing of a log that never began stays (the parent may be gone)
         _tell(conn, ("error", exc))
-        return
+        return False
     _tell(conn, ("ready", None))
     try:
         while True:
             try:
                 calls = conn.recv()
             except Exception:  # noqa: BLE001 (EOF: the run's process is gone) finish what was received
-                return
+                return False
             try:
                 for name, args in calls:
                     if name == "close":
                         log.close()
-                        _tell(conn, ("closed", None))
-                        return
+                        return _tell(conn, ("closed", None))
                     getattr(log, name)(*args)
             except BaseException as exc:  # noqa: BLE001
                 _tell(conn, ("error", exc))
-                return
+                return False
     finally:
         log.close()
 
 
-def _tell(conn: Any, message: tuple) -> None:
-    """Report to the parent; a parent that is gone (killed) hears nothing, and the child goes on with what it
-    received: the calls already in the pipe are still read, and the file is finished."""
+def _tell(conn: Any, message: tuple) -> bool:
+    """Report to the parent (True if sent); a parent that is gone (killed) hears nothing, and the child goes on with
+    what it received: the calls already in the pipe are still read, and the file is finished."""
     try:
         conn.send(message)
     except OSError:
-        pass
+        return False
+    return True
+
+
+_SPARE_MAIN = "import sys; from spacerobot_mj.runlog.process import _serve_spare; _serve_spare(int(sys.argv[1]))"
+
+
+class _Spare:
+    """The spare writer: a fresh interpreter running :func:`_serve_spare`, this process's end of its socket, and
+    whether it has said ``idle`` (it is taken only then)."""
+
+    def __init__(self) -> None:
+        mine, theirs = socket.socketpair()
+        env = dict(os.environ)
+        root = str(Path(__file__).resolve().parents[2])  # where this spacerobot_mj is imported from
+        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        self.popen = subprocess.Popen(
+            [sys.executable, "-c", _SPARE_MAIN, str(theirs.fileno())],
+            pass_fds=(theirs.fileno(),),  # nothing else of this process's: close_fds
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+        )
+        theirs.close()
+        self.conn = Connection(mine.detach())
+        self.proc = _PopenAsProcess(self.popen)
+        self.idle = False
+
+    def ready(self) -> bool:
+        """Alive and idle (reads its ``idle`` if it has come; never waits)."""
+        if self.popen.poll() is not None:
+            return False
+        if not self.idle:
+            try:
+                while self.conn.poll():
+                    self.idle = self.conn.recv()[0] == "idle"
+            except (EOFError, OSError):
+                return False
+        return self.idle
+
+    def retire(self) -> None:
+        """Let it go: it ends at its socket's end."""
+        self.conn.close()
+
+
+class _PopenAsProcess:
+    """The multiprocessing.Process attributes the logger reads, for a subprocess.Popen."""
+
+    def __init__(self, popen: subprocess.Popen) -> None:
+        self._popen = popen
+        self.pid = popen.pid
+
+    @property
+    def exitcode(self) -> int | None:
+        return self._popen.poll()
+
+    def join(self) -> None:
+        self._popen.wait()
+
+
+_SPARE: _Spare | None = None  # this process's spare writer, if it has one
+_LOGS = [0]  # loggers made in this process (a second one starts the spare)
+
+
+def _take_spare() -> _Spare | None:
+    """The spare writer if it is ready (it is then this logger's until it is given back), else None."""
+    global _SPARE
+    spare = _SPARE
+    if spare is None or not spare.ready():
+        if spare is not None and spare.popen.poll() is not None:
+            spare.retire()
+            _SPARE = None  # dead: the next logger that forks starts another
+        return None
+    _SPARE = None
+    return spare
+
+
+def _give_back(spare: _Spare, idle: bool) -> None:
+    """A spare whose log is closed (it says ``idle`` again: ``idle`` False) or was never opened (``idle`` True)."""
+    global _SPARE
+    if _SPARE is None:
+        spare.idle = idle
+        _SPARE = spare
+    else:
+        spare.retire()
+
+
+def _forget_spare() -> None:
+    """In a process forked from this one: the spare is the parent's (its socket end here is a copy)."""
+    global _SPARE
+    if _SPARE is not None:
+        _SPARE.conn.close()
+        _SPARE = None
 
 
 _CLOSED_WRITERS: list[Any] = []  # writer processes whose log is closed, not joined yet (they exit on their own)
@@ -102,7 +232,7 @@ def _join_closed_writers() -> None:
 
 
 if hasattr(os, "register_at_fork"):
-    os.register_at_fork(before=_join_closed_writers)
+    os.register_at_fork(before=_join_closed_writers, after_in_child=_forget_spare)
 
 
 class LoggerProcess:
@@ -122,14 +252,23 @@ class LoggerProcess:
         self.path = Path(path).absolute()
         self._part = self.path.with_name(self.path.name + ".part")
         self._handle_signals = handle_signals
-        ctx = mp.get_context("fork")
-        self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, self._conn, self.path), name="spacerobot-mcap")
-        self._proc.start()
-        child.close()
-        # Before multiprocessing joins its children at exit, the pipe is closed: a child still waiting for
-        # "open" (its sink never started) or for calls then ends, so the interpreter never waits on it.
-        mp_util.Finalize(self, self._conn.close, exitpriority=10)
+        self._spare = _take_spare()
+        self._proc: Any
+        if self._spare is not None:  # a fresh interpreter, ready: no fork
+            self._conn, self._proc = self._spare.conn, self._spare.proc
+        else:
+            ctx = mp.get_context("fork")
+            self._conn, child = ctx.Pipe()
+            self._proc = ctx.Process(target=_serve, args=(child, self._conn), name="spacerobot-mcap")
+            self._proc.start()
+            child.close()
+            # Before multiprocessing joins its children at exit, the pipe is closed: a child still waiting for
+            # "open" (its sink never started) or for calls then ends, so the interpreter never waits on it.
+            mp_util.Finalize(self, self._conn.close, exitpriority=10)
+            global _SPARE
+            if _LOGS[0] >= 1 and _SPARE is None:  # a second log: more may follow, written by a spare
+                _SPARE = _Spare()
+        _LOGS[0] += 1
         self._opened = False
         self._closed = False
         self._pending: list[tuple[str, tuple]] = []
@@ -149,12 +288,15 @@ class LoggerProcess:
         open(self._part, "wb").close()  # a folder that cannot be written fails here, at once
         self._opened = True
         self._guarded = self._handle_signals and GUARD.acquire()
-        self._send(("open", kwargs))
+        self._send(("open", (self.path, kwargs)))
 
     def discard(self) -> None:
         """Let the child go without a file (a sink whose run never started). Idempotent."""
         if not self._opened and not self._closed:
             self._closed = True
+            if self._spare is not None:
+                _give_back(self._spare, idle=True)  # still idle: the next logger can have it
+                return
             self._conn.close()
             self._proc.join()
 
@@ -251,11 +393,14 @@ class LoggerProcess:
         self._send(calls)
         self._expect("closed")  # said once the file is finished and renamed
         self._closed = True
-        self._conn.close()
         self._release()
-        # Not joined now: the child exits after "closed", and the kernel's teardown of its copy of this process's
-        # memory takes ~10 ms, which a run need not wait for. It is joined before the next fork of this process
-        # (_join_closed_writers), or by multiprocessing at exit.
-        _CLOSED_WRITERS.append(self._proc)
+        if self._spare is not None:
+            _give_back(self._spare, idle=False)  # it says "idle" again when it is ready for the next
+        else:
+            self._conn.close()
+            # Not joined now: the child exits after "closed", and the kernel's teardown of its copy of this process's
+            # memory takes ~10 ms, which a run need not wait for. It is joined before the next fork of this process
+            # (_join_closed_writers), or by multiprocessing at exit.
+            _CLOSED_WRITERS.append(self._proc)
         if not self.path.exists():
             raise RuntimeError(f"the MCAP writer process did not finish {self.path}")
