@@ -693,6 +693,22 @@ def test_the_spare_writer_writes_log_after_log_and_holds_nothing_of_this_process
     assert read_run(tmp_path / "c.mcap")[1] is not None
 
 
+def test_a_spare_that_cannot_start_leaves_the_forked_writers(tmp_path, monkeypatch):
+    """No usable interpreter for the spare (an embedded host's sys.executable): every log is still written, by a
+    forked writer, and no spare is tried again."""
+    from spacerobot_mj.runlog import process
+
+    for name, value in (("_SPARE", None), ("_SPARES", set()), ("_LOGS", [1]), ("_NO_SPARES", [False])):
+        monkeypatch.setattr(process, name, value)
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "no-python"))
+    for k in range(2):
+        log = process.LoggerProcess(tmp_path / f"{k}.mcap", metadata=METADATA)
+        assert log._spare is None
+        log.close()
+        assert read_run(tmp_path / f"{k}.mcap")[1] is not None
+    assert process._NO_SPARES[0] and process._SPARE is None
+
+
 def test_logger_process_reports_the_childs_errors(tmp_path):
     from spacerobot_mj.runlog.process import LoggerProcess
 

@@ -28,6 +28,8 @@ that died or failed is dropped, and a process forked from this one has none. It 
 
 from __future__ import annotations
 
+import atexit
+import json
 import multiprocessing as mp
 import multiprocessing.util as mp_util
 import os
@@ -35,6 +37,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -128,7 +131,12 @@ def _tell(conn: Any, message: tuple) -> bool:
     return True
 
 
-_SPARE_MAIN = "import sys; from spacerobot_mj.runlog.process import _serve_spare; _serve_spare(int(sys.argv[1]))"
+#: the spare's program, run isolated (python -I: no working directory, no PYTHON* variables on its path) with this
+#: process's import path, so that it imports the same spacerobot_mj, mcap and protobuf as this process
+_SPARE_MAIN = (
+    "import json, sys; sys.path[:0] = json.loads(sys.argv[2]); "
+    "from spacerobot_mj.runlog.process import _serve_spare; _serve_spare(int(sys.argv[1]))"
+)
 
 
 class _Spare:
@@ -137,21 +145,23 @@ class _Spare:
 
     def __init__(self) -> None:
         mine, theirs = socket.socketpair()
-        env = dict(os.environ)
         root = str(Path(__file__).resolve().parents[2])  # where this spacerobot_mj is imported from
-        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        self.popen = subprocess.Popen(
-            [sys.executable, "-c", _SPARE_MAIN, str(theirs.fileno())],
-            pass_fds=(theirs.fileno(),),  # nothing else of this process's: close_fds
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            env=env,
-        )
-        theirs.close()
+        path = [root, *(os.path.abspath(p) for p in sys.path)]
+        try:
+            self.popen = subprocess.Popen(
+                [sys.executable, "-I", "-c", _SPARE_MAIN, str(theirs.fileno()), json.dumps(path)],
+                pass_fds=(theirs.fileno(),),  # nothing else of this process's: close_fds
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                cwd="/",
+            )
+        finally:
+            theirs.close()
         self.conn = Connection(mine.detach())
         self.proc = _PopenAsProcess(self.popen)
         self.idle = False
+        self.served = False  # it has been ready and taken at least once
 
     def ready(self) -> bool:
         """Alive and idle (reads its ``idle`` if it has come; never waits)."""
@@ -185,39 +195,79 @@ class _PopenAsProcess:
         self._popen.wait()
 
 
-_SPARE: _Spare | None = None  # this process's spare writer, if it has one
+_SPARE: _Spare | None = None  # this process's spare writer while no logger has it
+_SPARES: set[_Spare] = set()  # every spare this process started that may still run (for the exit)
 _LOGS = [0]  # loggers made in this process (a second one starts the spare)
+_NO_SPARES = [False]  # a spare could not be started, or died before it was ready: none again in this process
+_LOCK = threading.Lock()  # loggers made in threads take and give back the one spare in turn
 
 
 def _take_spare() -> _Spare | None:
     """The spare writer if it is ready (it is then this logger's until it is given back), else None."""
     global _SPARE
-    spare = _SPARE
-    if spare is None or not spare.ready():
-        if spare is not None and spare.popen.poll() is not None:
-            spare.retire()
-            _SPARE = None  # dead: the next logger that forks starts another
-        return None
-    _SPARE = None
-    return spare
+    with _LOCK:
+        spare = _SPARE
+        if spare is None or not spare.ready():
+            if spare is not None and spare.popen.poll() is not None:  # dead
+                _NO_SPARES[0] = _NO_SPARES[0] or not spare.served  # before it was ever ready: do not retry
+                spare.retire()
+                _SPARES.discard(spare)
+                _SPARE = None
+            return None
+        _SPARE = None
+        spare.served = True
+        return spare
+
+
+def _start_spare() -> None:
+    """Start the spare writer, if this process has none and may have one (a failure to start turns spares off)."""
+    global _SPARE
+    with _LOCK:
+        if _SPARE is not None or _NO_SPARES[0]:
+            return
+        try:
+            spare = _Spare()
+        except OSError:  # no usable interpreter (sys.executable of an embedded host): the forked writers serve
+            _NO_SPARES[0] = True
+            return
+        if not _SPARES:
+            atexit.register(_end_spares)
+        _SPARES.add(spare)
+        _SPARE = spare
 
 
 def _give_back(spare: _Spare, idle: bool) -> None:
     """A spare whose log is closed (it says ``idle`` again: ``idle`` False) or was never opened (``idle`` True)."""
     global _SPARE
-    if _SPARE is None:
-        spare.idle = idle
-        _SPARE = spare
-    else:
-        spare.retire()
+    with _LOCK:
+        if _SPARE is None:
+            spare.idle = idle
+            _SPARE = spare
+            return
+    spare.retire()  # this process has another by now: this one ends
+
+
+def _end_spares() -> None:
+    """At exit: the spares' sockets close; one still writing a log (its logger was not closed) finishes the file
+    before this process ends, as a forked writer is joined; one not ready yet (it holds no log) is stopped."""
+    for spare in list(_SPARES):
+        spare.conn.close()
+        if not spare.served or spare.popen.poll() is not None:
+            spare.popen.kill()
+        try:
+            spare.popen.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            spare.popen.kill()
+    _SPARES.clear()
 
 
 def _forget_spare() -> None:
-    """In a process forked from this one: the spare is the parent's (its socket end here is a copy)."""
+    """In a process forked from this one: the spares are the parent's (their socket ends here are copies)."""
     global _SPARE
-    if _SPARE is not None:
-        _SPARE.conn.close()
-        _SPARE = None
+    for spare in _SPARES:
+        spare.conn.close()
+    _SPARES.clear()
+    _SPARE = None
 
 
 _CLOSED_WRITERS: list[Any] = []  # writer processes whose log is closed, not joined yet (they exit on their own)
@@ -265,9 +315,8 @@ class LoggerProcess:
             # Before multiprocessing joins its children at exit, the pipe is closed: a child still waiting for
             # "open" (its sink never started) or for calls then ends, so the interpreter never waits on it.
             mp_util.Finalize(self, self._conn.close, exitpriority=10)
-            global _SPARE
-            if _LOGS[0] >= 1 and _SPARE is None:  # a second log: more may follow, written by a spare
-                _SPARE = _Spare()
+            if _LOGS[0] >= 1:  # a second log: more may follow, written by a spare
+                _start_spare()
         _LOGS[0] += 1
         self._opened = False
         self._closed = False
