@@ -120,8 +120,8 @@ def full_run(controller: str, mcap: str, repeat: int, sc=None) -> tuple[float, f
         RAW["go"]()
         raw = time.perf_counter() - t
         with tempfile.TemporaryDirectory() as tmp:
+            c, t = cpu_s(), time.perf_counter()  # the sink's making counted too (it may fork its writer)
             sinks = [] if mcap == "none" else [RunSink(Path(tmp), sc, mcap=True, writer_process=mcap == "process")]
-            c, t = cpu_s(), time.perf_counter()
             r = run(sc, controller, sinks=sinks)
             wall, cpu = time.perf_counter() - t, cpu_s() - c
         assert r.status == "ok", r.message
