@@ -177,9 +177,9 @@ def _loop(scenario: Scenario, controller: Any, seed: int | None, sinks: Iterable
             from .runlog.interrupts import GUARD  # here: a run without sinks does not load the logging stack
 
             with GUARD.critical():
+                k0, emitted = emitted, traj.length  # first: a sink that raises is not handed these rows again
                 for s in started:
-                    s.block(traj, emitted, traj.length)
-                emitted = traj.length
+                    s.block(traj, k0, emitted)
 
     started: list[Any] = []  # the sinks whose start() returned: they get the blocks and close()
     try:

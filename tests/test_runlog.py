@@ -830,6 +830,41 @@ def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tm
     np.testing.assert_array_equal([[p.translation.x, p.translation.y] for p in last], data.xpos[frames.ids, :2])
 
 
+def test_a_sink_that_raises_in_block_is_the_error_and_the_mcap_is_finished(tmp_path):
+    """A sink's block() that raises (a full disk, say) ends the run with that error; the rows it was handed are not
+    handed out again at the end (the MCAP writer would refuse rows that go back in time and hide the error), and
+    the other sinks' files are finished."""
+    from spacerobot_mj.loop import run
+    from spacerobot_mj.runlog import RunSink
+    from spacerobot_mj.scenario import parse_scenario
+
+    from .helpers import hold_scenario
+
+    class FullDisk:
+        calls = 0
+
+        def start(self, info):
+            pass
+
+        def block(self, traj, k0, k1):
+            FullDisk.calls += 1
+            if FullDisk.calls == 2:
+                raise OSError(28, "No space left on device")
+
+        def close(self, traj, status):
+            self.status = status
+
+    sc = parse_scenario(hold_scenario("pd", duration=2.5), "hold.toml")
+    full = FullDisk()
+    with pytest.raises(OSError, match="No space left"):
+        run(sc, sinks=[RunSink(tmp_path, sc), full])
+    assert full.status == "error"
+    read, summary = read_run(tmp_path / "run.mcap")
+    assert summary is not None
+    t = [m[3].t for m in read["messages"]["/state"]]
+    assert t == sorted(set(t)) and len(t) == 500  # the two blocks handed out, each once
+
+
 UNSTARTED_SINK = """
 import sys, tempfile
 from pathlib import Path
