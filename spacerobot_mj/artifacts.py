@@ -16,6 +16,7 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from .trajectory import to_jsonable
@@ -88,7 +89,7 @@ def _lock(path: Path) -> None:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = os.read(fd, 300).decode(errors="replace").strip()
+            holder = _holder(fd)
             os.close(fd)
             raise RunDirBusyError(
                 f"{path}: in use by {holder or 'another run'}; wait for it or choose another --out"
@@ -104,6 +105,17 @@ def _lock(path: Path) -> None:
     os.ftruncate(fd, 0)
     os.write(fd, f"pid {os.getpid()} ({command})\n".encode())
     _HELD[path] = fd
+
+
+def _holder(fd: int) -> str:
+    """Who holds the lock, as it wrote in the file. A holder writes right after it takes the lock: one that has
+    just taken it may not have yet, so an empty file is read again for up to 1 s."""
+    for _ in range(100):
+        holder = os.pread(fd, 300, 0).decode(errors="replace").strip()
+        if holder:
+            return holder
+        time.sleep(0.01)
+    return ""
 
 
 def _unlock(path: Path) -> None:

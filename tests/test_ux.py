@@ -186,6 +186,27 @@ def test_two_runs_into_one_folder_one_refuses(tmp_path):
     assert (tmp_path / "same" / "metrics.json").exists() and (tmp_path / "same" / "run.mcap").exists()
 
 
+def test_a_refused_run_names_a_holder_that_has_just_taken_the_folder(tmp_path):
+    """The holder writes who it is right after it takes the lock; a run refused in between waits for that line
+    rather than saying "another run" (seen in CI: two runs started together)."""
+    import fcntl
+    import threading
+
+    from spacerobot_mj import artifacts
+
+    (tmp_path / "busy").mkdir()
+    fd = os.open(tmp_path / "busy" / artifacts.LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # taken, not yet written
+    writer = threading.Timer(0.2, lambda: os.write(fd, b"pid 4242 (spacerobot-mj run)\n"))
+    writer.start()
+    try:
+        with pytest.raises(artifacts.RunDirBusyError, match="in use by pid 4242"):
+            artifacts.prepare_run_dir(tmp_path / "busy", force=True)
+    finally:
+        writer.join()
+        os.close(fd)
+
+
 def test_default_run_dir_names_every_result_changing_option():
     args = cli.build_parser().parse_args(["run", "s", "--seed", "3", "--impedance", "virtual", "--set", "omega=30"])
     assert cli.default_run_dir("s", "pd", args) == "runs/s-pd-virtual-seed3-omega=30"
