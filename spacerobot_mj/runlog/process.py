@@ -22,7 +22,7 @@ A fork shares the run's memory with the child, so every page the run's process w
 first: ~7 800 minor faults, ~25 ms of a 5.1 run. A process that writes a second log therefore also starts a
 **spare writer**: a fresh interpreter (not a fork: it shares neither this process's memory nor its file
 descriptors, only its socket), which writes the third log and every one after it, one after another, and
-waits between them. It is taken only once it has said it is ready (it imports mcap and protobuf: ~0.6 s); one
+waits between them. It is taken only once it has said it is ready (it imports mcap and protobuf: ~0.25 s); one
 that died or failed is dropped, and a process forked from this one has none. It ends when this process ends.
 """
 
@@ -132,9 +132,12 @@ def _tell(conn: Any, message: tuple) -> bool:
 
 
 #: the spare's program, run isolated (python -I: no working directory, no PYTHON* variables on its path) with this
-#: process's import path, so that it imports the same spacerobot_mj, mcap and protobuf as this process
+#: process's import path, so that it imports the same spacerobot_mj, mcap and protobuf as this process. The
+#: package is entered without its __init__ (a bare module on the package's folder): a writer needs only runlog,
+#: not the controllers and numba that __init__ imports (0.6 -> 0.37 s to start, ~60 MB less).
 _SPARE_MAIN = (
-    "import json, sys; sys.path[:0] = json.loads(sys.argv[2]); "
+    "import json, sys, types; sys.path[:0] = json.loads(sys.argv[2]); "
+    "pkg = types.ModuleType('spacerobot_mj'); pkg.__path__ = [sys.argv[3]]; sys.modules['spacerobot_mj'] = pkg; "
     "from spacerobot_mj.runlog.process import _serve_spare; _serve_spare(int(sys.argv[1]))"
 )
 
@@ -145,11 +148,11 @@ class _Spare:
 
     def __init__(self) -> None:
         mine, theirs = socket.socketpair()
-        root = str(Path(__file__).resolve().parents[2])  # where this spacerobot_mj is imported from
-        path = [root, *(os.path.abspath(p) for p in sys.path)]
+        package = Path(__file__).resolve().parents[1]  # this spacerobot_mj
+        path = [str(package.parent), *(os.path.abspath(p) for p in sys.path)]
         try:
             self.popen = subprocess.Popen(
-                [sys.executable, "-I", "-c", _SPARE_MAIN, str(theirs.fileno()), json.dumps(path)],
+                [sys.executable, "-I", "-c", _SPARE_MAIN, str(theirs.fileno()), json.dumps(path), str(package)],
                 pass_fds=(theirs.fileno(),),  # nothing else of this process's: close_fds
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,
