@@ -63,7 +63,6 @@ class RunSink:
 
         sc = self.scenario
         self.layout = BlockLayout.of(sc, self.t0_ns)
-        self.dt_ns = self.layout.dt_ns
         self.n_steps = info.n_steps
         model = info.model if info.model is not None else scenario_spec(sc).compile()
         text = sc.text()
@@ -134,7 +133,7 @@ class RunSink:
         events = traj.events
         while self._n_events < len(events):
             t, level, text = events[self._n_events]
-            t_ns = self.t0_ns + round(t / self.scenario.control_dt_s) * self.dt_ns
+            t_ns = self.layout.t_ns(round(t / self.scenario.control_dt_s))
             if until_ns is not None and t_ns >= until_ns:
                 break
             self.log.log(t_ns, level.lower(), text)  # events are appended in time order
