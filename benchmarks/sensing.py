@@ -328,13 +328,16 @@ def _verdict(r: dict | None, ideal: dict) -> str:
     return s
 
 
+def _heading(c: str, what: str) -> list[str]:
+    """A controller's section heading in the sweep tables, with the told controller's note under it."""
+    return [f"#### {c}{what}", "", *([TOLD_NOTE, ""] if c == TOLD else [])]
+
+
 def sweep_md(rows: dict) -> list[str]:
     out: list[str] = []
     for c in (*SWEPT, TOLD):
         out += [
-            f"#### {c}",
-            "",
-            *([TOLD_NOTE, ""] if c == TOLD else []),
+            *_heading(c, ""),
             "Spec margin (max over θ0, x, y, θt of max |X_c − X| / 1e-3; > 1 misses the spec) per level, mild to "
             "severe; ◦ the spec lost (met at ideal), ✗ success lost (held at ideal), † an axis' max |X_c − X| "
             f"{DEGRADED:g}× its ideal value (runs failing already at ideal), · not run (an earlier level failed); "
@@ -400,9 +403,7 @@ def thresholds_md(rows: dict) -> list[str]:
     out: list[str] = []
     for c in (*SWEPT, TOLD):
         out += [
-            f"#### {c}: thresholds",
-            "",
-            *([TOLD_NOTE, ""] if c == TOLD else []),
+            *_heading(c, ": thresholds"),
             "First level (mild to severe) at which the run loses the spec, loses success, and has an axis' max "
             f'|X_c − X| {DEGRADED:g}× its ideal value (the first visible effect), 5.1 / 5.2 / 5.3; "> L": not '
             'reached up to L, the most severe level run; "—": lost already at ideal; ·: not run.',
