@@ -253,7 +253,7 @@ def truth_params(model: mujoco.MjModel, with_payload: bool = True) -> RobotParam
     fixture = _subtree_bodies(model, carrier, stop={links[0]})
     # Composite carrier in the carrier frame (carrier starts at the origin with zero attitude).
     m = sum(float(model.body_mass[b]) for b in fixture)
-    com_w = sum(float(model.body_mass[b]) * data.xipos[b, :2] for b in fixture) / m
+    com_w: np.ndarray = sum((float(model.body_mass[b]) * data.xipos[b, :2] for b in fixture), np.zeros(2)) / m
     I = 0.0
     for b in fixture:
         r = data.xipos[b, :2] - com_w
