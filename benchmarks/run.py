@@ -26,7 +26,7 @@ from spacerobot_mj.controllers import DEFAULT_CONTROLLER, REGISTRY  # noqa: E402
 from spacerobot_mj.loop import run  # noqa: E402
 from spacerobot_mj.model import TaskModel  # noqa: E402
 from spacerobot_mj.runlog import RunSink, VideoRecorder  # noqa: E402
-from spacerobot_mj.scenario import SCENARIOS_DIR, load_scenario, parse_scenario  # noqa: E402
+from spacerobot_mj.scenario import load_scenario, parse_scenario, resolve_path  # noqa: E402
 from spacerobot_mj.sim import load_model, truth_params  # noqa: E402
 from spacerobot_mj.sim.plant import Plant  # noqa: E402
 
@@ -100,7 +100,7 @@ def in_loop_physics() -> float:
 
 def scenario_at(control_dt_s: float):
     """5.1 with another control period (physics stays at 1 ms: mj_step n times per control update)."""
-    raw = tomllib.loads((SCENARIOS_DIR / f"{SCENARIO}.toml").read_text())
+    raw = tomllib.loads(resolve_path(SCENARIO).read_text())
     raw["control"]["dt_s"] = control_dt_s
     return parse_scenario(raw, f"{SCENARIO} (control {control_dt_s * 1e3:g} ms)")
 

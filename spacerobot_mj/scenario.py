@@ -30,11 +30,10 @@ __all__ = [
     "load_scenario",
     "parse_scenario",
     "with_impedance",
-    "SCENARIOS_DIR",
     "bundled_scenarios",
+    "resolve_path",
 ]
 
-SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 TRACKED = ("plug_tip", "gripper")
 HOLE_KEYS = ("clearance", "chamfer_m", "mu", "plug", "lateral_offset_m", "tilt_rad")
 #: the ``[success]`` table: the force behaviour a run must show besides its target (docs/scenarios.md)
@@ -461,24 +460,36 @@ def with_impedance(scenario: Scenario, mode: str | None) -> Scenario:
 
 
 def bundled_scenarios() -> list[str]:
-    """Names of the scenario files shipped in scenarios/."""
-    return sorted(p.stem for p in SCENARIOS_DIR.glob("*.toml"))
+    """Names of the scenario files shipped with the package (``scenarios/``)."""
+    from .resources import bundled
+
+    return bundled("scenarios")
 
 
 def resolve_path(name_or_path: str) -> Path:
-    """A path, or a bundled scenario name without .toml."""
+    """The scenario file that ``name_or_path`` names: a file if it is one; a run folder's ``scenario.toml`` (rerun
+    that run); else a bundled name (a folder in the working directory named like a bundled scenario does not
+    shadow it); else the path as given (missing: the caller says so)."""
+    from .resources import scenario_path
+
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
+    if p.is_file():
         return p
-    return SCENARIOS_DIR / f"{name_or_path}.toml"
+    if p.is_dir() and (p / "scenario.toml").is_file():
+        return p / "scenario.toml"
+    if name_or_path in bundled_scenarios():
+        return scenario_path(name_or_path)
+    return p
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load and validate a scenario file; raises ScenarioError (one line) on any problem."""
     path = resolve_path(str(name_or_path))
     src = str(path)
-    if not path.exists():
-        raise ScenarioError(f"{src}: file not found; bundled scenarios: {', '.join(bundled_scenarios()) or '(none)'}")
+    if not path.is_file():
+        what = "a folder without scenario.toml" if path.is_dir() else "file not found"
+        names = ", ".join(bundled_scenarios()) or "(none)"
+        raise ScenarioError(f"{src}: {what}; a scenario is a .toml file or a bundled name: {names}")
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:

@@ -15,11 +15,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
-from spacerobot_mj.scenario import SCENARIOS_DIR, ScenarioError, parse_scenario
+from spacerobot_mj.scenario import ScenarioError, parse_scenario, resolve_path
 
 from .helpers import ENV, hold_scenario, to_toml
 
-BASE = tomllib.loads((SCENARIOS_DIR / "insertion_constant_friction.toml").read_text())
+BASE = tomllib.loads(resolve_path("insertion_constant_friction").read_text())
 
 
 def cli(*args, cwd=None, timeout=300):

@@ -28,7 +28,7 @@ from spacerobot_mj.runlog.mcap_log import DEFAULT_T0_NS, TOPICS, RunLogger
 from spacerobot_mj.runlog.scene import BodyFrames, body_transforms, scene_entities
 from spacerobot_mj.runlog.state import POSE4_FIELDS, STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
 from spacerobot_mj.runlog.video import VideoRecorder, annexb_nal_types
-from spacerobot_mj.sim.mjcf import SCENE_XML, load_model
+from spacerobot_mj.sim.mjcf import load_model, scene_xml
 
 HERE = Path(__file__).resolve().parent
 # check_mcap.mjs + node_modules and layout.json: beside tests/ (scratch) or in <repo>/foxglove/ (package).
@@ -50,7 +50,7 @@ EXPECTED_SCHEMAS = {
     "/camera": "foxglove.CompressedVideo",
 }
 ATTACHMENTS = [
-    ("scene.xml", "application/xml", SCENE_XML.read_bytes()),
+    ("scene.xml", "application/xml", scene_xml().read_bytes()),
     ("scenario.toml", "application/toml", b"a=1\n"),
 ]
 METADATA = {"scenario": "synthetic", "seed": 7, "controller": {"kind": "random", "gains": [1.0, 2.0]}}

@@ -13,7 +13,7 @@ import pytest
 
 import spacerobot_mj as sr
 from spacerobot_mj.metrics import stick_slip
-from spacerobot_mj.scenario import SCENARIOS_DIR, ScenarioError, load_scenario, parse_scenario
+from spacerobot_mj.scenario import ScenarioError, load_scenario, parse_scenario, resolve_path
 
 from .helpers import to_toml
 
@@ -24,7 +24,7 @@ V = 0.02  # [m/s] their commanded insertion speed
 
 
 def raw(name="insertion_constant_friction"):
-    return tomllib.loads((SCENARIOS_DIR / f"{name}.toml").read_text())
+    return tomllib.loads(resolve_path(name).read_text())
 
 
 @pytest.mark.parametrize(

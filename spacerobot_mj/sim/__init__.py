@@ -3,8 +3,7 @@ sinks that render or log it) imports ``mujoco``; the controller package never do
 use (``spacerobot_mj.sim.hole`` holds the constants the metrics need, without MuJoCo)."""
 
 _FROM = {
-    "MODELS_DIR": "mjcf",
-    "SCENE_XML": "mjcf",
+    "scene_xml": "mjcf",
     "ModelIndex": "mjcf",
     "ModelNameError": "mjcf",
     "build_spec": "mjcf",

@@ -14,7 +14,6 @@ Variants of the one robot file ``models/space_robot/space_robot.xml``:
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,8 +24,7 @@ from ..model.params import BodyParams, RobotParams
 from .clearance import ClearanceHole, apply_clearance_hole
 
 __all__ = [
-    "MODELS_DIR",
-    "SCENE_XML",
+    "scene_xml",
     "ModelIndex",
     "ModelNameError",
     "load_model",
@@ -35,8 +33,6 @@ __all__ = [
     "truth_params",
 ]
 
-MODELS_DIR = Path(os.environ.get("SPACEROBOT_MJ_MODELS", Path(__file__).resolve().parents[2] / "models"))
-SCENE_XML = MODELS_DIR / "space_robot" / "scene.xml"
 
 ROBOT_JOINTS = ("theta0", "theta1", "theta2", "theta3")
 BASE_JOINTS = ("carrier_x", "carrier_y")
@@ -46,6 +42,14 @@ GRASP_EQUALITIES = ("grasp_x", "grasp_y", "grasp_rot")
 PAD_JOINTS = ("pad_left", "pad_right")
 CLAMPS = ("clamp_left", "clamp_right")
 VARIANTS = ("insertion", "extraction", "clearance")
+
+
+def scene_xml() -> Path:
+    """The scene file of the robot: ``models/space_robot/scene.xml`` of the package's models
+    (:func:`spacerobot_mj.resources.models_dir`)."""
+    from ..resources import models_dir
+
+    return models_dir() / "space_robot" / "scene.xml"
 
 
 class ModelNameError(KeyError):
@@ -161,7 +165,7 @@ def build_spec(
     """The MjSpec of a scene variant (see the module docstring); ``hole`` sets the clearance variant's hole."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown model variant {variant!r}; valid: {', '.join(VARIANTS)}")
-    spec = mujoco.MjSpec.from_file(str(scene or SCENE_XML))
+    spec = mujoco.MjSpec.from_file(str(scene or scene_xml()))
     if variant == "extraction":
         plug = spec.body("plug")
         axes = ([1, 0, 0], [0, 1, 0], [0, 0, -1])

@@ -275,10 +275,15 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None) -
 
 def load_study(path: str | Path) -> Study:
     """Load and validate a study file; raises :class:`StudyError` (one line) on any problem."""
+    from ..resources import bundled, study_path
+
     path = Path(path)
+    if not path.is_file() and str(path) in bundled("studies"):  # a bundled study by name
+        path = study_path(str(path))
     src = str(path)
     if not path.is_file():
-        raise StudyError(f"{src}: study file not found")
+        names = ", ".join(bundled("studies"))
+        raise StudyError(f"{src}: study file not found; a study is a .toml file or a bundled name: {names}")
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:
