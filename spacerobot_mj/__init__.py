@@ -14,12 +14,7 @@ The controller side (``spacerobot_mj.model``, ``spacerobot_mj.controllers``) nev
 ground truth (``spacerobot_mj.sim``) and the sinks (``spacerobot_mj.runlog``) do, and are loaded on use.
 """
 
-import os
-
-# Offscreen rendering on the CPU: must be set before mujoco is first imported.
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-from .controllers import (  # noqa: E402
+from .controllers import (
     DEFAULT_CONTROLLER,
     REGISTRY,
     STATE_KEYS,
@@ -31,9 +26,9 @@ from .controllers import (  # noqa: E402
     load_controller,
     register_controller,
 )
-from .model import TABLE1, BodyParams, RobotParams, TaskModel  # noqa: E402
-from .scenario import Scenario, ScenarioError, load_scenario, parse_scenario, with_impedance  # noqa: E402
-from .trajectory import Trajectory  # noqa: E402
+from .model import TABLE1, BodyParams, RobotParams, TaskModel
+from .scenario import Scenario, ScenarioError, load_scenario, parse_scenario, with_impedance
+from .trajectory import Trajectory
 
 __version__ = "0.1.0"
 

@@ -114,9 +114,10 @@ def _wrote(out: Path) -> str:
 def _say_if_compiling() -> None:
     """The first run with these sources compiles the controller's kernels (numba): say so instead of a blank
     screen."""
-    from .model._jit import CACHE_DIR
+    from .model._jit import CACHE_DIR, prune_caches
 
     if not any(CACHE_DIR.rglob("*.nbi")):
+        prune_caches()
         print("compiling the controller's kernels once (first run of these sources, about 10 s) ...",
               file=sys.stderr, flush=True)  # fmt: skip
 

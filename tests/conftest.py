@@ -1,1 +1,2 @@
-import spacerobot_mj  # noqa: F401  (first: it sets MUJOCO_GL=egl before any test module imports mujoco)
+"""Shared test configuration. Importing spacerobot_mj sets nothing in the environment (tests/test_packaging.py);
+rendering picks its OpenGL context when it renders (MUJOCO_GL, else egl)."""

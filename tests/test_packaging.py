@@ -33,6 +33,29 @@ def test_the_bundled_data_are_the_repositorys_folders_reached_from_the_package()
     assert resources.layout_path().read_bytes() == (ROOT / "foxglove" / "layout.json").read_bytes()
 
 
+def test_importing_the_package_sets_no_environment_and_rendering_picks_its_context():
+    env = {k: v for k, v in ENV.items() if k != "MUJOCO_GL"}
+    code = (
+        "import os, mujoco, spacerobot_mj, spacerobot_mj.sim.plant\n"
+        "print('MUJOCO_GL' in os.environ)\n"
+        "from spacerobot_mj.sim.mjcf import load_model\n"
+        "from spacerobot_mj.runlog.camera import Camera\n"
+        "m, _ = load_model(); d = mujoco.MjData(m); mujoco.mj_resetDataKeyframe(m, d, 0); mujoco.mj_forward(m, d)\n"
+        "c = Camera(m, 64, 48); img = c.render(d); c.close()\n"
+        "print(os.environ['MUJOCO_GL'], img.shape, int(img.max()) > 0)\n"
+    )
+    assert _python(code, env).splitlines() == ["False", "egl (48, 64, 3) True"]
+
+
+def test_the_kernel_cache_lives_in_the_users_cache_folder(tmp_path):
+    from spacerobot_mj.model import _jit
+
+    assert not _jit.CACHE_DIR.is_relative_to(PKG)
+    out = _python("from spacerobot_mj.model._jit import CACHE_DIR; print(CACHE_DIR)",
+                  {**ENV, "SPACEROBOT_MJ_CACHE": str(tmp_path)})  # fmt: skip
+    assert Path(out).parent == tmp_path / "numba"
+
+
 def test_a_scenario_is_a_file_only_if_it_is_one(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "insertion_constant_friction").mkdir()  # a folder named like a bundled scenario

@@ -9,13 +9,16 @@ Why the cache has its own key: numba's own cache checks only the file of the fun
 kernel that calls a kernel of another module (``nominal_rbf_kernel`` calls ``rbf_update_kernel``) would
 keep running the old callee after that file is edited, silently. Here every kernel's cache lives in a
 directory named by a hash of all kernel sources (:data:`KERNEL_SOURCES`) and the numba version: any edit
-to them compiles everything afresh (once, ~10 s), nothing stale is ever loaded. Where that directory
-cannot be written, numba's own locations are used.
+to them compiles everything afresh (once, ~10 s), nothing stale is ever loaded. The directories live in the
+user's cache folder (``$SPACEROBOT_MJ_CACHE``, else ``$XDG_CACHE_HOME/spacerobot-mj``, else
+``~/.cache/spacerobot-mj``), never inside the installed package; :func:`prune_caches` removes those of older
+sources (the CLI calls it when it compiles).
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 import shutil
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -23,7 +26,7 @@ from typing import Any, TypeVar
 
 import numba
 
-__all__ = ["CACHE_DIR", "KERNEL_SOURCES", "njit", "sources_hash"]
+__all__ = ["CACHE_DIR", "KERNEL_SOURCES", "cache_root", "njit", "prune_caches", "sources_hash"]
 
 _PKG = Path(__file__).resolve().parent.parent
 #: The modules that hold kernels (and so every callee of a kernel).
@@ -41,20 +44,26 @@ def sources_hash(paths: Iterable[Path]) -> str:
     return h.hexdigest()[:16]
 
 
-def _cache_dir() -> Path:
-    root = _PKG / "__pycache__" / "numba"
-    here = root / sources_hash(KERNEL_SOURCES)
+def cache_root() -> Path:
+    """The folder of the kernel caches (see the module docstring)."""
+    if os.environ.get("SPACEROBOT_MJ_CACHE"):
+        return Path(os.environ["SPACEROBOT_MJ_CACHE"]) / "numba"
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "spacerobot-mj" / "numba"
+
+
+def prune_caches(keep: int = KEEP) -> None:
+    """Remove the cache directories of older kernel sources but the ``keep`` newest (errors are ignored)."""
+    root = CACHE_DIR.parent
     try:
-        here.mkdir(parents=True, exist_ok=True)
-        older = sorted((d for d in root.iterdir() if d.is_dir() and d != here), key=lambda d: d.stat().st_mtime)
-        for d in older[: max(0, len(older) - KEEP)]:
-            shutil.rmtree(d, ignore_errors=True)
+        older = sorted((d for d in root.iterdir() if d.is_dir() and d != CACHE_DIR), key=lambda d: d.stat().st_mtime)
     except OSError:
-        pass  # read-only install: numba falls back to its own cache locations
-    return here
+        return
+    for d in older[: max(0, len(older) - keep)]:
+        shutil.rmtree(d, ignore_errors=True)
 
 
-CACHE_DIR = _cache_dir()
+CACHE_DIR = cache_root() / sources_hash(KERNEL_SOURCES)
 F = TypeVar("F", bound=Callable[..., Any])
 
 
