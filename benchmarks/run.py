@@ -44,23 +44,9 @@ def best(fn, repeat: int) -> float:
 
 
 def cpu_s() -> float:
-    """CPU time of this process and of its children [s]: the finished ones (getrusage) and the live ones, read from
-    /proc (the MCAP writer child lives on between runs, waiting for the next log: runlog/process.py)."""
-    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime + live_children_cpu_s()
-
-
-def live_children_cpu_s() -> float:
-    """utime + stime of this process's children that have not been reaped yet [s] (Linux; 0 elsewhere)."""
-    tick, total = os.sysconf("SC_CLK_TCK"), 0.0
-    for listing in Path("/proc/self/task").glob("*/children"):
-        for pid in listing.read_text().split():
-            try:
-                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:  # gone meanwhile: then counted by getrusage once reaped
-                continue
-            total += (int(fields[11]) + int(fields[12])) / tick  # fields 14 and 15 of proc(5): utime, stime
-    return total
+    """CPU time of this process, all its threads [s]."""
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    return me.ru_utime + me.ru_stime
 
 
 def raw_go(steps: int):
@@ -109,9 +95,9 @@ def scenario_at(control_dt_s: float):
 RAW = {"go": None}
 
 
-def full_run(controller: str, mcap: str, repeat: int, sc=None) -> tuple[float, float, float]:
-    """(best wall time, its CPU time incl. the writer process, median ratio to raw physics) of one 5.1 run; mcap:
-    "none", "process", "inline". Each run is paired with a raw-physics pass timed just before it: this machine's
+def full_run(controller: str, mcap: bool, repeat: int, sc=None) -> tuple[float, float, float]:
+    """(best wall time, its CPU time, median ratio to raw physics) of one 5.1 run, with or without its MCAP (written
+    in the run's process). Each run is paired with a raw-physics pass timed just before it: this machine's
     speed drifts by +-25 % over minutes (a shared VM), so a ratio of two figures taken minutes apart is not one."""
     sc = sc or load_scenario(SCENARIO)
     best_wall, best_cpu, ratios = float("inf"), float("inf"), []
@@ -120,8 +106,8 @@ def full_run(controller: str, mcap: str, repeat: int, sc=None) -> tuple[float, f
         RAW["go"]()
         raw = time.perf_counter() - t
         with tempfile.TemporaryDirectory() as tmp:
-            c, t = cpu_s(), time.perf_counter()  # the sink's making counted too (it may fork its writer)
-            sinks = [] if mcap == "none" else [RunSink(Path(tmp), sc, mcap=True, writer_process=mcap == "process")]
+            c, t = cpu_s(), time.perf_counter()  # the sink's making counted too
+            sinks = [RunSink(Path(tmp), sc, mcap=True)] if mcap else []
             r = run(sc, controller, sinks=sinks)
             wall, cpu = time.perf_counter() - t, cpu_s() - c
         assert r.status == "ok", r.message
@@ -189,12 +175,11 @@ def main() -> None:
     physics = in_loop_physics()
     per = {}
     for name in [DEFAULT_CONTROLLER] if args.quick else list(REGISTRY):
-        no_w, no_c, no_r = full_run(name, "none", repeat)
-        mc_w, mc_c, mc_r = full_run(name, "process", repeat)
+        no_w, no_c, no_r = full_run(name, False, repeat)
+        mc_w, mc_c, mc_r = full_run(name, True, repeat)
         per[name] = {"no_mcap_s": no_w, "mcap_s": mc_w, "no_mcap_cpu_s": no_c, "mcap_cpu_s": mc_c,
                      "no_mcap_over_raw": no_r, "mcap_over_raw": mc_r}  # fmt: skip
-    inline_w, inline_c, inline_r = full_run(DEFAULT_CONTROLLER, "inline", repeat)
-    slow_w, slow_c, slow_r = full_run(DEFAULT_CONTROLLER, "process", repeat, scenario_at(0.002))
+    slow_w, slow_c, slow_r = full_run(DEFAULT_CONTROLLER, True, repeat, scenario_at(0.002))
     full = per[DEFAULT_CONTROLLER]["mcap_s"]
     a_us, m_us = model_calls(5000)
     res = {
@@ -206,8 +191,6 @@ def main() -> None:
         "full_run_cpu_s": per[DEFAULT_CONTROLLER]["mcap_cpu_s"],
         "full_over_raw": per[DEFAULT_CONTROLLER]["mcap_over_raw"],  # paired: see full_run
         "full_no_mcap_s": per[DEFAULT_CONTROLLER]["no_mcap_s"],
-        "full_inline_mcap_s": inline_w,
-        "full_inline_mcap_cpu_s": inline_c,
         "full_500hz_control_s": slow_w,
         "real_time_factor": sc.duration_s / full,
         "model_call_us": a_us,
@@ -222,7 +205,7 @@ def main() -> None:
     nd = per[DEFAULT_CONTROLLER]["no_mcap_s"]
     lines = [
         f"Measured by `python benchmarks/run.py` ({SCENARIO}, {steps} steps of 1 ms, RK4, control at 1 kHz; "
-        f"{os.cpu_count()} cores). Best of {repeat} runs; CPU time includes the MCAP writer process. "
+        f"{os.cpu_count()} cores). Best of {repeat} runs; the MCAP is written in the run's process. "
         "A ratio × raw is the median over the runs of each run's time over a raw-physics pass timed just before "
         "it: this VM's speed drifts by ±25 % over minutes.",
         "",
@@ -232,11 +215,9 @@ def main() -> None:
         f"| MuJoCo's share of the full run: its physics calls, with contacts and the clamp | {physics:.3f} s "
         f"({physics / raw:.1f}× raw) | |",
         f"| full 5.1 run, {DEFAULT_CONTROLLER}, no MCAP | {nd:.3f} s "
-        f"({per[DEFAULT_CONTROLLER]['no_mcap_over_raw']:.1f}× raw) | |",
-        f"| **full 5.1 run, {DEFAULT_CONTROLLER}, with MCAP** (writer process) | **{full:.3f} s "
-        f"({res['full_over_raw']:.1f}× raw)**, CPU {res['full_run_cpu_s']:.2f} s | ≤ 4.2× raw |",
-        f"| the same, MCAP written in the run's process | {inline_w:.3f} s ({inline_r:.1f}× raw), "
-        f"CPU {inline_c:.2f} s | |",
+        f"({per[DEFAULT_CONTROLLER]['no_mcap_over_raw']:.1f}× raw) | ≤ 3.6× raw |",
+        f"| **full 5.1 run, {DEFAULT_CONTROLLER}, with MCAP** | **{full:.3f} s "
+        f"({res['full_over_raw']:.1f}× raw)**, CPU {res['full_run_cpu_s']:.2f} s | ≤ 4.5× raw |",
         f"| real-time factor | {sc.duration_s / full:.1f} | ≥ 30 |",
         f"| full 5.1 run with MCAP, control at 500 Hz (physics 1 kHz, `mj_step` twice per update) | {slow_w:.3f} s "
         f"({slow_r:.1f}× raw), CPU {slow_c:.2f} s | |",

@@ -169,20 +169,16 @@ def save_result(result, out: Path, mcap: bool = True, video: bool = False, plots
     return out
 
 
-def write_run_files(result, out: Path, plots: bool = True, plotter=None) -> None:
+def write_run_files(result, out: Path, plots: bool = True) -> None:
     """scenario.toml, trajectory.npz, metrics.json (atomic) and plots/ of a finished run. metrics.json is written
     before the plots (a run's numbers are never lost to a plotting failure or a Ctrl-C); if the plots do not
-    complete, it is rewritten with ``complete: false`` and a message saying so, and the error propagates. With a
-    ``plotter`` (:class:`~spacerobot_mj.rundir.PlotProcess`, already handed the trajectory) the plots are being
-    drawn meanwhile; this waits for them."""
+    complete, it is rewritten with ``complete: false`` and a message saying so, and the error propagates."""
     sc, traj = result.scenario, result.trajectory
     (out / "scenario.toml").write_text(sc.text(), encoding="utf-8")
     traj.save(out / "trajectory.npz")
     write_json_atomic(out / "metrics.json", result.metrics)
     try:
-        if plotter is not None and plotter.sent:
-            plotter.wait()
-        elif plots and traj.length > 1:
+        if plots and traj.length > 1:
             from .plots import plot_run
 
             plot_run(traj, out / "plots", f"{sc.name} — {result.controller}", [s.t_start for s in sc.stages],

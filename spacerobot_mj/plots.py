@@ -125,21 +125,18 @@ FIGURES = ("pose", "errors", "force", "torques")  # what plot_run draws, <name>.
 
 
 class RunFigures:
-    """The figures of :func:`plot_run`, built before the run's data exists: axes, titles, labels, stage markers,
-    empty lines and legends, drawn once so that matplotlib creates the ticks and lays out the text
-    (``prepare``). A plot process does this while the run simulates; :meth:`save` then only puts the data in and
-    writes the PNGs, about half of the drawing time.
+    """The figures of :func:`plot_run`: axes, titles, labels, stage markers, empty lines and legends, built first;
+    :meth:`save` puts the data in and writes the PNGs.
 
     Args:
         title: the figures' title.
         stage_times: the stages' start times [s]; ``stage_names`` their names.
-        t_end: the run's planned end [s] (the x range of the first draw).
+        t_end: the run's end [s] (the x range).
         only: a subset of :data:`FIGURES` (default all).
-        prepare: draw once now (False: only build).
     """
 
     def __init__(self, title: str, stage_times: Sequence[float], stage_names: Sequence[str] = (), t_end: float = 1.0,
-                 only: Collection[str] | None = None, prepare: bool = True):  # fmt: skip
+                 only: Collection[str] | None = None):  # fmt: skip
         self.title, self.stage_times, self.stage_names = title, list(stage_times), list(stage_names)
         build = {"pose": self._pose, "errors": self._errors, "force": self._force, "torques": self._torques}
         self._figures = {name: build[name]() for name in FIGURES if only is None or name in only}
@@ -147,8 +144,6 @@ class RunFigures:
             _layout(fig)
             for ax in fig.axes:
                 ax.set_xlim(0.0, t_end)
-            if prepare:
-                fig.canvas.draw()
 
     def save(self, T: Mapping[str, np.ndarray], out_dir: Path, only: Collection[str] | None = None) -> list[Path]:
         """Put the channels ``T`` into the figures (those of ``only``, default all built) and write
@@ -291,7 +286,7 @@ def plot_run(T: Mapping[str, np.ndarray], out_dir: Path, title: str, stage_times
     """pose.png (Fig. 3/6/9), errors.png (|X − X_d|, |X − X_c|, spec), force.png (Fig. 4/7/10), torques.png
     (Fig. 5/8/11) in ``out_dir``; ``only`` a subset of :data:`FIGURES`."""
     t_end = float(T["t"][-1]) if len(T["t"]) else 1.0
-    return RunFigures(title, stage_times, stage_names, t_end, only, prepare=False).save(T, out_dir)
+    return RunFigures(title, stage_times, stage_names, t_end, only).save(T, out_dir)
 
 
 def plot_comparison(runs: Mapping[str, Mapping[str, np.ndarray]], out_dir: Path, title: str,

@@ -266,7 +266,7 @@ def test_same_run_same_bytes(tmp_path):
 
 def _child(tmp_path: Path, mode: str, n: int = 500) -> tuple[subprocess.Popen, Path]:
     out = tmp_path / f"{mode}.mcap"
-    how = mode if mode in ("raise", "process", "process-exit", "process-spare") else "wait"
+    how = "raise" if mode == "raise" else "wait"
     proc = subprocess.Popen(
         [sys.executable, str(HERE / "_killed_writer.py"), str(out), how, str(n)],
         stdout=subprocess.PIPE,
@@ -299,13 +299,30 @@ def test_file_of_interrupted_process_is_readable(tmp_path, mode, attempt):
     assert not out.with_name(out.name + ".part").exists()
 
 
-def test_sigkill_leaves_only_a_part_file(tmp_path):
-    proc, out = _child(tmp_path, "sigkill")
+def test_sigkill_leaves_a_part_file_readable_up_to_its_last_chunk(tmp_path):
+    """SIGKILL of the writing process: the final name never holds an unfinished file, and the ``.part`` it leaves
+    is readable by mcap's stream reader up to its last complete chunk (chunks are written as the run goes)."""
+    from mcap.exceptions import McapError
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    n = 20_000  # /state messages of ~350 B: several 1 MiB chunks written before the signal
+    proc, out = _child(tmp_path, "sigkill", n)
     _wait_ready(proc)
     proc.kill()
     proc.communicate(timeout=CHILD_TIMEOUT_S)
     part = out.with_name(out.name + ".part")
-    assert not out.exists() and part.exists()  # the final name never holds an unfinished file
+    assert not out.exists() and part.exists()
+    times = []
+    with open(part, "rb") as f:
+        try:
+            for record in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+                if isinstance(record, Message):
+                    times.append(record.log_time)
+        except (McapError, EOFError, ValueError):  # the cut: a record or chunk half written
+            pass
+    assert len(times) >= n // 2, f"only {len(times)} messages read back of the {n}+ written"
+    assert times == sorted(times)
 
 
 def test_state_key_errors_and_time_order(tmp_path):
@@ -528,26 +545,6 @@ def _assert_writer_finished(out: Path, n: int) -> None:
     assert len(states) == n and states[-1][3].t == n - 1
 
 
-@pytest.mark.parametrize("mode", ["process", "process-spare"])
-def test_killed_run_leaves_a_finished_file_when_a_process_writes_it(tmp_path, mode):
-    """SIGKILL of the run's process: the writer (forked, or the spare) sees the pipe close and finishes the file."""
-    n = 1000
-    proc, out = _child(tmp_path, mode, n)
-    _wait_ready(proc)
-    proc.kill()
-    proc.communicate(timeout=CHILD_TIMEOUT_S)
-    _assert_writer_finished(out, n)
-
-
-def test_a_parent_gone_before_the_writer_was_ready_still_gets_its_file(tmp_path):
-    """The run does not wait for its writer to start: a parent that dies right after its last flush, before it
-    ever read the writer's "ready", still leaves the whole file (the writer reads what is in the pipe)."""
-    n = 1000
-    proc, out = _child(tmp_path, "process-exit", n)
-    proc.communicate(timeout=CHILD_TIMEOUT_S)
-    _assert_writer_finished(out, n)
-
-
 def _block_columns(rng: np.random.Generator, n: int) -> dict:
     cols: dict = {}
     for f in STATE_FIELDS:
@@ -593,150 +590,6 @@ def _logger_calls(log, model) -> None:
     log.log(DEFAULT_T0_NS + 200 * DT_NS, "warning", "first contact")
     log.attach("status.json", "application/json", b"{}")
     log.close()
-
-
-def test_logger_process_writes_the_same_bytes_as_in_process(tmp_path):
-    from spacerobot_mj.runlog.process import LoggerProcess
-
-    model, _ = load_model()
-    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
-    _logger_calls(RunLogger(a, metadata=METADATA, attachments=ATTACHMENTS, model=model), model)
-    _logger_calls(LoggerProcess(b, metadata=METADATA, attachments=ATTACHMENTS, model=model), model)
-    assert a.read_bytes() == b.read_bytes()
-    assert len(read_run(b)[0]["messages"]["/state"]) == 200
-
-
-FORK_AFTER_A_LOG = """
-import os, sys
-from spacerobot_mj.runlog.process import LoggerProcess
-from spacerobot_mj.sim.mjcf import load_model
-log = LoggerProcess(sys.argv[1], model=load_model()[0])
-log.close()  # the writer says "closed" and exits on its own: not joined by close()
-pid = os.fork()
-if pid == 0:
-    sys.exit(0)  # a plain fork's child exits the normal way: multiprocessing's exit handler runs in it
-sys.exit(os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]))
-"""
-
-
-def test_a_fork_after_a_closed_log_does_not_inherit_its_writer(tmp_path):
-    """close() does not wait for the writer's exit; the next fork of the process joins it first, so that a plain
-    forked child (not multiprocessing's) does not take it for its own child and fail at exit."""
-    script = tmp_path / "fork_after.py"
-    script.write_text(FORK_AFTER_A_LOG)
-    p = subprocess.run([sys.executable, str(script), str(tmp_path / "a.mcap")], capture_output=True, text=True,
-                       timeout=CHILD_TIMEOUT_S)  # fmt: skip
-    assert p.returncode == 0 and "Error" not in p.stderr, p.stderr[-800:]
-    assert read_run(tmp_path / "a.mcap")[1] is not None
-
-
-def test_logger_process_takes_a_relative_path_where_it_was_made(tmp_path, monkeypatch):
-    """The child is forked when the logger is made, the file opened later: a relative path means the working
-    directory of when it was made, for both processes."""
-    from spacerobot_mj.runlog.process import LoggerProcess
-
-    (tmp_path / "made").mkdir(), (tmp_path / "later").mkdir()
-    monkeypatch.chdir(tmp_path / "made")
-    log = LoggerProcess(Path("rel.mcap"), deferred=True)
-    monkeypatch.chdir(tmp_path / "later")
-    log.open(metadata=METADATA)
-    log.close()
-    assert read_run(tmp_path / "made" / "rel.mcap")[1] is not None
-    assert not list((tmp_path / "later").iterdir())
-
-
-def _spare_ready(process, timeout: float = CHILD_TIMEOUT_S) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if process._SPARE is not None and process._SPARE.ready():
-            return True
-        time.sleep(0.05)
-    return False
-
-
-def test_the_spare_writer_writes_log_after_log_and_holds_nothing_of_this_process(tmp_path):
-    """From a second log on, a process has a spare writer: a fresh interpreter that writes the next logs, byte for
-    byte an in-process logger's, and holds none of this process's file descriptors (a subprocess whose stdin this
-    process closes ends at once). A spare that died is replaced; a forked child has none."""
-    from spacerobot_mj.runlog import process
-
-    model, _ = load_model()
-    ref = tmp_path / "ref.mcap"
-    _logger_calls(RunLogger(ref, metadata=METADATA, attachments=ATTACHMENTS, model=model), model)
-    cat = subprocess.Popen(["cat"], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL)
-    for k in range(2):  # the second makes sure there is a spare
-        process.LoggerProcess(tmp_path / f"fork{k}.mcap", model=model).close()
-    assert _spare_ready(process)
-    pids = []
-    for name in ("a.mcap", "b.mcap"):
-        log = process.LoggerProcess(tmp_path / name, metadata=METADATA, attachments=ATTACHMENTS, model=model)
-        assert log._spare is not None
-        pids.append(log._proc.pid)
-        _logger_calls(log, model)
-        assert (tmp_path / name).read_bytes() == ref.read_bytes()
-        assert _spare_ready(process)
-    assert pids[0] == pids[1]  # the same spare, log after log
-    fds = {os.readlink(f"/proc/{pids[0]}/fd/{fd}") for fd in os.listdir(f"/proc/{pids[0]}/fd")}
-    assert all(not f.startswith("pipe:") for f in fds), fds  # /dev/null, its socket, what it opens itself
-    cat.stdin.close()
-    assert cat.wait(timeout=10) == 0
-    pid = os.fork()
-    if pid == 0:  # the child of a fork: none of the parent's spare
-        os._exit(0 if process._SPARE is None else 1)
-    assert os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) == 0
-    assert process._SPARE is not None  # the parent keeps its own
-    os.kill(pids[0], signal.SIGKILL)  # a spare that dies while it waits
-    process._SPARE.popen.wait()
-    log = process.LoggerProcess(tmp_path / "c.mcap", model=model)
-    assert log._spare is None and log._proc.pid != pids[0]  # forked instead
-    log.close()
-    assert read_run(tmp_path / "c.mcap")[1] is not None
-
-
-def test_a_spare_that_cannot_start_leaves_the_forked_writers(tmp_path, monkeypatch):
-    """No usable interpreter for the spare (an embedded host's sys.executable): every log is still written, by a
-    forked writer, and no spare is tried again."""
-    from spacerobot_mj.runlog import process
-
-    for name, value in (("_SPARE", None), ("_SPARES", set()), ("_LOGS", [1]), ("_NO_SPARES", [False])):
-        monkeypatch.setattr(process, name, value)
-    monkeypatch.setattr(sys, "executable", str(tmp_path / "no-python"))
-    for k in range(2):
-        log = process.LoggerProcess(tmp_path / f"{k}.mcap", metadata=METADATA)
-        assert log._spare is None
-        log.close()
-        assert read_run(tmp_path / f"{k}.mcap")[1] is not None
-    assert process._NO_SPARES[0] and process._SPARE is None
-
-
-def test_logger_process_reports_the_childs_errors(tmp_path):
-    from spacerobot_mj.runlog.process import LoggerProcess
-
-    model, _ = load_model()
-    log = LoggerProcess(tmp_path / "e.mcap", model=model)
-    cols = _block_columns(np.random.default_rng(0), 2)
-    log.write_states([DEFAULT_T0_NS + 10, DEFAULT_T0_NS + 5], cols)  # log time goes backwards
-    log.flush()
-    with pytest.raises(ValueError, match="before the previous"):
-        log.close()
-    assert read_run(tmp_path / "e.mcap")[1] is not None  # the file was still finished
-
-
-def test_logger_process_whose_child_dies_fails_loudly(tmp_path):
-    """A writer killed mid-run: close() raises and names the .part file instead of passing for a finished log."""
-    import signal as sig
-
-    from spacerobot_mj.runlog.process import LoggerProcess
-
-    model, _ = load_model()
-    log = LoggerProcess(tmp_path / "d.mcap", model=model)
-    log.write_states([DEFAULT_T0_NS], _block_columns(np.random.default_rng(0), 1))
-    log.flush()
-    os.kill(log._proc.pid, sig.SIGKILL)
-    log._proc.join()
-    with pytest.raises(RuntimeError, match="writer process died.*d.mcap.part"):
-        log.close()
-    assert log.closed and not (tmp_path / "d.mcap").exists()
 
 
 def test_sinks_get_every_row_once_in_order_and_the_mcap_holds_them(tmp_path):

@@ -317,20 +317,19 @@ def test_the_readme_commands_table_names_every_command_and_flag():
 # -- speed of a whole command --------------------------------------------------------------------------------
 
 
-def test_a_run_without_video_loads_neither_pyav_nor_matplotlib_nor_mcap_in_its_process(tmp_path):
-    """What a run's own process imports is paid by every command: the MCAP is encoded (mcap, protobuf) in the
-    writer process, the plots drawn (matplotlib) in the plot processes, PyAV only loaded for --video."""
+def test_a_run_without_output_loads_neither_pyav_nor_matplotlib_nor_mcap(tmp_path):
+    """What a run's own process imports is paid by every command: a run that writes nothing loads neither the
+    MCAP stack (mcap, protobuf), nor matplotlib, nor PyAV (only loaded for --video)."""
     sc = hold_file(tmp_path)
     heavy = ("av", "matplotlib", "mcap", "google.protobuf")
     code = (
         "import sys; from spacerobot_mj import cli; "
-        f"rc = cli.main(['run', {str(sc)!r}, '--out', {str(tmp_path / 'r')!r}]); "
+        f"rc = cli.main(['run', {str(sc)!r}, '--no-output']); "
         f"print(rc, sorted(m for m in {heavy!r} if m in sys.modules))"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=300)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "0 []"
-    assert (tmp_path / "r" / "run.mcap").exists() and (tmp_path / "r" / "plots" / "errors.png").exists()
 
 
 def test_trajectory_npz_deflates_only_what_shrinks_and_gives_the_same_bytes_twice(tmp_path):
@@ -379,9 +378,8 @@ def test_the_program_ends_without_the_interpreters_teardown(argv, status):
     assert ("controllers:" in lines) if status == 0 else r.stderr.startswith("error: "), (r.stdout, r.stderr)
 
 
-def test_plots_drawn_by_the_plot_process(tmp_path):
-    """run_to_dir hands the plots to child processes; when it returns they are all on disk and the run is
-    complete."""
+def test_run_to_dir_draws_the_plots_and_the_run_is_complete(tmp_path):
+    """run_to_dir draws the plots after the run; when it returns they are all on disk and the run is complete."""
     import json
 
     from spacerobot_mj.rundir import run_to_dir
@@ -394,49 +392,6 @@ def test_plots_drawn_by_the_plot_process(tmp_path):
     pngs = sorted((out / "plots").glob("*.png"))
     assert [p.name for p in pngs] == ["errors.png", "force.png", "pose.png", "torques.png"]
     assert json.loads((out / "metrics.json").read_text())["complete"] is True
-
-
-def test_figures_prepared_before_the_data_are_the_figures_drawn_after_it(tmp_path):
-    """The plot process builds and lays out the figures while the run simulates (RunFigures, prepared with the
-    planned end) and only puts the data in afterwards: the PNGs are the bytes plot_run draws in one go, with and
-    without what the controller may not report (X_c, the virtual force)."""
-    from spacerobot_mj import plots
-
-    T = synthetic_channels()
-    bare = {k: v for k, v in T.items() if k != "controller.X_c"}
-    bare["F_virtual"] = T["F_virtual"] * float("nan")
-    for name, channels in (("full", T), ("bare", bare)):
-        layout = ("synthetic", [0.0, 2.0], ["approach", "insert"])
-        prepared = plots.RunFigures(*layout, t_end=6.5).save(channels, tmp_path / name / "prepared")
-        direct = plots.plot_run(channels, tmp_path / name / "direct", *layout)
-        assert [p.name for p in prepared] == [p.name for p in direct] == [f"{f}.png" for f in plots.FIGURES]
-        for a, b in zip(prepared, direct, strict=True):
-            assert a.read_bytes() == b.read_bytes(), f"{name}: {a.name} differs"
-
-
-def test_the_plot_process_prepares_in_a_niced_thread_and_draws_what_it_had_not_prepared(tmp_path):
-    """Linux nices a thread alone: the figures are prepared at a low priority, the drawing (the caller's thread)
-    keeps its own; figures not prepared when the data comes are built then."""
-    import os
-
-    from spacerobot_mj import plots, rundir
-
-    before = os.getpriority(os.PRIO_PROCESS, 0)
-    layout = ("synthetic", [0.0, 2.0], ["approach", "insert"], 6.0)
-    ready = rundir._Prepared(layout)
-    ready.thread.join()
-    assert sorted(ready.figures) == sorted(plots.FIGURES) and not ready.error
-    assert os.getpriority(os.PRIO_PROCESS, 0) == before, "the drawing thread was niced too"
-    cut = rundir._Prepared(layout)
-    cut.finish()  # the data came at once: at most the figure being built is ready
-    assert len(cut.figures) <= 1
-    for prepared in (ready, cut):
-        out = tmp_path / str(id(prepared))
-        paths = prepared.save(synthetic_channels(), out, plots.FIGURES)
-        assert sorted(p.name for p in paths) == sorted(f"{f}.png" for f in plots.FIGURES)
-    assert (tmp_path / str(id(ready)) / "errors.png").read_bytes() == (
-        tmp_path / str(id(cut)) / "errors.png"
-    ).read_bytes()
 
 
 # -- one vocabulary ------------------------------------------------------------------------------------------

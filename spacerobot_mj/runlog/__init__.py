@@ -5,8 +5,8 @@ from importlib import import_module
 
 from .interrupts import Terminated
 
-#: public name -> the module that defines it, imported on first use: a run's own process then loads neither
-#: mcap nor protobuf nor PyAV (the MCAP is encoded in the writer process, runlog/process.py)
+#: public name -> the module that defines it, imported on first use: a run without output loads neither mcap nor
+#: protobuf nor PyAV
 _LAZY = {
     "DEFAULT_T0_NS": "mcap_log", "TOPICS": "mcap_log", "RunLogger": "mcap_log",
     "Camera": "camera", "DRAWN_GROUPS": "camera",

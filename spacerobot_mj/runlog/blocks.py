@@ -4,12 +4,11 @@ The run sink (:mod:`.sink`) hands the log the rows of each block as they become 
 (:func:`block_rows`: views of the trajectory's channels, nothing computed); the log turns them into messages
 (:class:`BlockWriter`, called by :meth:`.mcap_log.RunLogger.write_block`): the ``/state`` columns (the errors,
 the stage names, the controller-reported channels, zeros where a controller did not report them) and the
-``/tf`` body poses (``mj_kinematics`` of the recorded qpos). With the writer process (:mod:`.process`) that
-work is done on the other core, not in the run's process (it was ~55 ms of a 15 s run at 1 kHz).
+``/tf`` body poses (``mj_kinematics`` of the recorded qpos).
 
 Log times come from the integer control-step counter: t_ns = t0_ns + k * dt_ns. ``/state`` has one message per
 control step, ``/state_100hz`` the same every 10 ms; ``/tf`` one every 10 ms from step 0. This module imports
-neither mcap nor protobuf: the run's process imports it for :func:`block_rows`.
+neither mcap nor protobuf.
 """
 
 from __future__ import annotations
@@ -23,8 +22,7 @@ import numpy as np
 
 __all__ = ["BlockLayout", "BlockWriter", "block_rows", "DEFAULT_T0_NS", "STATE_100HZ_PERIOD_S", "TF_RATE_HZ"]
 
-#: log time of step 0 [ns] (2023-11-14T22:13:20Z: a fixed epoch makes files reproducible); mcap_log imports it from
-#: here, so that the run's process need not import mcap and protobuf for it
+#: log time of step 0 [ns] (2023-11-14T22:13:20Z: a fixed epoch makes files reproducible)
 DEFAULT_T0_NS = 1_700_000_000_000_000_000
 TF_RATE_HZ = 100  # /tf rate [Hz]; /scene is republished from it about once a second
 STATE_100HZ_PERIOD_S = 0.01  # /state_100hz: every 10 ms [s] (the viewer warns about topics above 60 Hz)

@@ -3,8 +3,8 @@
 It is a sink of :func:`spacerobot_mj.run` (:class:`spacerobot_mj.sinks.Sink`: ``start``, ``block``, ``step``,
 ``close``): ``block`` gets rows of the recorded trajectory as they become final, ``step`` the live plant for
 video frames; it computes nothing about the run. It hands each block's rows to the log as they are
-(:func:`.blocks.block_rows`), which builds /state and /tf from them (:mod:`.blocks`), in the writer process
-unless asked otherwise. :func:`replay_to_sinks` feeds it a finished run instead. Log times come from the
+(:func:`.blocks.block_rows`), which builds /state and /tf from them (:mod:`.blocks`), in the run's own process.
+:func:`replay_to_sinks` feeds it a finished run instead. Log times come from the
 integer control-step counter: t_ns = T0 + k * dt_ns. Each block's messages go out in log-time order
 (RunLogger.flush), and ``/log`` events with the block they happened in.
 """
@@ -12,15 +12,13 @@ integer control-step counter: t_ns = T0 + k * dt_ns. Each block's messages go ou
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from .blocks import DEFAULT_T0_NS, TF_RATE_HZ, BlockLayout, block_rows
-from .process import LoggerProcess
 
 if TYPE_CHECKING:
     from .mcap_log import RunLogger
@@ -32,26 +30,11 @@ VIDEO_FPS = 30
 
 
 class RunSink:
-    """Writes ``out/run.mcap`` (if ``mcap``) and ``out/video.mp4`` + /camera (if ``video``); the MCAP through a
-    writer process unless ``writer_process`` is false (the same bytes either way)."""
+    """Writes ``out/run.mcap`` (if ``mcap``) and ``out/video.mp4`` + /camera (if ``video``)."""
 
-    def __init__(
-        self,
-        out: Path,
-        scenario,
-        mcap: bool = True,
-        video: bool = False,
-        camera: str = "tracking",
-        writer_process: bool = True,
-    ):
+    def __init__(self, out: Path, scenario, mcap: bool = True, video: bool = False, camera: str = "tracking"):
         self.out, self.scenario, self.mcap, self.video, self.camera = Path(out), scenario, mcap, video, camera
-        self.writer_process = writer_process  # MCAP written by a forked child (runlog/process.py)
-        # The child is forked now, before the run allocates its buffers (a fork at start() would have the run's
-        # process copy every page it writes afterwards: ~0.1 s of a 5.1 run); it opens the file at start().
-        self._child: LoggerProcess | None = None
-        if mcap and writer_process and "fork" in mp.get_all_start_methods():
-            self._child = LoggerProcess(self.out / "run.mcap", deferred=True)
-        self.log: RunLogger | LoggerProcess | None = None
+        self.log: RunLogger | None = None
         self.t0_ns = DEFAULT_T0_NS
         self.rec: VideoRecorder | None = None
         self.live = video  # step(): video frames from the live plant
@@ -76,14 +59,9 @@ class RunSink:
                 "provenance": info.provenance,
             }
             xml = scenario_spec(sc).to_xml().encode()
-            make_logger: Any
-            if self._child is not None:  # the writer process forked when the sink was made
-                make_logger = self._open_child
-            else:  # asked for in-process, or no fork on this platform
-                from .mcap_log import RunLogger
+            from .mcap_log import RunLogger
 
-                make_logger = RunLogger
-            self.log = make_logger(
+            self.log = RunLogger(
                 self.out / "run.mcap",
                 metadata=meta,
                 attachments=[
@@ -98,11 +76,6 @@ class RunSink:
 
             self.rec = VideoRecorder(model, self.out / "video.mp4", fps=VIDEO_FPS, camera=self.camera)
             self._next_frame = 0
-
-    def _open_child(self, path: Path, **kwargs: Any) -> LoggerProcess:
-        assert self._child is not None
-        self._child.open(**kwargs)
-        return self._child
 
     def block(self, traj, k0: int, k1: int) -> None:
         """Rows [k0, k1) of ``traj`` are final: to /state, /tf (built by the log, :mod:`.blocks`) and /log."""
@@ -151,8 +124,6 @@ class RunSink:
             finally:
                 if self.log is not None:
                     self.log.close()
-                elif self._child is not None:
-                    self._child.discard()  # never started: the child goes, no file
 
 
 class _Replayed:
@@ -177,7 +148,7 @@ def replay_to_sinks(result, out: Path, mcap: bool = True, video: bool = False, c
     model = scenario_spec(sc).compile()
     info = RunInfo(sc, result.controller, result.seed, result.belief, result.truth, model,
                    traj.meta.get("provenance", {}), traj.length)  # fmt: skip
-    sink = RunSink(out, sc, mcap=mcap, video=video, camera=camera, writer_process=False)
+    sink = RunSink(out, sc, mcap=mcap, video=video, camera=camera)
     status = traj.meta.get("status", "ok")
     sink.start(info)
     try:
