@@ -23,10 +23,10 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from spacerobot_mj.controllers import DEFAULT_CONTROLLER, REGISTRY  # noqa: E402
-from spacerobot_mj.loop import run  # noqa: E402
+from spacerobot_mj.core.loop import run  # noqa: E402
+from spacerobot_mj.core.scenario import load_scenario, parse_scenario, resolve_path  # noqa: E402
 from spacerobot_mj.model import TaskModel  # noqa: E402
-from spacerobot_mj.runlog import RunSink, VideoRecorder  # noqa: E402
-from spacerobot_mj.scenario import load_scenario, parse_scenario, resolve_path  # noqa: E402
+from spacerobot_mj.output import RunSink, VideoRecorder  # noqa: E402
 from spacerobot_mj.sim import load_model, truth_params  # noqa: E402
 from spacerobot_mj.sim.plant import Plant  # noqa: E402
 

@@ -32,8 +32,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import spacerobot_mj as sr  # noqa: E402
 from spacerobot_mj.controllers import REGISTRY  # noqa: E402
-from spacerobot_mj.report import PAPER_SCENARIOS, SENSING_BEGIN, SENSING_END  # noqa: E402
-from spacerobot_mj.scenario import parse_scenario, resolve_path  # noqa: E402
+from spacerobot_mj.core.scenario import parse_scenario, resolve_path  # noqa: E402
+from spacerobot_mj.rigs.report import PAPER_SCENARIOS, SENSING_BEGIN, SENSING_END  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "sensing_results.json"

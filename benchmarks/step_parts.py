@@ -13,9 +13,9 @@ import time
 
 from spacerobot_mj.controllers.base import impedance_kernel
 from spacerobot_mj.controllers.model_based import model_based_torque_kernel
-from spacerobot_mj.loop import Episode
+from spacerobot_mj.core.loop import Episode
+from spacerobot_mj.core.scenario import load_scenario
 from spacerobot_mj.model.task import task_model_kernel
-from spacerobot_mj.scenario import load_scenario
 
 STEPS = 13_000  # 13 s at 1 kHz: engaged, sliding
 CALLS = 20_000

@@ -11,7 +11,7 @@ The public API::
     result.save("runs/mine")                                      # the files the CLI writes
 
 The controller side (``spacerobot_mj.model``, ``spacerobot_mj.controllers``) never imports MuJoCo; the
-ground truth (``spacerobot_mj.sim``) and the sinks (``spacerobot_mj.runlog``) do, and are loaded on use.
+ground truth (``spacerobot_mj.sim``) and the sinks (``spacerobot_mj.output``) do, and are loaded on use.
 """
 
 from .controllers import (
@@ -26,9 +26,9 @@ from .controllers import (
     load_controller,
     register_controller,
 )
+from .core.scenario import Scenario, ScenarioError, load_scenario, parse_scenario, with_impedance
+from .core.trajectory import Trajectory
 from .model import TABLE1, BodyParams, RobotParams, TaskModel
-from .scenario import Scenario, ScenarioError, load_scenario, parse_scenario, with_impedance
-from .trajectory import Trajectory
 
 __version__ = "0.1.0"
 
@@ -60,10 +60,10 @@ __all__ = [
 ]
 
 _LAZY = {  # these import MuJoCo: loaded on first use, so that the controller side stays MuJoCo-free
-    "run": ("loop", "run"),
-    "RunResult": ("loop", "RunResult"),
+    "run": ("core.loop", "run"),
+    "RunResult": ("core.loop", "RunResult"),
     "PhysicsError": ("sim.plant", "PhysicsError"),
-    "compute_metrics": ("metrics", "compute_metrics"),
+    "compute_metrics": ("core.metrics", "compute_metrics"),
 }
 
 

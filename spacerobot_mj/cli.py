@@ -28,7 +28,7 @@ EXIT_INTERRUPTED = 130
 
 def _summary(metrics: dict) -> str:
     """The run's table per stage, in compare's vocabulary (compare.HEADERS), and a legend line."""
-    from .compare import HEADERS, LEGEND
+    from .rigs.compare import HEADERS, LEGEND
 
     keys = ("theta0_rad", "x_m", "y_m", "theta_t_rad", "y_c_m", "force_n", "force_virtual_n")
     heads = [HEADERS[k][1] for k in keys]
@@ -49,10 +49,10 @@ def _summary(metrics: dict) -> str:
 
 
 def _cmd_run(args) -> int:
-    from .artifacts import prepare_run_dir
-    from .loop import build_controller
-    from .rundir import run_to_dir
-    from .scenario import load_scenario, with_impedance
+    from .core.loop import build_controller
+    from .core.scenario import load_scenario, with_impedance
+    from .output.run_to_dir import run_to_dir
+    from .output.rundir import prepare_run_dir
 
     scenario = with_impedance(load_scenario(args.scenario), args.impedance)
     options = parse_sets(args.set)
@@ -167,10 +167,10 @@ def _check_camera(name: str, variant: str) -> None:
 
 
 def _cmd_compare(args) -> int:
-    from .artifacts import prepare_run_dir
-    from .compare import compare
-    from .loop import build_controller
-    from .scenario import load_scenario
+    from .core.loop import build_controller
+    from .core.scenario import load_scenario
+    from .output.rundir import prepare_run_dir
+    from .rigs.compare import compare
 
     scenario = load_scenario(args.scenario)
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
@@ -192,7 +192,7 @@ def _cmd_compare(args) -> int:
 
 def _cmd_list(args) -> int:
     from .controllers import DEFAULT_CONTROLLER, REGISTRY
-    from .scenario import bundled_scenarios, resolve_path
+    from .core.scenario import bundled_scenarios, resolve_path
 
     print("scenarios:")
     for name in bundled_scenarios():
@@ -207,7 +207,7 @@ def _cmd_list(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from .report import write_report
+    from .rigs.report import write_report
 
     path = write_report(Path(args.out), Path(args.runs), seed=args.seed)
     print(f"wrote {path}")
@@ -215,9 +215,9 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_friction(args) -> int:
-    from .artifacts import prepare_run_dir, write_json_atomic
-    from .scenario import load_scenario
-    from .sim.calibrate import calibrate_scenario, summary_lines
+    from .core.scenario import load_scenario
+    from .output.rundir import prepare_run_dir, write_json_atomic
+    from .rigs.calibrate import calibrate_scenario, summary_lines
 
     scenario = load_scenario(args.scenario)
     out = prepare_run_dir(Path(args.out or f"runs/friction-{scenario.name}"), args.force)
@@ -232,7 +232,7 @@ def _cmd_friction(args) -> int:
 
 
 def _cmd_render(args) -> int:
-    from .runlog.video import render_saved_run
+    from .output.video import render_saved_run
 
     _check_camera(args.camera, "insertion")
     if not (Path(args.run_dir) / "trajectory.npz").exists():
@@ -291,7 +291,7 @@ def _cmd_jamming(args) -> int:
     import time
     from dataclasses import replace
 
-    from .sim.jamming_study import JammingStudy, run_study, summary_lines, write_study
+    from .rigs.jamming_study import JammingStudy, run_study, summary_lines, write_study
 
     def floats(text: str, what: str) -> tuple[float, ...]:
         try:
@@ -443,10 +443,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .artifacts import OutputExistsError, release_run_dirs, remove_created_run_dirs
     from .controllers.loading import ControllerError
-    from .runlog.interrupts import GUARD
-    from .scenario import ScenarioError
+    from .core.interrupts import GUARD
+    from .core.scenario import ScenarioError
+    from .output.rundir import OutputExistsError, release_run_dirs, remove_created_run_dirs
 
     args = build_parser().parse_args(argv)
     # Ctrl-C and SIGTERM: deferred out of log-record writes, then raised (KeyboardInterrupt or

@@ -12,8 +12,8 @@ import time
 import mujoco
 import numpy as np
 
-from spacerobot_mj.runlog.mcap_log import DEFAULT_T0_NS, RunLogger
-from spacerobot_mj.runlog.state import STATE_FIELDS
+from spacerobot_mj.output.mcap_log import DEFAULT_T0_NS, RunLogger
+from spacerobot_mj.output.state_message import STATE_FIELDS
 from spacerobot_mj.sim.mjcf import load_model
 
 

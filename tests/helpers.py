@@ -6,7 +6,7 @@ import math
 import os
 from pathlib import Path
 
-import spacerobot_mj as sr
+from spacerobot_mj.core.trajectory import to_jsonable
 
 PI = math.pi
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,7 +21,7 @@ def same_metrics(a: dict, b: dict) -> None:
     a, b = dict(a), dict(b)
     for k in VOLATILE:
         a.pop(k, None), b.pop(k, None)
-    assert json.loads(json.dumps(sr.trajectory.to_jsonable(a))) == json.loads(json.dumps(sr.trajectory.to_jsonable(b)))
+    assert json.loads(json.dumps(to_jsonable(a))) == json.loads(json.dumps(to_jsonable(b)))
 
 
 def hold_scenario(controller: str = "rbf", duration: float = 6.0) -> dict:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from spacerobot_mj.sim.calibrate import aligned_arm_angles, arm_dims
+from spacerobot_mj.rigs.calibrate import aligned_arm_angles, arm_dims
 from spacerobot_mj.sim.friction import FrictionFixture, FrictionProfile
 from spacerobot_mj.sim.mjcf import ModelIndex, build_spec
 

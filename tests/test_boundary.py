@@ -18,7 +18,7 @@ def test_public_api_resolves():
     import spacerobot_mj
     import spacerobot_mj.controllers
     import spacerobot_mj.model
-    import spacerobot_mj.runlog
+    import spacerobot_mj.output
     import spacerobot_mj.sim
 
     for mod in (
@@ -26,7 +26,7 @@ def test_public_api_resolves():
         spacerobot_mj.model,
         spacerobot_mj.controllers,
         spacerobot_mj.sim,
-        spacerobot_mj.runlog,
+        spacerobot_mj.output,
     ):
         for name in mod.__all__:
             assert getattr(mod, name) is not None, f"{mod.__name__}.{name}"

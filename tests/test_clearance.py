@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from spacerobot_mj.rigs import jamming_theory as th
 from spacerobot_mj.sim import build_spec, load_model
-from spacerobot_mj.sim import jamming_theory as th
 from spacerobot_mj.sim.clearance import ClearanceHole
 
 GEOMETRY_TOL_M = 1e-9  # ray distances to the walls: exact geometry, round-off only

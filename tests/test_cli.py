@@ -10,10 +10,9 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from spacerobot_mj.loop import run
-from spacerobot_mj.scenario import load_scenario
-
-from .helpers import ENV, hold_scenario, to_toml
+from spacerobot_mj.core.loop import run
+from spacerobot_mj.core.scenario import load_scenario
+from tests.helpers import ENV, hold_scenario, to_toml
 
 TOP_KEYS = {
     "scenario", "controller", "seed", "success", "errors", "stages", "peak_contact_force_n", "max_abs_torque_nm",

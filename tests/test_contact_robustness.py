@@ -2,16 +2,16 @@
 
 Sliding friction is contact (pads pressed with a saturated clamp, F = 2 mu N); a static hold is the hole
 lock (a tendon with frictionloss, solved by noslip) that engages while the plug is stuck. The full table
-over every perturbation is `python -m spacerobot_mj.sim.calibrate sensitivity OUT`.
+over every perturbation is `python -m spacerobot_mj.rigs.calibrate sensitivity OUT`.
 """
 
 import mujoco
 import numpy as np
 import pytest
 
-from spacerobot_mj.loop import run
-from spacerobot_mj.scenario import load_scenario
-from spacerobot_mj.sim import calibrate as C
+from spacerobot_mj.core.loop import run
+from spacerobot_mj.core.scenario import load_scenario
+from spacerobot_mj.rigs import calibrate as C
 from spacerobot_mj.sim.friction import (
     CLAMP_OPEN_DEPTH_M,
     FULL_ENGAGEMENT_DEPTH_M,

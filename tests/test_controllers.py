@@ -5,10 +5,9 @@ import numpy as np
 import pytest
 
 from spacerobot_mj.controllers import DEFAULT_CONTROLLER, REGISTRY, RBFNetwork
-from spacerobot_mj.loop import run
-from spacerobot_mj.scenario import load_scenario, parse_scenario
-
-from .helpers import hold_scenario
+from spacerobot_mj.core.loop import run
+from spacerobot_mj.core.scenario import load_scenario, parse_scenario
+from tests.helpers import hold_scenario
 
 RBF_TOL = 1e-14  # the update is a few float operations: exact up to round-off
 ORACLE_TOL = 1e-6  # [rad, m] acceptance bar: true-model computed torque on a smooth free-space path

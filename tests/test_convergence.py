@@ -4,7 +4,7 @@ physics dt 1 ms and 0.5 ms (control 1 ms). Before the clamps closed over the nos
 
 import pytest
 
-from spacerobot_mj.convergence import compare, run_at, tolerance, unit
+from spacerobot_mj.rigs.convergence import compare, run_at, tolerance, unit
 
 CUT_S = 13.2  # [s] 5.3 to just past the plug out (12.92 s): the transient and every contact event, 82 % of the run
 TRANSIENT_REL = 0.01  # the plug-out maxima within 1 % of themselves: stricter than the bar, whose 1e-5 m / rad

@@ -14,7 +14,7 @@ import pytest
 
 import spacerobot_mj as sr
 from spacerobot_mj.controllers import ControllerError, drive_lag_s, load_controller
-from spacerobot_mj.scenario import parse_scenario, resolve_path
+from spacerobot_mj.core.scenario import parse_scenario, resolve_path
 
 LAG_TOL = 1e-15  # delay + 1 / (2 pi f): one rounding of each term
 
@@ -41,7 +41,7 @@ def test_the_controllers_datasheets_name_the_simulated_drives_figures():
     """The controller's own copy of the drive classes (it does not read the simulator's presets) agrees with them:
     same classes, same delay and bandwidth, and the [actuators] keys it accepts are the scenario's."""
     from spacerobot_mj.controllers import DRIVE_DATASHEETS, DRIVE_KEYS
-    from spacerobot_mj.sensing import ACTUATOR_PRESETS
+    from spacerobot_mj.core.sensing import ACTUATOR_PRESETS
 
     assert set(DRIVE_DATASHEETS) == set(ACTUATOR_PRESETS)
     for name, sheet in DRIVE_DATASHEETS.items():

@@ -8,10 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from spacerobot_mj.sim import calibrate as C
+from spacerobot_mj.rigs import calibrate as C
 from spacerobot_mj.sim.friction import FrictionProfile
-
-from .momentum_rig import slide_momentum
+from tests.momentum_rig import slide_momentum
 
 KINETIC_REL_TOL = 0.02  # the bar: kinetic friction within +-2 % of target
 OUT_ABS_TOL_N = 0.05  # a target of 0 N (plug out) has no relative tolerance
@@ -119,8 +118,8 @@ def _engaged_from_contacts(data, ix) -> bool:
 def test_fixture_sensors_agree_with_the_contact_list_and_the_sites():
     """The fixture reads the pad contact sensors and the tip-in-mouth sensor: the same as the contact list and
     the site frames, every step of an insertion and an extraction (entry, sliding, breakaway, exit)."""
-    from spacerobot_mj.loop import run
-    from spacerobot_mj.scenario import load_scenario
+    from spacerobot_mj.core.loop import run
+    from spacerobot_mj.core.scenario import load_scenario
 
     class Check:  # a live sink: sees the plant after every step
         live = True

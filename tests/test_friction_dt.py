@@ -6,8 +6,8 @@ import json
 import pytest
 
 from spacerobot_mj.cli import main
-from spacerobot_mj.scenario import load_scenario
-from spacerobot_mj.sim.calibrate import calibrate_scenario
+from spacerobot_mj.core.scenario import load_scenario
+from spacerobot_mj.rigs.calibrate import calibrate_scenario
 
 
 def test_friction_measures_at_the_scenario_dt_and_the_dt_list(tmp_path):

@@ -13,8 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import spacerobot_mj as sr
 import spacerobot_mj.gym as srg
 from spacerobot_mj.gym.spaces import OBSERVATION, observation_slices
-
-from .helpers import same_metrics
+from tests.helpers import same_metrics
 
 EPISODE_TIME_RATIO = 2.0  # the acceptance bar: a zero-residual episode within 2x the CLI run's time (CPU time)
 NOISE_N = 0.5  # wrist force noise for the seed tests [N]: large enough that two seeds surely differ

@@ -1,5 +1,5 @@
 """Acceptance protocol of the jamming rig (docs/jamming.md, "Acceptance"): MuJoCo contact against the
-quasi-static theory of Simunovic 1979 / Whitney 1982 (spacerobot_mj.sim.jamming_theory)."""
+quasi-static theory of Simunovic 1979 / Whitney 1982 (spacerobot_mj.rigs.jamming_theory)."""
 
 import json
 import math
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from spacerobot_mj.cli import main
-from spacerobot_mj.sim import jamming_theory as th
-from spacerobot_mj.sim.jamming import Rig, RigParams, bisect_boundary, classify, measure_two_point, measure_wedging
-from spacerobot_mj.sim.jamming_study import JammingStudy, run_study, write_study
+from spacerobot_mj.rigs import jamming_theory as th
+from spacerobot_mj.rigs.jamming import Rig, RigParams, bisect_boundary, classify, measure_two_point, measure_wedging
+from spacerobot_mj.rigs.jamming_study import JammingStudy, run_study, write_study
 
 ONSET_ABS_M = 20e-6  # two-point onset: wall-A penetration (~0.3 um at 0.3 N) amplified by 1/theta, plus 2.5 um/step
 ONSET_REL = 0.01  # ... or 1 % of the depth, whichever is larger (the acceptance bar)

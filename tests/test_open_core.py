@@ -14,11 +14,10 @@ import pytest
 
 import spacerobot_mj as sr
 from spacerobot_mj.controllers import ControllerError
-from spacerobot_mj.metrics import compute_metrics
+from spacerobot_mj.core.metrics import compute_metrics
+from spacerobot_mj.core.trajectory import Trajectory
 from spacerobot_mj.sim.plant import believed_params
-from spacerobot_mj.trajectory import Trajectory
-
-from .helpers import ENV, ROOT, hold_scenario, same_metrics, to_toml
+from tests.helpers import ENV, ROOT, hold_scenario, same_metrics, to_toml
 
 EXAMPLE = ROOT / "examples" / "my_controller.py"
 
@@ -219,7 +218,7 @@ def test_register_controller_for_programs(example):
 
 
 def test_metrics_import_without_mujoco():
-    code = "import sys, spacerobot_mj.metrics, spacerobot_mj.trajectory; sys.exit('mujoco' in sys.modules)"
+    code = "import sys, spacerobot_mj.core.metrics, spacerobot_mj.core.trajectory; sys.exit('mujoco' in sys.modules)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
 

@@ -10,9 +10,8 @@ import pytest
 
 import spacerobot_mj as sr
 from spacerobot_mj import resources
-from spacerobot_mj.scenario import ScenarioError, bundled_scenarios, load_scenario, resolve_path
-
-from .helpers import ENV, ROOT
+from spacerobot_mj.core.scenario import ScenarioError, bundled_scenarios, load_scenario, resolve_path
+from tests.helpers import ENV, ROOT
 
 PKG = Path(sr.__file__).resolve().parent
 
@@ -39,7 +38,7 @@ def test_importing_the_package_sets_no_environment_and_rendering_picks_its_conte
         "import os, mujoco, spacerobot_mj, spacerobot_mj.sim.plant\n"
         "print('MUJOCO_GL' in os.environ)\n"
         "from spacerobot_mj.sim.mjcf import load_model\n"
-        "from spacerobot_mj.runlog.camera import Camera\n"
+        "from spacerobot_mj.output.camera import Camera\n"
         "m, _ = load_model(); d = mujoco.MjData(m); mujoco.mj_resetDataKeyframe(m, d, 0); mujoco.mj_forward(m, d)\n"
         "c = Camera(m, 64, 48); img = c.render(d); c.close()\n"
         "print(os.environ['MUJOCO_GL'], img.shape, int(img.max()) > 0)\n"

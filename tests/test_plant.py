@@ -7,10 +7,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from spacerobot_mj.loop import run
+from spacerobot_mj.core.loop import run
+from spacerobot_mj.core.scenario import load_scenario
 from spacerobot_mj.model import plug_kinematics
 from spacerobot_mj.model.kinematics import chain_lengths, plug_motion_rows
-from spacerobot_mj.scenario import load_scenario
 from spacerobot_mj.sim.plant import integrator_stage, split_step
 
 #: [rad, m]: site frames vs the analytic chain of Liu & Chen 2023, eq. 4: round-off of metre-scale sums

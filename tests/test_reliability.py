@@ -15,9 +15,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
-from spacerobot_mj.scenario import ScenarioError, parse_scenario, resolve_path
-
-from .helpers import ENV, hold_scenario, to_toml
+from spacerobot_mj.core.scenario import ScenarioError, parse_scenario, resolve_path
+from tests.helpers import ENV, hold_scenario, to_toml
 
 BASE = tomllib.loads(resolve_path("insertion_constant_friction").read_text())
 

@@ -1,8 +1,8 @@
 """`spacerobot-mj report` rewrites docs/reproduction.md but keeps the part benchmarks/sensing.py wrote (no simulation:
 the merge on synthetic text, and write_report with its runs replaced by a stub)."""
 
-from spacerobot_mj import report
-from spacerobot_mj.report import SENSING_BEGIN, SENSING_END, keep_generated
+from spacerobot_mj.rigs import report
+from spacerobot_mj.rigs.report import SENSING_BEGIN, SENSING_END, keep_generated
 
 BLOCK = f"{SENSING_BEGIN}\n## Generated\n\n| a | b |\n|---|---|\n| 1 | 2 |\n{SENSING_END}"
 NEW = "# Report\n\nnew tables\n"

@@ -15,7 +15,7 @@ import spacerobot_mj as sr
 from spacerobot_mj.controllers import EstimatedController, SensorEstimator, load_controller
 from spacerobot_mj.controllers.estimation import EVIDENCE_STEPS
 from spacerobot_mj.controllers.interface import Observation
-from spacerobot_mj.scenario import parse_scenario, resolve_path
+from spacerobot_mj.core.scenario import parse_scenario, resolve_path
 
 DT = 1e-3
 

@@ -1,4 +1,4 @@
-"""MCAP run logs and video: written by spacerobot_mj.runlog, read back by independent readers.
+"""MCAP run logs and video: written by spacerobot_mj.output, read back by independent readers.
 
 Readers: mcap's Python reader + mcap_protobuf's decoders (message classes rebuilt from the embedded
 FileDescriptorSet, not ours), PyAV's H.264 decoder, and, when node is available, the Foxglove app's own
@@ -24,10 +24,10 @@ from av.video.frame import PictureType
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from spacerobot_mj.runlog.mcap_log import DEFAULT_T0_NS, TOPICS, RunLogger
-from spacerobot_mj.runlog.scene import BodyFrames, body_transforms, scene_entities
-from spacerobot_mj.runlog.state import POSE4_FIELDS, STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
-from spacerobot_mj.runlog.video import VideoRecorder, annexb_nal_types
+from spacerobot_mj.output.mcap_log import DEFAULT_T0_NS, TOPICS, RunLogger
+from spacerobot_mj.output.scene import BodyFrames, body_transforms, scene_entities
+from spacerobot_mj.output.state_message import POSE4_FIELDS, STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
+from spacerobot_mj.output.video import VideoRecorder, annexb_nal_types
 from spacerobot_mj.sim.mjcf import load_model, scene_xml
 
 HERE = Path(__file__).resolve().parent
@@ -594,11 +594,10 @@ def _logger_calls(log, model) -> None:
 
 def test_sinks_get_every_row_once_in_order_and_the_mcap_holds_them(tmp_path):
     """Blocks handed to the sinks tile the run: contiguous, in order, each row once; the MCAP has every row."""
-    from spacerobot_mj.loop import run
-    from spacerobot_mj.runlog import RunSink
-    from spacerobot_mj.scenario import parse_scenario
-
-    from .helpers import hold_scenario
+    from spacerobot_mj.core.loop import run
+    from spacerobot_mj.core.scenario import parse_scenario
+    from spacerobot_mj.output import RunSink
+    from tests.helpers import hold_scenario
 
     class Blocks:
         def start(self, info):
@@ -635,12 +634,11 @@ def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tm
     (runlog/blocks.py): each field equals its trajectory channel (or the error derived from them), the
     controller's own channels or zeros, /tf the kinematics of the recorded qpos; and the file is byte for byte
     the one replayed in process from the finished trajectory."""
-    from spacerobot_mj.loop import run
-    from spacerobot_mj.runlog import RunSink, replay_to_sinks
-    from spacerobot_mj.scenario import parse_scenario
+    from spacerobot_mj.core.loop import run
+    from spacerobot_mj.core.scenario import parse_scenario
+    from spacerobot_mj.output import RunSink, replay_to_sinks
     from spacerobot_mj.sim.mjcf import scenario_spec
-
-    from .helpers import hold_scenario
+    from tests.helpers import hold_scenario
 
     sc = parse_scenario(hold_scenario("rbf", duration=2.6), "hold.toml")
     live, again = tmp_path / "live", tmp_path / "replay"
@@ -687,11 +685,10 @@ def test_a_sink_that_raises_in_block_is_the_error_and_the_mcap_is_finished(tmp_p
     """A sink's block() that raises (a full disk, say) ends the run with that error; the rows it was handed are not
     handed out again at the end (the MCAP writer would refuse rows that go back in time and hide the error), and
     the other sinks' files are finished."""
-    from spacerobot_mj.loop import run
-    from spacerobot_mj.runlog import RunSink
-    from spacerobot_mj.scenario import parse_scenario
-
-    from .helpers import hold_scenario
+    from spacerobot_mj.core.loop import run
+    from spacerobot_mj.core.scenario import parse_scenario
+    from spacerobot_mj.output import RunSink
+    from tests.helpers import hold_scenario
 
     class FullDisk:
         calls = 0
@@ -722,7 +719,7 @@ UNSTARTED_SINK = """
 import sys, tempfile
 from pathlib import Path
 import spacerobot_mj as sr
-from spacerobot_mj.runlog import make_sinks
+from spacerobot_mj.output import make_sinks
 sc = sr.load_scenario("insertion_constant_friction")
 SINKS = make_sinks(Path(tempfile.mkdtemp()), sc)  # a module global: still referenced at exit
 if sys.argv[1] == "raise":

@@ -1,4 +1,4 @@
-"""Sensors and actuators (spacerobot_mj.sensing): statistics, delay, seeds, filters, bad input."""
+"""Sensors and actuators (spacerobot_mj.core.sensing): statistics, delay, seeds, filters, bad input."""
 
 import math
 import re
@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from spacerobot_mj.scenario import ScenarioError
-from spacerobot_mj.sensing import (
+from spacerobot_mj.core.scenario import ScenarioError
+from spacerobot_mj.core.sensing import (
     ACTUATOR_PRESETS,
     PRESETS,
     ActuatorModel,
@@ -337,7 +337,7 @@ def test_valid_keys_are_listed():
 
 def test_does_not_import_mujoco():
     code = (
-        "import sys, spacerobot_mj.sensing; "
+        "import sys, spacerobot_mj.core.sensing; "
         "bad = [m for m in sys.modules if m == 'mujoco' or m.startswith('mujoco.')]; sys.exit(1 if bad else 0)"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

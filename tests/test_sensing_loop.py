@@ -5,9 +5,8 @@ import numpy as np
 import pytest
 
 import spacerobot_mj as sr
-from spacerobot_mj.scenario import ScenarioError, parse_scenario
-
-from .helpers import hold_scenario
+from spacerobot_mj.core.scenario import ScenarioError, parse_scenario
+from tests.helpers import hold_scenario
 
 STD_TOL = 0.10  # the bar: the set standard deviation within 10 %
 MEAN_TOL_N = 0.02  # the bar: the set bias within 0.02 N

@@ -1,12 +1,12 @@
-"""The recording of a controller's state() (spacerobot_mj.sim.state_log): the fast path (views of buffers the
+"""The recording of a controller's state() (spacerobot_mj.core.state_log): the fast path (views of buffers the
 controller rewrites in place, plain scalars) records exactly what the general path records, across ring blocks,
 and gives way to the general path as soon as a state() breaks its assumptions."""
 
 import numpy as np
 import pytest
 
-from spacerobot_mj.sim.state_log import ControllerStateError, StateLog
-from spacerobot_mj.trajectory import Trajectory
+from spacerobot_mj.core.state_log import ControllerStateError, StateLog
+from spacerobot_mj.core.trajectory import Trajectory
 
 RING = 250  # the recorder's block (sim.recorder.BLOCK_STEPS)
 N = 700  # steps: three blocks and a part
@@ -146,7 +146,7 @@ def test_the_bundled_controllers_record_the_same_numbers_on_both_paths(controlle
     records, plain numbers and a buffer of its own; rbf's is built the same way, ppc copies its arrays and takes
     the general path either way)."""
     import spacerobot_mj as sr
-    from spacerobot_mj.sim.state_log import StateLog
+    from spacerobot_mj.core.state_log import StateLog
 
     sc = sr.load_scenario("insertion_constant_friction")
     fast = sr.run(sc, controller=controller).trajectory

@@ -21,8 +21,7 @@ from spacerobot_mj.study.summary import summarize, wilson
 from spacerobot_mj.study.table import VOLATILE
 from spacerobot_mj.study.task import run_one
 from spacerobot_mj.study.tomlw import dumps
-
-from .helpers import ENV
+from tests.helpers import ENV
 
 N_RUNS = 6  # per controller in the shared study: 12 rows, a few seconds on 2 workers
 WILSON_TOL = 5e-4  # reference interval quoted to 3 decimals
@@ -204,7 +203,7 @@ def test_cli_bad_input_and_non_empty_dir_exit_2(tmp_path, capsys):
     good = write_study(tmp_path / "g")
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "keep.txt").write_text("x")
-    from spacerobot_mj.artifacts import OutputExistsError
+    from spacerobot_mj.output.rundir import OutputExistsError
 
     with pytest.raises(OutputExistsError, match="--resume"):
         run_study(good, tmp_path / "full", progress=False)  # refused before any cluster starts
@@ -314,7 +313,7 @@ def test_rerun_reproduces_a_row(study, tmp_path):
 
 
 def test_a_failing_run_is_a_row():
-    from spacerobot_mj.scenario import resolve_path
+    from spacerobot_mj.core.scenario import resolve_path
 
     text = resolve_path("insertion_constant_friction").read_text()
     bad = run_one(text, "x", {"uncertainty.payload_mass_scale": 0.01}, "nominal_rbf", 1)  # below the loader's 0.1

@@ -12,10 +12,9 @@ import numpy as np
 import pytest
 
 import spacerobot_mj as sr
-from spacerobot_mj.metrics import stick_slip
-from spacerobot_mj.scenario import ScenarioError, load_scenario, parse_scenario, resolve_path
-
-from .helpers import to_toml
+from spacerobot_mj.core.metrics import stick_slip
+from spacerobot_mj.core.scenario import ScenarioError, load_scenario, parse_scenario, resolve_path
+from tests.helpers import to_toml
 
 MOMENTUM_BAR = 1e-9  # [kg m/s] the bar for linear_momentum_drift in contact
 FLOOR_BAR_N = 0.1  # [N] the default controller's mean sliding e_F within this of the physical floor

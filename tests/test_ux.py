@@ -17,9 +17,8 @@ from hypothesis import strategies as st
 
 from spacerobot_mj import cli
 from spacerobot_mj.controllers import REGISTRY
-from spacerobot_mj.scenario import bundled_scenarios
-
-from .helpers import ENV, ROOT, hold_scenario, to_toml
+from spacerobot_mj.core.scenario import bundled_scenarios
+from tests.helpers import ENV, ROOT, hold_scenario, to_toml
 
 MAX_STDERR_LINES = 3  # the bar: a bad invocation says what is wrong in at most 3 lines
 HOLD_S = 2.2  # [s] the hold scenario's 2 s move and 0.2 s of hold: the shortest complete run
@@ -192,7 +191,7 @@ def test_a_refused_run_names_a_holder_that_has_just_taken_the_folder(tmp_path):
     import fcntl
     import threading
 
-    from spacerobot_mj import artifacts
+    from spacerobot_mj.output import rundir as artifacts
 
     (tmp_path / "busy").mkdir()
     fd = os.open(tmp_path / "busy" / artifacts.LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
@@ -235,7 +234,7 @@ def synthetic_channels(n: int = 6000) -> dict:
 def test_decimate_keeps_every_extreme():
     import numpy as np
 
-    from spacerobot_mj.plots import MAX_POINTS, decimate
+    from spacerobot_mj.output.plots import MAX_POINTS, decimate
 
     rng = np.random.default_rng(0)
     t, y = np.arange(15001) * 1e-3, rng.normal(size=15001)
@@ -248,7 +247,7 @@ def test_decimate_keeps_every_extreme():
 def test_plots_show_errors_with_the_spec_legends_stage_names_and_no_clipping(tmp_path, monkeypatch):
     import numpy as np
 
-    from spacerobot_mj import plots
+    from spacerobot_mj.output import plots
 
     figs = {}
     save = plots._save
@@ -283,7 +282,7 @@ def test_the_friction_plot_says_mu_and_starts_its_target_where_contact_starts(tm
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from spacerobot_mj.sim import calibrate
+    from spacerobot_mj.rigs import calibrate
 
     figs = []
     monkeypatch.setattr(plt, "close", figs.append)  # keep the figure as saved
@@ -339,7 +338,7 @@ def test_trajectory_npz_deflates_only_what_shrinks_and_gives_the_same_bytes_twic
 
     import numpy as np
 
-    from spacerobot_mj.trajectory import Trajectory
+    from spacerobot_mj.core.trajectory import Trajectory
 
     n = 5000
     traj = Trajectory(n, {"scenario": "synthetic"})
@@ -382,8 +381,8 @@ def test_run_to_dir_draws_the_plots_and_the_run_is_complete(tmp_path):
     """run_to_dir draws the plots after the run; when it returns they are all on disk and the run is complete."""
     import json
 
-    from spacerobot_mj.rundir import run_to_dir
-    from spacerobot_mj.scenario import load_scenario
+    from spacerobot_mj.core.scenario import load_scenario
+    from spacerobot_mj.output.run_to_dir import run_to_dir
 
     out = tmp_path / "r"
     out.mkdir()
@@ -400,7 +399,7 @@ def test_run_to_dir_draws_the_plots_and_the_run_is_complete(tmp_path):
 def test_run_summary_and_compare_use_one_statistic_per_name():
     """The same run: `run`'s summary and `compare`'s table show the same number under the same header (today
     the summary's eF virt was a mean, 9.562, and compare's a max, 14.535)."""
-    from spacerobot_mj.compare import HEADERS, LEGEND, markdown, table_row
+    from spacerobot_mj.rigs.compare import HEADERS, LEGEND, markdown, table_row
 
     stat = {"max": 14.535, "mean": 9.562, "rms": 10.0}
     errors = {k: dict(stat) for k in HEADERS}
@@ -457,7 +456,7 @@ def test_layout_titles_for_lichtblick_error_plots_preloading_and_the_10ms_topic(
 
 
 def test_the_arm_is_not_drawn_white_on_the_viewers_light_background():
-    from spacerobot_mj.runlog.scene import NEAR_WHITE, scene_entities
+    from spacerobot_mj.output.scene import NEAR_WHITE, scene_entities
     from spacerobot_mj.sim.mjcf import load_model
 
     model, _ = load_model()
@@ -499,8 +498,8 @@ def test_the_tracking_camera_frames_the_plug_and_the_hole():
 def test_the_carrier_is_shaded_and_the_frame_carries_time_and_stage():
     import mujoco
 
-    from spacerobot_mj.runlog.video import VideoRecorder, burn_in, caption_at
-    from spacerobot_mj.scenario import load_scenario
+    from spacerobot_mj.core.scenario import load_scenario
+    from spacerobot_mj.output.video import VideoRecorder, burn_in, caption_at
     from spacerobot_mj.sim.mjcf import load_model
 
     model, _ = load_model()
@@ -521,8 +520,8 @@ def test_the_carrier_is_shaded_and_the_frame_carries_time_and_stage():
 
 def test_compare_and_report_number_their_runs(tmp_path, capsys):
     """Progress lines say "run k/n" across the calls that make up a report (here runs 4 and 5 of 7)."""
-    from spacerobot_mj.compare import compare
-    from spacerobot_mj.scenario import load_scenario
+    from spacerobot_mj.core.scenario import load_scenario
+    from spacerobot_mj.rigs.compare import compare
 
     compare(load_scenario(hold_file(tmp_path)), ["nominal_rbf", "pd"], tmp_path / "cmp", count=(3, 7))
     err = capsys.readouterr().err

@@ -90,7 +90,7 @@ class Controller(Protocol):
       recorded as the trajectory channel ``controller.<key>`` (fixed shape per key). The names of
       :data:`STATE_KEYS` feed the spec check, the virtual force and the plots. Values are copied at once, so
       they may be views of buffers the controller rewrites in place; returning the *same* view objects every
-      step (and plain numbers) lets the recorder copy each buffer once per step (:mod:`spacerobot_mj.sim.state_log`).
+      step (and plain numbers) lets the recorder copy each buffer once per step (:mod:`spacerobot_mj.core.state_log`).
     """
 
     def compute(self, obs: Observation, ref: Reference) -> np.ndarray:

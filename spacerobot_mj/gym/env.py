@@ -1,4 +1,4 @@
-"""The Gymnasium environment: one scenario run (:class:`spacerobot_mj.loop.Episode`), one control step per step.
+"""The Gymnasium environment: one scenario run (:class:`spacerobot_mj.core.loop.Episode`), one control step per step.
 
 The environment steps the loop the CLI runs (observe -> compute -> actuate -> step -> record): each ``step``
 gives that control step a torque law built from the action (:mod:`spacerobot_mj.gym.spaces`), around the base
@@ -25,8 +25,8 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from ..loop import Episode, build_controller
-from ..scenario import Scenario, load_scenario, parse_scenario
+from ..core.loop import Episode, build_controller
+from ..core.scenario import Scenario, load_scenario, parse_scenario
 from .reward import RewardConfig, TruthProbe
 from .spaces import ACTION_MODES, observation_bounds
 
@@ -167,7 +167,7 @@ class SpaceRobotEnv(gymnasium.Env):
         if ep is None or ep.plant is None:
             raise RuntimeError("render() before reset()")
         if self._renderer is None:
-            from ..runlog.camera import Camera
+            from ..output.camera import Camera
 
             self._renderer = Camera(ep.plant.model, camera=self.camera)
         return self._renderer.render(ep.plant.data)
@@ -181,7 +181,7 @@ class SpaceRobotEnv(gymnasium.Env):
     # -- the run behind it ---------------------------------------------------------------------
     @property
     def episode(self) -> Episode | None:
-        """The current run (``episode.result`` is its :class:`~spacerobot_mj.loop.RunResult` once it ended)."""
+        """The current run (``episode.result`` is its :class:`~spacerobot_mj.core.loop.RunResult` once it ended)."""
         return self._episode
 
     def _base(self) -> Any:

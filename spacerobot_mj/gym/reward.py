@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from ..controllers.base import wrist_force_along_rows
-from ..metrics import SLIDING_SPEED_M_S, SPEC_ANGLE_RAD, SPEC_POSITION_M
+from ..core.metrics import SLIDING_SPEED_M_S, SPEC_ANGLE_RAD, SPEC_POSITION_M
 from ..sim.angles import clockwise_angle, near
 
 __all__ = ["RewardConfig", "TruthProbe"]

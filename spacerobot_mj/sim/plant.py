@@ -21,9 +21,9 @@ import mujoco
 import numpy as np
 
 from ..controllers.interface import Observation
+from ..core.scenario import Scenario
 from ..model._jit import njit
 from ..model.params import TABLE1, RobotParams
-from ..scenario import Scenario
 from .friction import FULL_ENGAGEMENT_DEPTH_M, FrictionFixture, FrictionProfile, FrictionState
 from .mjcf import ModelIndex, load_scenario_model, truth_params
 

@@ -3,7 +3,7 @@
 Per step the loop hands over what must be copied in time: MuJoCo's ``sensordata`` (every ground-truth
 sensor of the MJCF, including the frames of the tracked points), ``qpos`` (for re-rendering), the commanded
 torque, the fixture's state and the controller's ``state()``. The channels of
-:data:`spacerobot_mj.trajectory.CHANNELS` are then derived vectorised per block (:meth:`Recorder.flush`).
+:data:`spacerobot_mj.core.trajectory.CHANNELS` are then derived vectorised per block (:meth:`Recorder.flush`).
 
 Ground truth is read from MuJoCo, never from the controller's analytic model: the task pose X of the tracked
 point (the plug tip B_t, or the gripper) from sites relative to O1, its rate and acceleration from MuJoCo's
@@ -24,12 +24,12 @@ import mujoco
 import numpy as np
 
 from ..controllers.base import wrist_force_along_rows
-from ..trajectory import CONTROLLER_PREFIX, Trajectory
+from ..core.state_log import ControllerStateError, StateLog
+from ..core.trajectory import CONTROLLER_PREFIX, Trajectory
 from .angles import clockwise_angle, near
 from .clearance import WALL_SENSORS
 from .hole import CONTACT_STATES  # noqa: F401  (the values of contact_state)
 from .mjcf import _id
-from .state_log import ControllerStateError, StateLog
 
 STUCK_SPEED_M_S = 1e-3  # |plug speed along n| below this counts as not moving [m/s]
 PUSHED_N = 1.0  # |F_meas| above this counts as pushed [N]

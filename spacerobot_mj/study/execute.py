@@ -17,7 +17,7 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..artifacts import OutputExistsError, write_json_atomic
+from ..output.rundir import OutputExistsError, write_json_atomic
 from .design import RunSpec, design, run_spec
 from .progress import Progress
 from .spec import Study, StudyError, load_study, resolved_study
@@ -172,7 +172,7 @@ def rerun(study_dir: str | Path, run_id: int, out: str | Path | None = None, mca
           video: bool = False, force: bool = False) -> tuple[Path, dict, list[str]]:  # fmt: skip
     """Run ``run_id`` of the study in ``study_dir`` again with full artifacts into ``out`` (default
     DIR/reruns/<run_id>). Returns (out, its metric columns, the columns that differ from the stored row)."""
-    from ..artifacts import prepare_run_dir
+    from ..output.rundir import prepare_run_dir
     from .task import rerun_to_dir
 
     study_dir = Path(study_dir)

@@ -17,7 +17,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..scenario import FRICTION_KEYS, UNCERTAINTY_KEYS, ScenarioError, parse_scenario, resolve_path
+from ..core.scenario import FRICTION_KEYS, UNCERTAINTY_KEYS, ScenarioError, parse_scenario, resolve_path
 
 __all__ = [
     "StudyError",

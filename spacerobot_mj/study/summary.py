@@ -17,7 +17,7 @@ import tomllib
 import numpy as np
 from scipy.stats import binomtest
 
-from ..metrics import SPEC_ANGLE_RAD, SPEC_POSITION_M
+from ..core.metrics import SPEC_ANGLE_RAD, SPEC_POSITION_M
 
 __all__ = ["summarize", "summary_markdown", "wilson", "spec_margin", "ERROR_COLUMNS", "N_WORST"]
 

@@ -42,7 +42,7 @@ def scenario_text_with(scenario_text: str, overrides: dict) -> str:
 
 def scenario_with(scenario_text: str, src: str, overrides: dict):
     """The run's Scenario, parsed from :func:`scenario_text_with` (the same text a rerun writes to disk)."""
-    from ..scenario import parse_scenario
+    from ..core.scenario import parse_scenario
 
     return parse_scenario(tomllib.loads(scenario_text_with(scenario_text, overrides)), src)
 
@@ -77,7 +77,7 @@ def run_one(scenario_text: str, src: str, overrides: dict, controller: str, seed
     Never raises for a run that fails: an invalid parameter set, a divergence or an exception is a row with
     its ``status`` and ``message``.
     """
-    from ..scenario import ScenarioError
+    from ..core.scenario import ScenarioError
 
     t0 = time.perf_counter()
     row: dict = {"status": "ok", "message": "", "success": False}
@@ -87,7 +87,7 @@ def run_one(scenario_text: str, src: str, overrides: dict, controller: str, seed
         row.update(status=STATUS_INVALID, message=str(exc))
     else:
         try:
-            from ..loop import run
+            from ..core.loop import run
 
             result = run(scenario, controller, seed)
             metrics = result.metrics
@@ -108,8 +108,8 @@ def rerun_to_dir(
     """Run one study run again with full artifacts (metrics.json, run.mcap, plots, video if asked) in ``out``;
     returns the row's columns (flattened metrics, trajectory summary). The run's scenario (dispersed values written in)
     is saved as ``out/scenario.toml`` first and loaded from there."""
-    from ..rundir import run_to_dir
-    from ..scenario import load_scenario
+    from ..core.scenario import load_scenario
+    from ..output.run_to_dir import run_to_dir
 
     out.mkdir(parents=True, exist_ok=True)
     path = out / "scenario.toml"
@@ -127,7 +127,7 @@ def warm_up(scenario_text: str, src: str, controllers: tuple[str, ...]) -> str:
     worker plugin)."""
     from dataclasses import replace
 
-    from ..loop import run
+    from ..core.loop import run
 
     sc = scenario_with(scenario_text, src, {})
     first = replace(sc.stages[0], t_end=min(sc.stages[0].t_end, 0.01))

@@ -47,10 +47,10 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
+from ..core.interrupts import GUARD, SignalGuard, Terminated
 from .blocks import DEFAULT_T0_NS, BlockLayout, BlockWriter
-from .interrupts import GUARD, SignalGuard, Terminated
 from .scene import WORLD_FRAME, BodyFrames, scene_entities
-from .state import STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
+from .state_message import STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
 
 __all__ = ["COMPANION_TOPICS", "DEFAULT_T0_NS", "LOG_LEVELS", "TOPICS", "RunLogger", "Terminated"]
 

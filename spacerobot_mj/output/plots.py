@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullLocator  # noqa: E402
 
-from .metrics import SPEC_ANGLE_RAD, SPEC_POSITION_M  # noqa: E402
+from ..core.metrics import SPEC_ANGLE_RAD, SPEC_POSITION_M  # noqa: E402
 
 __all__ = ["FIGURES", "MAX_POINTS", "WIDTH_PX", "RunFigures", "decimate", "plot_comparison", "plot_run"]
 

@@ -1,5 +1,6 @@
-"""Run directories and their files: one run per folder (a lock), a finished run saved into one
-(:func:`save_result`), atomic JSON, the scenario file.
+"""Run folders and their files: one run per folder (a lock), a finished run's files (:func:`write_run_files`) and
+a finished run saved into a folder (:func:`save_result`), atomic JSON. A run written into a folder as it goes is
+:func:`spacerobot_mj.output.run_to_dir.run_to_dir`.
 
 One run, one folder: :func:`prepare_run_dir` takes an exclusive ``flock`` on ``<dir>/.lock`` (holding the
 pid and the command) before it looks at the folder, so a second run started into the same folder at the same
@@ -19,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .trajectory import to_jsonable
+from ..core.trajectory import to_jsonable
 
 __all__ = [
     "LOCK_NAME",
@@ -162,7 +163,7 @@ def save_result(result, out: Path, mcap: bool = True, video: bool = False, plots
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if mcap or video:
-        from .runlog import replay_to_sinks
+        from . import replay_to_sinks
 
         replay_to_sinks(result, out, mcap=mcap, video=video, camera=camera)
     write_run_files(result, out, plots=plots)

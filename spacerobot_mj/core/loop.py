@@ -6,7 +6,7 @@ recorder, then steps. A run always ends with a status: ``ok``; ``jammed`` (the c
 scenario's force limit for 50 ms); ``diverged`` (MuJoCo's warnings, persistent saturation, a non-finite torque);
 ``controller_error`` (the controller raised or
 returned something that is not 4 torques); ``interrupted`` (Ctrl-C, SIGTERM). Its :class:`RunResult` carries
-the :class:`~spacerobot_mj.trajectory.Trajectory` and the metrics.json dictionary.
+the :class:`~spacerobot_mj.core.trajectory.Trajectory` and the metrics.json dictionary.
 """
 
 from __future__ import annotations
@@ -19,13 +19,13 @@ from typing import Any
 
 import numpy as np
 
-from .controllers.interface import Observation, Reference
-from .controllers.loading import ControllerError, LoadedController, check_instance, load_controller
-from .model.params import RobotParams
+from ..controllers.interface import Observation, Reference
+from ..controllers.loading import ControllerError, LoadedController, check_instance, load_controller
+from ..model.params import RobotParams
+from ..sim.plant import JamError, PhysicsError, Plant, believed_params
+from ..sim.recorder import BLOCK_STEPS, ControllerStateError, Recorder
 from .reference import ReferenceGenerator
 from .scenario import Scenario
-from .sim.plant import JamError, PhysicsError, Plant, believed_params
-from .sim.recorder import BLOCK_STEPS, ControllerStateError, Recorder
 from .sinks import RunInfo, Sink
 from .trajectory import Trajectory
 
@@ -62,7 +62,7 @@ class RunResult:
              camera: str = "tracking") -> Path:  # fmt: skip
         """Write the artifacts the CLI writes into ``out`` (created): metrics.json, scenario.toml, trajectory.npz,
         plots/ and (``mcap``) run.mcap replayed from the trajectory, (``video``) video.mp4 rendered from it."""
-        from .artifacts import save_result
+        from ..output.rundir import save_result
 
         return save_result(self, Path(out), mcap=mcap, video=video, plots=plots, camera=camera)
 
@@ -174,7 +174,7 @@ def _loop(scenario: Scenario, controller: Any, seed: int | None, sinks: Iterable
         nonlocal emitted
         rec.flush()
         if traj.length > emitted and started:
-            from .runlog.interrupts import GUARD  # here: a run without sinks does not load the logging stack
+            from .interrupts import GUARD  # here: a run without sinks does not load the logging stack
 
             with GUARD.critical():
                 k0, emitted = emitted, traj.length  # first: a sink that raises is not handed these rows again
@@ -271,7 +271,7 @@ def _sensing(scenario: Scenario, plant: Plant, seed: int):
 
 def _reference(scenario: Scenario, plant: Plant):
     """Per-stage Reference objects and the whole reference tabulated at the control steps (read-only)."""
-    from .model import plug_pose
+    from ..model import plug_pose
 
     s0 = scenario.stages[0]
     X0 = plug_pose(plant.truth.for_task(s0.holding, s0.tracked), plant.data.qpos[plant.ix.qpos_theta])

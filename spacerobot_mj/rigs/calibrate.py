@@ -23,8 +23,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .friction import FULL_ENGAGEMENT_DEPTH_M, FixtureIndex, FrictionFixture, FrictionProfile, axial_contact_force
-from .mjcf import build_spec
+from ..sim.friction import FULL_ENGAGEMENT_DEPTH_M, FixtureIndex, FrictionFixture, FrictionProfile, axial_contact_force
+from ..sim.mjcf import build_spec
 
 __all__ = [
     "CASES",
@@ -589,8 +589,8 @@ def sensitivity_table(result: dict) -> list[str]:
     return lines
 
 
-# python -m spacerobot_mj.sim.calibrate OUT: the three paper cases at both dt.
-# python -m spacerobot_mj.sim.calibrate sensitivity OUT [--jobs 2]: the sensitivity table.
+# python -m spacerobot_mj.rigs.calibrate OUT: the three paper cases at both dt.
+# python -m spacerobot_mj.rigs.calibrate sensitivity OUT [--jobs 2]: the sensitivity table.
 if __name__ == "__main__":  # pragma: no cover
     import argparse
     import sys
@@ -598,7 +598,7 @@ if __name__ == "__main__":  # pragma: no cover
 
     t0 = time.time()
     if sys.argv[1:2] == ["sensitivity"]:
-        ap = argparse.ArgumentParser(prog="python -m spacerobot_mj.sim.calibrate sensitivity")
+        ap = argparse.ArgumentParser(prog="python -m spacerobot_mj.rigs.calibrate sensitivity")
         ap.add_argument("out")
         ap.add_argument("--jobs", type=int, default=1, help="processes (the CI machine has 2 cores)")
         ap.add_argument("--dt", type=float, default=0.001, help="physics dt [s]")

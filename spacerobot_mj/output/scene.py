@@ -3,7 +3,7 @@
 One frame-locked entity per body (``id`` = ``frame_id`` = body name, the world body is ``"world"``), its
 primitives in body coordinates, so the entities only need to be published about once a second while
 ``/tf`` (``foxglove.FrameTransforms``, flat ``world -> body``) moves them. Geoms of the drawn groups (visual 2,
-collision 3: :data:`spacerobot_mj.runlog.camera.DRAWN_GROUPS`, as on the video) are drawn; MuJoCo geom -> Foxglove
+collision 3: :data:`spacerobot_mj.output.camera.DRAWN_GROUPS`, as on the video) are drawn; MuJoCo geom -> Foxglove
 primitive:
 
 - box -> cube (size = full extents [m]);

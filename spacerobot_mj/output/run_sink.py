@@ -1,6 +1,6 @@
 """The run loop's sink: MCAP (/state, /tf, /scene, /log, /camera) and video.mp4 of a run.
 
-It is a sink of :func:`spacerobot_mj.run` (:class:`spacerobot_mj.sinks.Sink`: ``start``, ``block``, ``step``,
+It is a sink of :func:`spacerobot_mj.run` (:class:`spacerobot_mj.core.sinks.Sink`: ``start``, ``block``, ``step``,
 ``close``): ``block`` gets rows of the recorded trajectory as they become final, ``step`` the live plant for
 video frames; it computes nothing about the run. It hands each block's rows to the log as they are
 (:func:`.blocks.block_rows`), which builds /state and /tf from them (:mod:`.blocks`), in the run's own process.
@@ -140,9 +140,9 @@ class _Replayed:
 
 def replay_to_sinks(result, out: Path, mcap: bool = True, video: bool = False, camera: str = "tracking") -> None:
     """Write run.mcap (and video.mp4) of a finished run from its trajectory, through :class:`RunSink`."""
+    from ..core.sinks import RunInfo
     from ..sim.mjcf import scenario_spec
     from ..sim.recorder import BLOCK_STEPS
-    from ..sinks import RunInfo
 
     sc, traj = result.scenario, result.trajectory
     model = scenario_spec(sc).compile()

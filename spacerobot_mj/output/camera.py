@@ -1,7 +1,7 @@
 """What the views of a run draw, and offscreen frames of a model camera on the CPU (Mesa llvmpipe through EGL).
 
-:data:`DRAWN_GROUPS` are the geom groups every view draws: the video (:mod:`spacerobot_mj.runlog.video`), the
-Foxglove scene (:mod:`spacerobot_mj.runlog.scene`) and the Gymnasium environment's ``render()``. :class:`Camera`
+:data:`DRAWN_GROUPS` are the geom groups every view draws: the video (:mod:`spacerobot_mj.output.video`), the
+Foxglove scene (:mod:`spacerobot_mj.output.scene`) and the Gymnasium environment's ``render()``. :class:`Camera`
 renders a model camera for the video and the environment alike: the drawn groups only, shadows off after each
 ``update_scene`` and no offscreen multisampling, which bring 640x480 from ~35 ms to ~1.5 ms per frame (measured:
 docs/benchmarks.md). It imports MuJoCo alone (no encoder, no MCAP).

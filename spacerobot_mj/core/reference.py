@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .controllers.interface import Reference
+from ..controllers.interface import Reference
 from .scenario import Scenario, Stage
 
 __all__ = ["StageReference", "ReferenceGenerator", "ReferenceTable"]

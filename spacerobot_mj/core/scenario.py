@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .controllers.base import IMPEDANCE_MODES
+from ..controllers.base import IMPEDANCE_MODES
 from .errors import ScenarioError
 
 if TYPE_CHECKING:
@@ -143,7 +143,7 @@ class Scenario:
         friction: the ground-truth friction profile (spacerobot_mj.sim.friction), every key explicit (defaults
             filled in).
         force_limit_n: contact force above which the run counts as failed [N].
-        sensing: the ``[sensors]`` and ``[actuators]`` tables (:mod:`spacerobot_mj.sensing`, docs/sensing.md).
+        sensing: the ``[sensors]`` and ``[actuators]`` tables (:mod:`spacerobot_mj.core.sensing`, docs/sensing.md).
         success: the ``[success]`` table, the criteria checked besides the target and the force limit (a key
             absent: not checked): ``force_excess_n`` [N], |mean sliding e_F - floor| at most this;
             ``max_stick_slip_events``; ``static_breakaways``, the number of breakaways from a static hold;
@@ -308,8 +308,8 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
     }
     fr = raw.get("friction", {"kind": "none"})
     _check_keys(src, "friction", fr, FRICTION_KEYS, required=("kind",))
-    from .sim.friction import PROFILE_KINDS, FrictionProfile
-    from .sim.mjcf import VARIANTS
+    from ..sim.friction import PROFILE_KINDS, FrictionProfile
+    from ..sim.mjcf import VARIANTS
 
     _choice(src, "friction.kind", fr["kind"], PROFILE_KINDS)
     for k in FRICTION_KEYS[1:]:
@@ -417,7 +417,7 @@ def _hole(src: str, table, variant: str) -> dict:
         "lateral_offset_m": _num(src, "hole.lateral_offset_m", table.get("lateral_offset_m", 0.0), -0.01, 0.01),
         "tilt_rad": _num(src, "hole.tilt_rad", table.get("tilt_rad", 0.0), -0.2, 0.2),
     }
-    from .sim.clearance import ClearanceHole
+    from ..sim.clearance import ClearanceHole
 
     c = out["clearance"]
     try:
@@ -434,8 +434,8 @@ def _hole(src: str, table, variant: str) -> dict:
 def _check_reachable(src: str, key: str, pose, tracked: str) -> None:
     """Inverse-kinematics check of a desired pose (Liu & Chen 2023, eq. 4) with Table 1 lengths: joint 3 lies
     L3 (+ Lt for the plug tip) back along the tracked frame, and within reach of the two-link arm L1, L2."""
-    from .model import TABLE1
-    from .model.kinematics import chain_lengths
+    from ..model import TABLE1
+    from ..model.kinematics import chain_lengths
 
     L1, L2, L3 = chain_lengths(TABLE1.for_task(True, tracked)).tolist()  # the segments of eq. 4
     _, x, y, th = pose
@@ -461,7 +461,7 @@ def with_impedance(scenario: Scenario, mode: str | None) -> Scenario:
 
 def bundled_scenarios() -> list[str]:
     """Names of the scenario files shipped with the package (``scenarios/``)."""
-    from .resources import bundled
+    from ..resources import bundled
 
     return bundled("scenarios")
 
@@ -470,7 +470,7 @@ def resolve_path(name_or_path: str) -> Path:
     """The scenario file that ``name_or_path`` names: a file if it is one; a run folder's ``scenario.toml`` (rerun
     that run); else a bundled name (a folder in the working directory named like a bundled scenario does not
     shadow it); else the path as given (missing: the caller says so)."""
-    from .resources import scenario_path
+    from ..resources import scenario_path
 
     p = Path(name_or_path)
     if p.is_file():

@@ -1,6 +1,6 @@
 """Sinks: what the run loop feeds with recorded rows as they become final (MCAP, video, progress).
 
-A sink computes nothing about the run: it is handed blocks of the :class:`~spacerobot_mj.trajectory.Trajectory`.
+A sink computes nothing about the run: it is handed blocks of the :class:`~spacerobot_mj.core.trajectory.Trajectory`.
 Any object with these methods is a sink (:class:`Sink`); ``live`` sinks also get the plant after every step
 (video frames from the live MuJoCo state).
 """

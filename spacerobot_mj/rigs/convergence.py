@@ -1,6 +1,6 @@
 """Timestep convergence: every metric of a scenario at physics dt and dt / 2, the control period fixed.
 
-    python -m spacerobot_mj.convergence OUT [--scenarios A,B,...] [--dt 0.001 0.0005] [--controller C]
+    python -m spacerobot_mj.rigs.convergence OUT [--scenarios A,B,...] [--dt 0.001 0.0005] [--controller C]
 
 runs each scenario (default: Liu & Chen 2023, sections 5.1-5.3) at each physics dt with the default (or the given)
 controller and compares every scalar of metrics.json between the first dt and each other one. The bar (issue
@@ -101,8 +101,8 @@ def compare(a: dict, b: dict, control_dt_s: float) -> list[dict]:
 def run_at(name: str, dt_s: float, controller: str | None = None, duration_s: float | None = None) -> dict:
     """metrics.json of scenario ``name`` with ``[physics] dt_s`` set to ``dt_s`` [s] (and optionally cut at
     ``duration_s`` [s], the last stage shortened to end there)."""
-    from .loop import run
-    from .scenario import load_scenario, parse_scenario
+    from ..core.loop import run
+    from ..core.scenario import load_scenario, parse_scenario
 
     sc = load_scenario(name)
     raw = json.loads(json.dumps(sc.raw))
@@ -149,14 +149,14 @@ def _markdown(results: dict, dts: list[float]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m spacerobot_mj.convergence", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m spacerobot_mj.rigs.convergence", description=__doc__.split("\n\n")[0])
     ap.add_argument("out", type=Path, help="output folder: convergence.json, convergence.md")
     ap.add_argument("--scenarios", default=",".join(DEFAULT_SCENARIOS), help="comma-separated scenario names")
     ap.add_argument("--dt", type=float, nargs="+", default=list(DEFAULT_DTS), help="physics dt [s], first = reference")
     ap.add_argument("--controller", default=None, help="controller (default: each scenario's)")
     args = ap.parse_args(argv)
-    from .errors import ScenarioError
-    from .scenario import load_scenario
+    from ..core.errors import ScenarioError
+    from ..core.scenario import load_scenario
 
     if len(args.dt) < 2:
         print("error: --dt needs at least two values", file=sys.stderr)

@@ -23,7 +23,7 @@ once the plug moves, and "within a tolerance" means the bracket reaches the limi
 ``success`` needs every criterion: the target, the force limit, no divergence and the scenario's ``[success]``
 table (docs/scenarios.md); ``criteria_failed`` names those missed.
 
-Metrics are a pure function of a :class:`~spacerobot_mj.trajectory.Trajectory` and its scenario (no MuJoCo):
+Metrics are a pure function of a :class:`~spacerobot_mj.core.trajectory.Trajectory` and its scenario (no MuJoCo):
 a saved trajectory.npz gives the same metrics again. A quantity that needs what the controller did not report
 (X_c, the impedance gains: docs/controllers.md) is null.
 """
@@ -32,8 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..sim.hole import CONTACT_STATES, FULL_ENGAGEMENT_DEPTH_M
 from .scenario import Scenario
-from .sim.hole import CONTACT_STATES, FULL_ENGAGEMENT_DEPTH_M
 from .trajectory import Trajectory
 
 __all__ = ["compute_metrics", "stick_slip", "SPEC_ANGLE_RAD", "SPEC_POSITION_M", "SLIDING_SPEED_M_S", "STUCK_SPEED_M_S"]

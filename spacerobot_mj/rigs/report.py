@@ -5,8 +5,8 @@ from __future__ import annotations
 import datetime
 from pathlib import Path
 
+from ..core.scenario import load_scenario
 from .compare import compare
-from .scenario import load_scenario
 
 __all__ = ["write_report", "keep_generated", "REPORT_CONTROLLERS", "PAPER_SCENARIOS", "SENSING_BEGIN", "SENSING_END"]
 

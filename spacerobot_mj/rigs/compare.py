@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .artifacts import write_json_atomic
+from ..core.scenario import Scenario
+from ..output.rundir import write_json_atomic
 from .paper import COLUMNS, PAPER_TABLES, percentage
-from .scenario import Scenario
 
 __all__ = ["ERRORS", "HEADERS", "LEGEND", "compare", "table_row"]
 
@@ -82,8 +82,8 @@ def compare(scenario: Scenario, controllers: list[str], out: Path, seed: int | N
     """Run each controller on ``scenario`` into out/<controller>/ and tabulate. ``count`` = (runs before these,
     runs in all) numbers the progress lines "run k/n" across several calls (``report``)."""
     done, total = count or (0, len(controllers))
-    from .rundir import run_to_dir
-    from .scenario import with_impedance
+    from ..core.scenario import with_impedance
+    from ..output.run_to_dir import run_to_dir
 
     rows, runs, trajs = {}, {}, {}
     for name in controllers:
@@ -103,7 +103,7 @@ def compare(scenario: Scenario, controllers: list[str], out: Path, seed: int | N
         }
         trajs[name] = result.trajectory
     md = markdown(scenario.name, rows)
-    from .plots import plot_comparison  # here: matplotlib only when plots are drawn
+    from ..output.plots import plot_comparison  # here: matplotlib only when plots are drawn
 
     stage_times = [s.t_start for s in scenario.stages]
     plot_comparison(trajs, out / "plots", scenario.name, stage_times, [s.name for s in scenario.stages])

@@ -263,7 +263,7 @@ def parse_sensing(sensors: dict | None, actuators: dict | None, src: str, contro
     Each table starts from its ``preset`` ("ideal" when absent) and every key given replaces the preset's, so one
     setting can be changed alone. The legacy ``[sensors] wrist_noise_n`` is ``[sensors.wrist_force]
     noise_std_n``. Delays must be whole multiples of ``control_dt_s`` [s]. Any problem raises
-    :class:`~spacerobot_mj.scenario.ScenarioError` with the one-line message ``src: key: problem``.
+    :class:`~spacerobot_mj.core.scenario.ScenarioError` with the one-line message ``src: key: problem``.
     """
     s = _keys(src, "sensors", {} if sensors is None else sensors, SENSOR_KEYS)
     p = PRESETS[_preset(src, "sensors", s, PRESETS)]

@@ -3,7 +3,7 @@
 The rig is a generated MJCF (:func:`rig_xml`): a box peg on three joints located at its tip centre
 (``slide_x``, ``slide_z``, ``tilt``), so that ``qpos = (x_tip, z_tip, theta)`` [m, m, rad] and a
 constant ``qfrc_applied = (F_x, -F_z, M)`` is exactly a wrench at the tip centre in the theory's
-conventions (spacerobot_mj.sim.jamming_theory): x towards wall A (+x), the hole axis along -z,
+conventions (spacerobot_mj.rigs.jamming_theory): x towards wall A (+x), the hole axis along -z,
 M > 0 increasing theta. Friction is MuJoCo's contact only (elliptic cone, no frictionloss).
 
 Measurements, each compared with the theory by the tests and by docs/jamming.md:
@@ -23,8 +23,8 @@ from dataclasses import dataclass, replace
 import mujoco
 import numpy as np
 
+from ..sim.clearance import JAM_SOLIMP, JAM_SOLREF
 from . import jamming_theory as th
-from .clearance import JAM_SOLIMP, JAM_SOLREF
 
 __all__ = [
     "Boundary",

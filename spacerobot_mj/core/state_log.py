@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..trajectory import CONTROLLER_PREFIX, Trajectory
+from .trajectory import CONTROLLER_PREFIX, Trajectory
 
 __all__ = ["ControllerStateError", "StateLog", "MAX_ROOT_BYTES"]
 

@@ -1,9 +1,10 @@
-"""Sinks of a run on the ground-truth side: MCAP for Foxglove (``/tf``, ``/scene``, ``/state``, ``/log``,
-``/camera``) and H.264 video. They are fed by the run loop and compute nothing about the run."""
+"""The output of a run: its folder and files (:mod:`.rundir`), the plots (:mod:`.plots`), the MCAP for Foxglove
+(``/tf``, ``/scene``, ``/state``, ``/log``, ``/camera``: :mod:`.mcap_log`, :mod:`.run_sink`) and H.264 video
+(:mod:`.video`). Sinks are fed by the run loop and compute nothing about the run."""
 
 from importlib import import_module
 
-from .interrupts import Terminated
+from ..core.interrupts import Terminated
 
 #: public name -> the module that defines it, imported on first use: a run without output loads neither mcap nor
 #: protobuf nor PyAV
@@ -11,8 +12,9 @@ _LAZY = {
     "DEFAULT_T0_NS": "mcap_log", "TOPICS": "mcap_log", "RunLogger": "mcap_log",
     "Camera": "camera", "DRAWN_GROUPS": "camera",
     "BodyFrames": "scene", "body_transforms": "scene", "scene_entities": "scene",
-    "RunSink": "sink", "replay_to_sinks": "sink",
-    "STATE_FIELDS": "state", "StateEncoder": "state", "StateField": "state", "state_message_class": "state",
+    "RunSink": "run_sink", "replay_to_sinks": "run_sink",
+    "STATE_FIELDS": "state_message", "StateEncoder": "state_message", "StateField": "state_message",
+    "state_message_class": "state_message",
     "VideoRecorder": "video",
 }  # fmt: skip
 
@@ -25,7 +27,7 @@ def __getattr__(name: str):
 
 def make_sinks(out, scenario, mcap: bool = True, video: bool = False, camera: str = "tracking") -> list:
     """The sinks the CLI attaches to a run: one RunSink for the MCAP and/or the video."""
-    from .sink import RunSink
+    from .run_sink import RunSink
 
     return [RunSink(out, scenario, mcap=mcap, video=video, camera=camera)] if (mcap or video) else []
 

@@ -6,7 +6,7 @@ goes into the MP4 file. Encoder settings follow what Foxglove decodes: no B-fram
 which also removes the lookahead so every frame comes out at once), SPS/PPS repeated on every keyframe,
 one keyframe per second of video (seekable), ``yuv420p``.
 
-The frames are those of :class:`spacerobot_mj.runlog.camera.Camera` (the drawn groups, rendering on the CPU).
+The frames are those of :class:`spacerobot_mj.output.camera.Camera` (the drawn groups, rendering on the CPU).
 """
 
 from __future__ import annotations
@@ -180,7 +180,7 @@ def render_saved_run(
     """Render ``run_dir/video.mp4`` again from ``trajectory.npz`` and ``scenario.toml`` of a run."""
     import numpy as np
 
-    from ..scenario import load_scenario
+    from ..core.scenario import load_scenario
     from ..sim.mjcf import load_scenario_model
 
     run_dir = Path(run_dir)
