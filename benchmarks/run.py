@@ -71,9 +71,9 @@ def in_loop_physics() -> float:
     spent = [0.0]
     step = Plant.step
 
-    def timed(self, k: int, t: float) -> None:
+    def timed(self) -> None:
         t0 = time.perf_counter()
-        step(self, k, t)
+        step(self)
         spent[0] += time.perf_counter() - t0
 
     Plant.step = timed  # type: ignore[method-assign]

@@ -43,11 +43,11 @@ def main() -> None:
     t0 = k * plant.dt
     clock = iter(range(10**9))  # the fixture's slip speed needs a time that moves on
     parts = {
-        "Plant.observe (q, q_dot, wrist wrench copied)": lambda: plant.observe(obs, t0),
+        "Plant.observe (q, q_dot, wrist wrench copied)": lambda: plant.observe(obs),
         "FrictionFixture.update (event logic, clamp limit)": lambda: plant.fixture.update(
             plant.data, t0 + next(clock) * 1e-3
         ),
-        "Plant.actuate (clip + fixture + force-limit watch)": lambda: plant.actuate(tau, k, t0 + next(clock) * 1e-3),
+        "Plant.actuate (clip + fixture + force-limit watch)": lambda: plant.actuate(tau),
         "Plant._check (divergence)": lambda: plant._check(k, t0),
         "task_model_kernel": lambda: task_model_kernel(kin.packed, obs.q_theta, obs.q_theta_dot, kin.buf),
         "impedance_kernel": lambda: impedance_kernel(

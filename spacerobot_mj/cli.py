@@ -49,7 +49,7 @@ def _summary(metrics: dict) -> str:
 
 
 def _cmd_run(args) -> int:
-    from .core.loop import build_controller
+    from .core.loop import RunInterrupted, build_controller
     from .core.scenario import load_scenario, with_impedance
     from .output.run_to_dir import run_to_dir
     from .output.rundir import prepare_run_dir
@@ -66,7 +66,12 @@ def _cmd_run(args) -> int:
     if args.out or not args.no_output:
         out = prepare_run_dir(Path(args.out or default_run_dir(scenario.name, loaded.name, args)), args.force)
     _say_if_compiling()
-    result = run_to_dir(scenario, loaded, args.seed, out, mcap=not args.no_mcap, video=args.video, camera=camera)
+    try:
+        result = run_to_dir(scenario, loaded, args.seed, out, mcap=not args.no_mcap, video=args.video, camera=camera)
+    except RunInterrupted as exc:
+        print(_summary(exc.result.metrics))
+        print(f"interrupted: {exc.result.message}; partial results kept", file=sys.stderr)
+        return EXIT_INTERRUPTED
     metrics = result.metrics
     print(_summary(metrics))
     if out is not None:
@@ -74,9 +79,6 @@ def _cmd_run(args) -> int:
     if result.status in ("diverged", "jammed", "controller_error"):
         print(f"error: {result.message}", file=sys.stderr)
         return EXIT_DIVERGED
-    if result.status == "interrupted":
-        print(f"interrupted: {result.message}; partial results kept", file=sys.stderr)
-        return EXIT_INTERRUPTED
     if not metrics["success"]:
         missed = ", ".join(metrics.get("criteria_failed", []))
         print(f"failed: the run finished but missed its success criterion ({metrics['success_criterion']}); "
@@ -291,7 +293,7 @@ def _cmd_jamming(args) -> int:
     import time
     from dataclasses import replace
 
-    from .rigs.jamming_study import JammingStudy, run_study, summary_lines, write_study
+    from .rigs.jamming_study import JammingStudy, run_jamming_study, summary_lines, write_jamming_study
 
     def floats(text: str, what: str) -> tuple[float, ...]:
         try:
@@ -320,8 +322,8 @@ def _cmd_jamming(args) -> int:
     except ValueError as exc:
         raise _BadInput(str(exc)) from None
     t0 = time.perf_counter()
-    result = run_study(study)
-    paths = write_study(result, Path(args.out))
+    result = run_jamming_study(study)
+    paths = write_jamming_study(result, Path(args.out))
     print("\n".join(summary_lines(result)))
     print(f"wrote {', '.join(str(p) for p in paths)} in {time.perf_counter() - t0:.1f} s")
     return 0
@@ -444,8 +446,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from .controllers.loading import ControllerError
+    from .core.errors import ScenarioError
     from .core.interrupts import GUARD
-    from .core.scenario import ScenarioError
     from .output.rundir import OutputExistsError, release_run_dirs, remove_created_run_dirs
 
     args = build_parser().parse_args(argv)
@@ -456,8 +458,7 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except (ScenarioError, OutputExistsError, ControllerError, _BadInput, OSError) as exc:
         remove_created_run_dirs()  # no empty (or half-written) folder left by bad input
-        text = " ".join(str(exc).split())  # one line, whatever the message
-        print(f"error: {text}", file=sys.stderr)
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (KeyboardInterrupt, SystemExit) as exc:
         if isinstance(exc, SystemExit) and exc.code in (0, None):
@@ -468,6 +469,10 @@ def main(argv: list[str] | None = None) -> int:
         release_run_dirs()
         if guarded:
             GUARD.release()
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 def console_main() -> NoReturn:

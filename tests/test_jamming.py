@@ -10,7 +10,7 @@ import pytest
 from spacerobot_mj.cli import main
 from spacerobot_mj.rigs import jamming_theory as th
 from spacerobot_mj.rigs.jamming import Rig, RigParams, bisect_boundary, classify, measure_two_point, measure_wedging
-from spacerobot_mj.rigs.jamming_study import JammingStudy, run_study, write_study
+from spacerobot_mj.rigs.jamming_study import JammingStudy, run_jamming_study, write_jamming_study
 
 ONSET_ABS_M = 20e-6  # two-point onset: wall-A penetration (~0.3 um at 0.3 N) amplified by 1/theta, plus 2.5 um/step
 ONSET_REL = 0.01  # ... or 1 % of the depth, whichever is larger (the acceptance bar)
@@ -136,7 +136,7 @@ def test_pyramidal_cone_breaks_the_line():
 
 def test_jamming_json_rows(tmp_path):
     s = JammingStudy(clearances=(0.01,), tilts_deg=(2.0,), cases=((0.5, 2.0),), X_mu=(0.0,), wedging_lambdas=(0.5,))
-    paths = write_study(run_study(s), tmp_path)
+    paths = write_jamming_study(run_jamming_study(s), tmp_path)
     doc = json.loads((tmp_path / "jamming.json").read_text())
     assert set(doc["two_point"][0]) >= {"theta_rad", "d_m", "D_m", "tip_depth_m"}
     assert set(doc["boundary"][0]) >= {"mu", "lambda", "X", "l_m", "d_m", "D_m", "Y_star"}

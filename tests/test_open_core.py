@@ -16,7 +16,6 @@ import spacerobot_mj as sr
 from spacerobot_mj.controllers import ControllerError
 from spacerobot_mj.core.metrics import compute_metrics
 from spacerobot_mj.core.trajectory import Trajectory
-from spacerobot_mj.sim.plant import believed_params
 from tests.helpers import ENV, ROOT, hold_scenario, same_metrics, to_toml
 
 EXAMPLE = ROOT / "examples" / "my_controller.py"
@@ -200,7 +199,7 @@ def test_only_the_oracle_is_given_the_truth():
 
     r1 = sr.run(sc, controller=Spy("user"))
     r2 = sr.run(sc, controller=Oracle("oracle"))
-    assert seen["user"][0] == believed_params(sc) != r1.truth
+    assert seen["user"][0] == sc.belief != r1.truth
     assert seen["oracle"][0] == r2.truth
     assert seen["user"][1] == sc.control_dt_s
     assert sr.REGISTRY["computed_torque"].needs_truth

@@ -637,7 +637,7 @@ def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tm
     from spacerobot_mj.core.loop import run
     from spacerobot_mj.core.scenario import parse_scenario
     from spacerobot_mj.output import RunSink, replay_to_sinks
-    from spacerobot_mj.sim.mjcf import scenario_spec
+    from spacerobot_mj.sim.mjcf import plant_mjspec
     from tests.helpers import hold_scenario
 
     sc = parse_scenario(hold_scenario("rbf", duration=2.6), "hold.toml")
@@ -671,7 +671,7 @@ def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tm
     assert slow == T["t"][::10].tolist()
     tf = msgs["/tf"]
     assert len(tf) == len(range(0, T.length, 10))
-    model = scenario_spec(sc).compile()
+    model = plant_mjspec(sc.plant).compile()
     data = mujoco.MjData(model)
     frames = BodyFrames(model)
     k = 10 * (len(tf) - 1)

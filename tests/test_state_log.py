@@ -8,7 +8,7 @@ import pytest
 from spacerobot_mj.core.state_log import ControllerStateError, StateLog
 from spacerobot_mj.core.trajectory import Trajectory
 
-RING = 250  # the recorder's block (sim.recorder.BLOCK_STEPS)
+RING = 250  # the recording's block (core.recording.BLOCK_STEPS)
 N = 700  # steps: three blocks and a part
 
 

@@ -193,12 +193,66 @@ def _criteria(sc: Scenario, base: dict, excess: float | None, events: dict) -> t
 def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
     """The metrics.json dictionary of a run (docs/metrics.md) from its trajectory and scenario."""
     sc = scenario
+    T = _channels(traj)
+    has_X_c = bool(traj.length) and bool(np.isfinite(T["X_c"]).all())
+    status = traj.meta.get("status", "ok")
+    t = T["t"]
+    stages, spec_mask, contact_mask = _stages(T, sc, has_X_c)
+    spec = _spec(T, spec_mask, has_X_c)
+    errors = _errors(T, contact_mask)
+    if not has_X_c:
+        errors["x_c_m"] = errors["y_c_m"] = {"rms": None, "max": None}
+    fs = errors["force_n"]
+    spec["force_within_0p1_of_floor"] = _force_on_floor(fs)
+    peak = float(np.nanmax(T["contact_norm"])) if t.size else 0.0
+    reached, target = _target(T, sc, spec_mask, has_X_c)
+    events = stick_slip(T, sc)
+    base = {"status": status == "ok", "target": reached, "force_limit": peak <= sc.force_limit_n}
+    criteria, extra = _criteria(sc, base, fs["sliding"]["excess_over_floor_n"], events)
+    failed = [k for k, ok in criteria.items() if not ok]
+    meta = traj.meta
+    return {
+        "scenario": sc.name,
+        "controller": meta.get("controller"),
+        "seed": meta.get("seed"),
+        "status": status,
+        "message": meta.get("message", ""),
+        "complete": status == "ok",
+        "success": not failed,
+        "success_criterion": f"{target}, peak contact force <= {sc.force_limit_n} N, no divergence"
+        + (f"; {extra}" if extra else ""),
+        "criteria_failed": failed,
+        "final_depth_m": float(T["plug_depth"][-1]) if t.size else None,
+        "errors": errors,
+        "stages": stages,
+        "spec": spec,
+        "peak_contact_force_n": peak,
+        **_torques_and_momentum(T),
+        **events,
+        "contact_states": _contact_states(T),
+        "wall_time_s": meta.get("wall_time_s"),
+        "events": [{"t": t_, "level": lv, "text": tx} for t_, lv, tx in traj.events],
+        "sensing": {
+            "sensors": sc.sensing.sensors.preset,
+            "actuators": sc.sensing.actuators.preset,
+            "ideal": bool(sc.sensing.sensors.ideal),
+        },  # fmt: skip
+        "provenance": meta.get("provenance"),
+    }
+
+
+def _channels(traj: Trajectory) -> dict:
+    """The recorded channels, with ``X_c`` the controller's reported compliant reference (NaN if not reported)."""
     T = {k: traj[k] for k in traj}
     n = traj.length
     X_c = traj.controller("X_c")
     T["X_c"] = X_c if X_c is not None and X_c.shape == (n, 4) else np.full((n, 4), np.nan)
-    has_X_c = bool(n) and bool(np.isfinite(T["X_c"]).all())
-    status = traj.meta.get("status", "ok")
+    return T
+
+
+def _stages(T: dict, sc: Scenario, has_X_c: bool) -> tuple[list[dict], np.ndarray, np.ndarray]:
+    """Per stage: its errors outside its settle window; and the masks of the spec (all settled rows) and of the
+    contact stages (the paper's comparison window)."""
     t = T["t"]
     stages = []
     spec_mask = np.zeros(t.size, dtype=bool)
@@ -212,20 +266,16 @@ def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
         errors = _errors(T, settled)
         if not has_X_c:
             errors["x_c_m"] = errors["y_c_m"] = {"rms": None, "max": None}
-        stages.append(
-            {
-                "name": s.name,
-                "t_start": s.t_start,
-                "t_end": s.t_end,
-                "settle_s": s.settle_s,
-                "impedance": s.impedance,
-                "errors": errors,
-            }
-        )
-    # Spec check: X_c in impedance stages (X_c = X_d where impedance is off), outside settle windows.
+        stages.append({"name": s.name, "t_start": s.t_start, "t_end": s.t_end, "settle_s": s.settle_s,
+                       "impedance": s.impedance, "errors": errors})  # fmt: skip
+    return stages, spec_mask, contact_mask
+
+
+def _spec(T: dict, spec_mask: np.ndarray, has_X_c: bool) -> dict:
+    """The paper's accuracy (Liu & Chen 2023, sec. 1): max |X_c - X| outside settle windows against the tolerances."""
     ec = (T["X_c"] - T["X"])[spec_mask]
     max_abs = np.abs(ec).max(axis=0) if ec.size and has_X_c else np.full(4, np.nan)
-    spec = {
+    spec: dict = {
         "against": "X_c in impedance stages, X_d elsewhere; outside settle windows",
         "angle_tolerance_rad": SPEC_ANGLE_RAD,
         "position_tolerance_m": SPEC_POSITION_M,
@@ -247,19 +297,22 @@ def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
         if has_X_c
         else None
     )
-    errors = _errors(T, contact_mask)
-    if not has_X_c:
-        errors["x_c_m"] = errors["y_c_m"] = {"rms": None, "max": None}
-    fs = errors["force_n"]
+    return spec
+
+
+def _force_on_floor(fs: dict) -> bool | None:
+    """Sliding e_F within FLOOR_TOL_N of its floor and static e_F within it of 0 (None: neither happened)."""
     force_ok = None
     if fs["sliding"]["samples"]:
         force_ok = abs(fs["sliding"]["excess_over_floor_n"]) <= FLOOR_TOL_N
     if fs["static"]["samples"]:
         force_ok = (force_ok is not False) and abs(fs["static"]["mean"]) <= FLOOR_TOL_N
-    spec["force_within_0p1_of_floor"] = force_ok
+    return force_ok
 
-    peak = float(np.nanmax(T["contact_norm"])) if t.size else 0.0
-    depth = T["plug_depth"]
+
+def _target(T: dict, sc: Scenario, spec_mask: np.ndarray, has_X_c: bool) -> tuple[bool, str]:
+    """Whether the run reached its target, and the target in words."""
+    t, depth = T["t"], T["plug_depth"]
     if not any(s.contact for s in sc.stages):
         # No contact stage: the tracking spec, against X_d where the controller reports no X_c.
         e_track = (T["X_c"] if has_X_c else T["X_d"]) - T["X"]
@@ -267,51 +320,28 @@ def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
         reached = bool(
             worst[0] < SPEC_ANGLE_RAD and worst[3] < SPEC_ANGLE_RAD and max(worst[1], worst[2]) < SPEC_POSITION_M
         )
-        target = "no contact stage: tracking spec met"
-    elif sc.variant == "extraction":
-        reached = bool(t.size and depth[-1] < 0.0)
-        target = "the plug left the hole"
-    else:
-        final_target = -float(sc.stages[-1].X_d.points[-1][3]) if sc.stages[-1].X_d.kind == "points" else 0.0
-        reached = bool(t.size and depth[-1] >= final_target - SPEC_POSITION_M)
-        target = f"tip depth >= {final_target - SPEC_POSITION_M:.4f} m"
-    events = stick_slip(T, sc)
-    base = {"status": status == "ok", "target": reached, "force_limit": peak <= sc.force_limit_n}
-    criteria, extra = _criteria(sc, base, fs["sliding"]["excess_over_floor_n"], events)
-    failed = [k for k, ok in criteria.items() if not ok]
+        return reached, "no contact stage: tracking spec met"
+    if sc.variant == "extraction":
+        return bool(t.size and depth[-1] < 0.0), "the plug left the hole"
+    final_target = -float(sc.stages[-1].X_d.points[-1][3]) if sc.stages[-1].X_d.kind == "points" else 0.0
+    reached = bool(t.size and depth[-1] >= final_target - SPEC_POSITION_M)
+    return reached, f"tip depth >= {final_target - SPEC_POSITION_M:.4f} m"
+
+
+def _torques_and_momentum(T: dict) -> dict:
+    """The largest applied torques and the largest change of the system's linear momentum (its conservation)."""
+    t = T["t"]
     mom = np.linalg.norm(T["momentum"], axis=1) if t.size else np.zeros(1)
-    states = None
-    if "contact_state" in T and t.size:  # the clearance hole (docs/jamming.md): share of steps in each state
-        cs = T["contact_state"]
-        states = {name: float(np.mean(cs == i)) for i, name in enumerate(CONTACT_STATES)}
-    meta = traj.meta
     return {
-        "scenario": sc.name,
-        "controller": meta.get("controller"),
-        "seed": meta.get("seed"),
-        "status": status,
-        "message": meta.get("message", ""),
-        "complete": status == "ok",
-        "success": not failed,
-        "success_criterion": f"{target}, peak contact force <= {sc.force_limit_n} N, no divergence"
-        + (f"; {extra}" if extra else ""),
-        "criteria_failed": failed,
-        "final_depth_m": float(depth[-1]) if t.size else None,
-        "errors": errors,
-        "stages": stages,
-        "spec": spec,
-        "peak_contact_force_n": peak,
         "max_abs_torque_nm": float(np.nanmax(np.abs(T["tau"]))) if t.size else 0.0,
         "max_abs_torque_per_joint_nm": np.nanmax(np.abs(T["tau"]), axis=0).tolist() if t.size else [],
         "linear_momentum_drift": float(np.nanmax(mom)) if t.size else 0.0,
-        **events,
-        "contact_states": states,
-        "wall_time_s": meta.get("wall_time_s"),
-        "events": [{"t": t_, "level": lv, "text": tx} for t_, lv, tx in traj.events],
-        "sensing": {
-            "sensors": sc.sensing.sensors.preset,
-            "actuators": sc.sensing.actuators.preset,
-            "ideal": bool(sc.sensing.sensors.ideal),
-        },  # fmt: skip
-        "provenance": meta.get("provenance"),
     }
+
+
+def _contact_states(T: dict) -> dict | None:
+    """The clearance hole (docs/jamming.md): the share of steps in each contact state; None in the pad hole."""
+    if "contact_state" not in T or not T["t"].size:
+        return None
+    cs = T["contact_state"]
+    return {name: float(np.mean(cs == i)) for i, name in enumerate(CONTACT_STATES)}

@@ -8,12 +8,14 @@ See docs/scenarios.md for the format.
 
 from __future__ import annotations
 
+import copy
 import difflib
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,6 +23,8 @@ from ..controllers.base import IMPEDANCE_MODES
 from .errors import ScenarioError
 
 if TYPE_CHECKING:
+    from ..model.params import RobotParams
+    from ..sim.spec import PlantSpec
     from .sensing import SensingConfig
 
 __all__ = [
@@ -29,7 +33,9 @@ __all__ = [
     "Scenario",
     "load_scenario",
     "parse_scenario",
+    "apply_overrides",
     "with_impedance",
+    "with_overrides",
     "bundled_scenarios",
     "resolve_path",
 ]
@@ -182,6 +188,38 @@ class Scenario:
         src = Path(self.source) if self.source else None
         return src.read_text(encoding="utf-8") if src is not None and src.is_file() else ""
 
+    @property
+    def belief(self) -> RobotParams:
+        """What a controller believes of the robot: Liu & Chen 2023, Table 1, perturbed by ``[uncertainty]``."""
+        from ..model.params import TABLE1
+
+        unc = self.uncertainty
+        return TABLE1.perturbed(
+            carrier_mass_scale=unc["carrier_mass_scale"],
+            payload_mass_scale=unc["payload_mass_scale"],
+            link3_com_shift=unc["link3_com_shift_m"],
+        )
+
+    @property
+    def plant(self) -> PlantSpec:
+        """The ground truth this scenario runs on (:class:`~spacerobot_mj.sim.spec.PlantSpec`)."""
+        from ..sim.spec import ClearanceHole, FrictionProfile, PlantSpec
+
+        h = self.hole
+        clearance = self.variant == "clearance"
+        hole = ClearanceHole(h["clearance"], h["chamfer_m"], h["mu"], h["plug"]) if clearance else None
+        return PlantSpec(
+            variant=self.variant,
+            friction=FrictionProfile.from_dict(self.friction),
+            hole=hole,
+            lateral_offset_m=float(h.get("lateral_offset_m", 0.0)),
+            tilt_rad=float(h.get("tilt_rad", 0.0)),
+            physics_dt_s=self.physics_dt_s,
+            control_dt_s=self.control_dt_s,
+            initial_q_theta=self.initial_q_theta,
+            force_limit_n=self.force_limit_n,
+        )
+
     def resolve_controller(self, spec: str) -> str:
         """A controller spec with a relative ``file.py:Name`` path taken from the scenario file's folder when the
         file is there (else as given, from the working directory)."""
@@ -285,91 +323,19 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
     seed = raw.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise _err(src, "seed", f"expected a non-negative integer, got {seed!r}")
-    physics, control = raw["physics"], raw["control"]
-    _check_keys(src, "physics", physics, ("dt_s",), required=("dt_s",))
-    _check_keys(src, "control", control, ("dt_s", "controller", "options"), required=("dt_s", "controller"))
-    pdt = _num(src, "physics.dt_s", physics["dt_s"], 1e-5, 0.01)
-    cdt = _num(src, "control.dt_s", control["dt_s"], 1e-5, 0.1)
-    ratio = cdt / pdt
-    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise _err(src, "control.dt_s", f"must be an integer multiple of physics.dt_s = {pdt}, got {cdt}")
-    controller = control["controller"]
-    if not isinstance(controller, str):
-        raise _err(src, "control.controller", f"expected a controller name or file.py:Name, got {controller!r}")
-    options = control.get("options", {})
-    if not isinstance(options, dict):
-        raise _err(src, "control.options", "expected a table of constructor overrides")
-    unc = raw.get("uncertainty", {})
-    _check_keys(src, "uncertainty", unc, UNCERTAINTY_KEYS)
-    uncertainty = {
-        "carrier_mass_scale": _num(src, "uncertainty.carrier_mass_scale", unc.get("carrier_mass_scale", 1.0), 0.1, 10),
-        "payload_mass_scale": _num(src, "uncertainty.payload_mass_scale", unc.get("payload_mass_scale", 1.0), 0.1, 10),
-        "link3_com_shift_m": _num(src, "uncertainty.link3_com_shift_m", unc.get("link3_com_shift_m", 0.0), -0.3, 0.3),
-    }
+    pdt, cdt, controller, options = _rates_and_control(src, raw["physics"], raw["control"])
+    uncertainty = _uncertainty(src, raw.get("uncertainty", {}))
     fr = raw.get("friction", {"kind": "none"})
-    _check_keys(src, "friction", fr, FRICTION_KEYS, required=("kind",))
-    from ..sim.friction import PROFILE_KINDS, FrictionProfile
-    from ..sim.mjcf import VARIANTS
+    profile = _friction(src, fr)
+    from ..sim.spec import VARIANTS
 
-    _choice(src, "friction.kind", fr["kind"], PROFILE_KINDS)
-    for k in FRICTION_KEYS[1:]:
-        if k in fr:
-            _num(src, f"friction.{k}", fr[k], 0.0, 1e4)
-
-    try:
-        profile = FrictionProfile.from_dict(fr).to_dict()  # every key explicit: what the fixture and metrics use
-    except (TypeError, ValueError) as exc:
-        raise _err(src, "friction", str(exc)) from None
     variant = _choice(src, "variant", raw.get("variant", "insertion"), VARIANTS)
     q0 = _vec4(src, "initial_q_theta", raw.get("initial_q_theta", [0.0, math.pi / 6, math.pi / 3, math.pi / 3]))
     from .sensing import parse_sensing
 
     sensing = parse_sensing(raw.get("sensors"), raw.get("actuators"), src, cdt)
     flim = _num(src, "force_limit_n", raw.get("force_limit_n", 50.0), 0.0, 1e5, strict_lo=True)
-
-    stages_raw = raw["stages"]
-    if not isinstance(stages_raw, list) or not stages_raw:
-        raise _err(src, "stages", "expected at least one [[stages]] table")
-    stages = []
-    t_prev = 0.0
-    for i, s in enumerate(stages_raw):
-        key = f"stages[{i}]"
-        _check_keys(src, key, s, STAGE_KEYS, required=("name", "t_start", "t_end", "X_d"))
-        t0 = _num(src, f"{key}.t_start", s["t_start"], 0.0)
-        t1 = _num(src, f"{key}.t_end", s["t_end"], 0.0)
-        if abs(t0 - t_prev) > 1e-9:
-            what = "overlaps the previous stage" if t0 < t_prev else "leaves a gap after the previous stage"
-            raise _err(src, f"{key}.t_start", f"{what}: starts at {t0}, previous ends at {t_prev}")
-        if t1 <= t0:
-            raise _err(src, f"{key}.t_end", f"must be after t_start = {t0}, got {t1}")
-        axis = _vec4(src, f"{key}.axis", s.get("axis", [0, 0, -1, 0]))
-        if abs(np.linalg.norm(axis) - 1.0) > 1e-9:
-            raise _err(src, f"{key}.axis", f"must be a unit vector, got {axis}")
-        settle = _num(src, f"{key}.settle_s", s.get("settle_s", 0.0), 0.0, t1 - t0)
-        stages.append(
-            Stage(
-                name=str(s["name"]),
-                t_start=t0,
-                t_end=t1,
-                X_d=_trajectory(src, f"{key}.X_d", s["X_d"], t0, t1),
-                F_yd=_force(src, f"{key}.F_yd", s.get("F_yd", 0.0)),
-                impedance=_choice(src, f"{key}.impedance", s.get("impedance", "off"), IMPEDANCE_MODES),
-                axis=axis,
-                tracked=_choice(src, f"{key}.tracked", s.get("tracked", "plug_tip"), TRACKED),
-                holding=_bool(src, f"{key}.holding", s.get("holding", True)),
-                grasp=_bool(src, f"{key}.grasp", s.get("grasp", False)),
-                settle_s=settle,
-                contact=_bool(src, f"{key}.contact", s.get("contact", False)),
-            )
-        )
-        st = stages[-1]
-        poses = [st.X_d.to] if st.X_d.kind == "quintic" else [p[1:] for p in st.X_d.points]
-        for j, pose in enumerate(poses):
-            sub = "quintic_to" if st.X_d.kind == "quintic" else f"points[{j}]"
-            _check_reachable(src, f"{key}.X_d.{sub}", pose, st.tracked)
-        t_prev = t1
-    if abs(t_prev - duration) > 1e-9:
-        raise _err(src, "duration_s", f"stages end at {t_prev} but duration_s is {duration}")
+    stages = _stages(src, raw["stages"], duration)
     if variant in ("insertion", "clearance") and any(not s.holding or s.grasp for s in stages):
         raise _err(src, "variant", f"an {variant} scenario holds the plug in every stage and never grasps")
     hole = _hole(src, raw.get("hole"), variant)
@@ -394,10 +360,103 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
         sensing=sensing,
         hole=hole,
         success=success,
-        stages=tuple(stages),
+        stages=stages,
         source=src,
         raw=raw,
     )
+
+
+def _rates_and_control(src: str, physics, control) -> tuple[float, float, str, dict]:
+    """The ``[physics]`` and ``[control]`` tables: physics dt, control dt (an integer multiple), controller, options."""
+    _check_keys(src, "physics", physics, ("dt_s",), required=("dt_s",))
+    _check_keys(src, "control", control, ("dt_s", "controller", "options"), required=("dt_s", "controller"))
+    pdt = _num(src, "physics.dt_s", physics["dt_s"], 1e-5, 0.01)
+    cdt = _num(src, "control.dt_s", control["dt_s"], 1e-5, 0.1)
+    ratio = cdt / pdt
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise _err(src, "control.dt_s", f"must be an integer multiple of physics.dt_s = {pdt}, got {cdt}")
+    controller = control["controller"]
+    if not isinstance(controller, str):
+        raise _err(src, "control.controller", f"expected a controller name or file.py:Name, got {controller!r}")
+    options = control.get("options", {})
+    if not isinstance(options, dict):
+        raise _err(src, "control.options", "expected a table of constructor overrides")
+    return pdt, cdt, controller, options
+
+
+def _uncertainty(src: str, unc) -> dict:
+    """The ``[uncertainty]`` table: the controller's belief as scales and shifts of Table 1, defaults explicit."""
+    _check_keys(src, "uncertainty", unc, UNCERTAINTY_KEYS)
+    return {
+        "carrier_mass_scale": _num(src, "uncertainty.carrier_mass_scale", unc.get("carrier_mass_scale", 1.0), 0.1, 10),
+        "payload_mass_scale": _num(src, "uncertainty.payload_mass_scale", unc.get("payload_mass_scale", 1.0), 0.1, 10),
+        "link3_com_shift_m": _num(src, "uncertainty.link3_com_shift_m", unc.get("link3_com_shift_m", 0.0), -0.3, 0.3),
+    }
+
+
+def _friction(src: str, fr) -> dict:
+    """The ``[friction]`` table as the fixture's profile, every key explicit (what the fixture and metrics use)."""
+    _check_keys(src, "friction", fr, FRICTION_KEYS, required=("kind",))
+    from ..sim.spec import PROFILE_KINDS, FrictionProfile
+
+    _choice(src, "friction.kind", fr["kind"], PROFILE_KINDS)
+    for k in FRICTION_KEYS[1:]:
+        if k in fr:
+            _num(src, f"friction.{k}", fr[k], 0.0, 1e4)
+    try:
+        return FrictionProfile.from_dict(fr).to_dict()
+    except (TypeError, ValueError) as exc:
+        raise _err(src, "friction", str(exc)) from None
+
+
+def _stages(src: str, stages_raw, duration: float) -> tuple[Stage, ...]:
+    """The ``[[stages]]``: contiguous from 0 to ``duration`` [s], each desired pose reachable."""
+    if not isinstance(stages_raw, list) or not stages_raw:
+        raise _err(src, "stages", "expected at least one [[stages]] table")
+    stages: list[Stage] = []
+    t_prev = 0.0
+    for i, s in enumerate(stages_raw):
+        st = _stage(src, f"stages[{i}]", s, t_prev)
+        stages.append(st)
+        t_prev = st.t_end
+    if abs(t_prev - duration) > 1e-9:
+        raise _err(src, "duration_s", f"stages end at {t_prev} but duration_s is {duration}")
+    return tuple(stages)
+
+
+def _stage(src: str, key: str, s, t_prev: float) -> Stage:
+    """One ``[[stages]]`` table, starting where the previous stage ended (``t_prev`` [s])."""
+    _check_keys(src, key, s, STAGE_KEYS, required=("name", "t_start", "t_end", "X_d"))
+    t0 = _num(src, f"{key}.t_start", s["t_start"], 0.0)
+    t1 = _num(src, f"{key}.t_end", s["t_end"], 0.0)
+    if abs(t0 - t_prev) > 1e-9:
+        what = "overlaps the previous stage" if t0 < t_prev else "leaves a gap after the previous stage"
+        raise _err(src, f"{key}.t_start", f"{what}: starts at {t0}, previous ends at {t_prev}")
+    if t1 <= t0:
+        raise _err(src, f"{key}.t_end", f"must be after t_start = {t0}, got {t1}")
+    axis = _vec4(src, f"{key}.axis", s.get("axis", [0, 0, -1, 0]))
+    if abs(np.linalg.norm(axis) - 1.0) > 1e-9:
+        raise _err(src, f"{key}.axis", f"must be a unit vector, got {axis}")
+    settle = _num(src, f"{key}.settle_s", s.get("settle_s", 0.0), 0.0, t1 - t0)
+    st = Stage(
+        name=str(s["name"]),
+        t_start=t0,
+        t_end=t1,
+        X_d=_trajectory(src, f"{key}.X_d", s["X_d"], t0, t1),
+        F_yd=_force(src, f"{key}.F_yd", s.get("F_yd", 0.0)),
+        impedance=_choice(src, f"{key}.impedance", s.get("impedance", "off"), IMPEDANCE_MODES),
+        axis=axis,
+        tracked=_choice(src, f"{key}.tracked", s.get("tracked", "plug_tip"), TRACKED),
+        holding=_bool(src, f"{key}.holding", s.get("holding", True)),
+        grasp=_bool(src, f"{key}.grasp", s.get("grasp", False)),
+        settle_s=settle,
+        contact=_bool(src, f"{key}.contact", s.get("contact", False)),
+    )
+    poses = [st.X_d.to] if st.X_d.kind == "quintic" else [p[1:] for p in st.X_d.points]
+    for j, pose in enumerate(poses):
+        sub = "quintic_to" if st.X_d.kind == "quintic" else f"points[{j}]"
+        _check_reachable(src, f"{key}.X_d.{sub}", pose, st.tracked)
+    return st
 
 
 def _hole(src: str, table, variant: str) -> dict:
@@ -417,7 +476,7 @@ def _hole(src: str, table, variant: str) -> dict:
         "lateral_offset_m": _num(src, "hole.lateral_offset_m", table.get("lateral_offset_m", 0.0), -0.01, 0.01),
         "tilt_rad": _num(src, "hole.tilt_rad", table.get("tilt_rad", 0.0), -0.2, 0.2),
     }
-    from ..sim.clearance import ClearanceHole
+    from ..sim.spec import ClearanceHole
 
     c = out["clearance"]
     try:
@@ -447,6 +506,28 @@ def _check_reachable(src: str, key: str, pose, tracked: str) -> None:
             src, key, f"unreachable pose {list(pose)}: joint 3 would be {r:.3f} m from O1, the arm reaches "
             f"{lo:.3f}-{hi:.3f} m (docs/scenarios.md: the paper's x_d = 2.604 is read as 1.178)",
         )  # fmt: skip
+
+
+def apply_overrides(raw: dict, overrides: dict[str, object]) -> dict:
+    """A deep copy of a parsed scenario file with each dotted key set: ``table.key``, a top-level ``key`` (a whole
+    table too), ``stages.<stage name>.key`` (a study's dispersions, :func:`with_overrides`)."""
+    out = copy.deepcopy(raw)
+    for key, v in overrides.items():
+        parts = key.split(".")
+        if parts[0] == "stages":
+            stage = next(s for s in out["stages"] if s.get("name") == ".".join(parts[1:-1]))
+            stage[parts[-1]] = v
+        elif len(parts) == 1:
+            out[key] = v
+        else:
+            out.setdefault(parts[0], {})[parts[1]] = v
+    return out
+
+
+def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario:
+    """The scenario with the dotted keys of :func:`apply_overrides` set, validated as its file would be (a bad key or
+    value is a :class:`ScenarioError`)."""
+    return parse_scenario(apply_overrides(scenario.raw, dict(overrides)), scenario.source) if overrides else scenario
 
 
 def with_impedance(scenario: Scenario, mode: str | None) -> Scenario:

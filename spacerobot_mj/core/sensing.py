@@ -265,7 +265,16 @@ def parse_sensing(sensors: dict | None, actuators: dict | None, src: str, contro
     noise_std_n``. Delays must be whole multiples of ``control_dt_s`` [s]. Any problem raises
     :class:`~spacerobot_mj.core.scenario.ScenarioError` with the one-line message ``src: key: problem``.
     """
-    s = _keys(src, "sensors", {} if sensors is None else sensors, SENSOR_KEYS)
+    return SensingConfig(
+        sensors=_sensors(src, {} if sensors is None else sensors, control_dt_s),
+        actuators=_actuators(src, {} if actuators is None else actuators, control_dt_s),
+        source=src,
+    )
+
+
+def _sensors(src: str, sensors: dict, control_dt_s: float) -> SensorsConfig:
+    """The ``[sensors]`` table over its preset."""
+    s = _keys(src, "sensors", sensors, SENSOR_KEYS)
     p = PRESETS[_preset(src, "sensors", s, PRESETS)]
     wf = _sub(src, "sensors.wrist_force", p["wrist_force"], s.get("wrist_force", {}))
     if "wrist_noise_n" in s:
@@ -292,22 +301,8 @@ def parse_sensing(sensors: dict | None, actuators: dict | None, src: str, contro
         resolution_nm=_num(src, k + "resolution_nm", wt["resolution_nm"], 0.0, 100.0),
         lowpass_hz=_num(src, k + "lowpass_hz", wt["lowpass_hz"], 0.0, 1e6),
     )
-    k = "sensors.joints."
-    if jt["rate"] not in RATE_SOURCES:
-        raise _err(src, k + "rate", f"must be one of {', '.join(RATE_SOURCES)}; got {jt['rate']!r}")
-    joints = JointsConfig(
-        noise_std_rad=_num(src, k + "noise_std_rad", jt["noise_std_rad"], 0.0, 1.0),
-        resolution_rad=_num(src, k + "resolution_rad", jt["resolution_rad"], 0.0, 1.0),
-        rate=jt["rate"],
-        rate_noise_std_rad_s=_num(src, k + "rate_noise_std_rad_s", jt["rate_noise_std_rad_s"], 0.0, 10.0),
-    )
-    k = "sensors.attitude."
-    attitude = AttitudeConfig(
-        noise_std_rad=_num(src, k + "noise_std_rad", at["noise_std_rad"], 0.0, 1.0),
-        rate_noise_std_rad_s=_num(src, k + "rate_noise_std_rad_s", at["rate_noise_std_rad_s"], 0.0, 10.0),
-        rate_bias_rad_s=_num(src, k + "rate_bias_rad_s", at["rate_bias_rad_s"], -10.0, 10.0),
-    )
-    sensors_cfg = SensorsConfig(
+    joints, attitude = _joints(src, jt), _attitude(src, at)
+    return SensorsConfig(
         preset=s.get("preset", "ideal"),
         delay_s=_delay(src, "sensors.delay_s", s.get("delay_s", p["delay_s"]), control_dt_s),
         wrist_force=wrist_force,
@@ -316,19 +311,42 @@ def parse_sensing(sensors: dict | None, actuators: dict | None, src: str, contro
         attitude=attitude,
     )
 
-    a = _keys(src, "actuators", {} if actuators is None else actuators, ACTUATOR_KEYS)
+
+def _joints(src: str, jt: dict) -> JointsConfig:
+    k = "sensors.joints."
+    if jt["rate"] not in RATE_SOURCES:
+        raise _err(src, k + "rate", f"must be one of {', '.join(RATE_SOURCES)}; got {jt['rate']!r}")
+    return JointsConfig(
+        noise_std_rad=_num(src, k + "noise_std_rad", jt["noise_std_rad"], 0.0, 1.0),
+        resolution_rad=_num(src, k + "resolution_rad", jt["resolution_rad"], 0.0, 1.0),
+        rate=jt["rate"],
+        rate_noise_std_rad_s=_num(src, k + "rate_noise_std_rad_s", jt["rate_noise_std_rad_s"], 0.0, 10.0),
+    )
+
+
+def _attitude(src: str, at: dict) -> AttitudeConfig:
+    k = "sensors.attitude."
+    return AttitudeConfig(
+        noise_std_rad=_num(src, k + "noise_std_rad", at["noise_std_rad"], 0.0, 1.0),
+        rate_noise_std_rad_s=_num(src, k + "rate_noise_std_rad_s", at["rate_noise_std_rad_s"], 0.0, 10.0),
+        rate_bias_rad_s=_num(src, k + "rate_bias_rad_s", at["rate_bias_rad_s"], -10.0, 10.0),
+    )
+
+
+def _actuators(src: str, actuators: dict, control_dt_s: float) -> ActuatorsConfig:
+    """The ``[actuators]`` table over its preset."""
+    a = _keys(src, "actuators", actuators, ACTUATOR_KEYS)
     pa = {**ACTUATOR_PRESETS[_preset(src, "actuators", a, ACTUATOR_PRESETS)], **a}
     lim = pa["torque_limit_nm"]
     if lim is not None:
         lim = _vec(src, "actuators.torque_limit_nm", lim, 4, "tau0..tau3 in N·m", 1e-9, 1e5)
-    actuators_cfg = ActuatorsConfig(
+    return ActuatorsConfig(
         preset=a.get("preset", "ideal"),
         torque_limit_nm=lim,
         bandwidth_hz=_num(src, "actuators.bandwidth_hz", pa["bandwidth_hz"], 0.0, 1e6),
         resolution_nm=_num(src, "actuators.resolution_nm", pa["resolution_nm"], 0.0, 100.0),
         delay_s=_delay(src, "actuators.delay_s", pa["delay_s"], control_dt_s),
     )
-    return SensingConfig(sensors=sensors_cfg, actuators=actuators_cfg, source=src)
 
 
 _IDEAL_SENSORS = parse_sensing(None, None, "<ideal>", 1.0).sensors

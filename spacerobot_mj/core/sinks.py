@@ -1,4 +1,4 @@
-"""Sinks: what the run loop feeds with recorded rows as they become final (MCAP, video, progress).
+"""Sinks: what the run loop feeds with recorded rows as they become final (MCAP, video, progress: ``output/``).
 
 A sink computes nothing about the run: it is handed blocks of the :class:`~spacerobot_mj.core.trajectory.Trajectory`.
 Any object with these methods is a sink (:class:`Sink`); ``live`` sinks also get the plant after every step
@@ -7,14 +7,12 @@ Any object with these methods is a sink (:class:`Sink`); ``live`` sinks also get
 
 from __future__ import annotations
 
-import sys
-import time
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 from .trajectory import Trajectory
 
-__all__ = ["RunInfo", "Sink", "Progress"]
+__all__ = ["RunInfo", "Sink"]
 
 
 @dataclass
@@ -43,33 +41,3 @@ class Sink(Protocol):
     def block(self, traj: Trajectory, k0: int, k1: int) -> None: ...
 
     def close(self, traj: Trajectory, status: str) -> None: ...
-
-
-class Progress:
-    """A one-line progress bar on stderr: redrawn on a terminal, a line every 10 % otherwise."""
-
-    def __init__(self, label: str, stream: Any = None):
-        self.label = label
-        self.stream = stream or sys.stderr
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.last = -1
-
-    def start(self, info: RunInfo) -> None:
-        self.n = max(info.n_steps, 1)
-        self.t0 = time.perf_counter()
-
-    def block(self, traj: Trajectory, k0: int, k1: int) -> None:
-        pct = (100 * k1) // self.n
-        step = 1 if self.tty else 10
-        if pct // step == self.last // step:
-            return
-        self.last = pct
-        if self.tty:
-            bar = "#" * (pct // 4)
-            print(f"\r{self.label} [{bar:<25}] {pct:3d}%", end="", file=self.stream, flush=True)
-        else:
-            print(f"{self.label}: {pct}% ({time.perf_counter() - self.t0:.1f} s)", file=self.stream, flush=True)
-
-    def close(self, traj: Trajectory, status: str) -> None:
-        if self.tty and self.last >= 0:
-            print(file=self.stream)

@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import gymnasium
 
-from .env import SpaceRobotEnv, scenario_with
+from .env import SpaceRobotEnv, with_sensors
 from .reward import RewardConfig
 from .spaces import ACTION_MODES, OBSERVATION
 
-__all__ = ["ACTION_MODES", "ENV_IDS", "OBSERVATION", "RewardConfig", "SpaceRobotEnv", "scenario_with"]
+__all__ = ["ACTION_MODES", "ENV_IDS", "OBSERVATION", "RewardConfig", "SpaceRobotEnv", "with_sensors"]
 
 #: the registered ids and their scenarios
 ENV_IDS = {

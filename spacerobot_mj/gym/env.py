@@ -26,23 +26,20 @@ import numpy as np
 from gymnasium import spaces
 
 from ..core.loop import Episode, build_controller
-from ..core.scenario import Scenario, load_scenario, parse_scenario
+from ..core.scenario import Scenario, load_scenario, with_overrides
 from .reward import RewardConfig, TruthProbe
 from .spaces import ACTION_MODES, observation_bounds
 
-__all__ = ["SpaceRobotEnv", "scenario_with"]
+__all__ = ["SpaceRobotEnv", "with_sensors"]
 
 _SEED_MAX = 2**31 - 1  # seeds drawn for unseeded resets lie in [0, this)
 
 
-def scenario_with(scenario: Scenario | str | Path, sensors: Mapping[str, Any] | None = None) -> Scenario:
+def with_sensors(scenario: Scenario | str | Path, sensors: Mapping[str, Any] | None = None) -> Scenario:
     """A scenario (a name, a path or a :class:`Scenario`) with its ``[sensors]`` table replaced by ``sensors``,
     validated as the file would be (an unknown key is a ScenarioError)."""
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    if sensors is None:
-        return sc
-    raw = {**sc.raw, "sensors": dict(sensors)}
-    return parse_scenario(raw, sc.source)
+    return sc if sensors is None else with_overrides(sc, {"sensors": dict(sensors)})
 
 
 class SpaceRobotEnv(gymnasium.Env):
@@ -81,7 +78,7 @@ class SpaceRobotEnv(gymnasium.Env):
             raise ValueError(f"gain_range must be > 1, got {gain_range!r}")
         if isinstance(action_repeat, bool) or not isinstance(action_repeat, int) or action_repeat < 1:
             raise ValueError(f"action_repeat must be an integer >= 1, got {action_repeat!r}")
-        self.scenario = scenario_with(scenario, sensors)
+        self.scenario = with_sensors(scenario, sensors)
         self.action_mode, self.render_mode, self.camera = action_mode, render_mode, camera
         self.reward_config = RewardConfig.of(dict(reward) if isinstance(reward, Mapping) else reward)
         self._controller, self._options = controller, dict(options or {})

@@ -91,7 +91,7 @@ class TruthProbe:
 
     def _theta(self, quat: int) -> float:
         """The clockwise angle [rad] relative to the carrier of the frame whose quaternion is at ``quat``, on the
-        branch of theta1 + theta2 + theta3 (Recorder.flush)."""
+        branch of theta1 + theta2 + theta3 (TruthRecorder.derive)."""
         sd, q = self._sd, self._q
         branch = float(sd[q + 1]) + float(sd[q + 2]) + float(sd[q + 3])
         return float(near(clockwise_angle(float(sd[quat]), float(sd[quat + 3])), branch))

@@ -42,12 +42,12 @@ class RunSink:
 
     # -- loop hooks -----------------------------------------------------------------------------
     def start(self, info) -> None:
-        from ..sim.mjcf import scenario_spec
+        from ..sim.mjcf import plant_mjspec
 
         sc = self.scenario
         self.layout = BlockLayout.of(sc, self.t0_ns)
         self.n_steps = info.n_steps
-        model = info.model if info.model is not None else scenario_spec(sc).compile()
+        model = info.model if info.model is not None else plant_mjspec(sc.plant).compile()
         text = sc.text()
         if self.mcap:
             meta = {
@@ -58,7 +58,7 @@ class RunSink:
                 "belief_params": info.belief.as_dict(),
                 "provenance": info.provenance,
             }
-            xml = scenario_spec(sc).to_xml().encode()
+            xml = plant_mjspec(sc.plant).to_xml().encode()
             from .mcap_log import RunLogger
 
             self.log = RunLogger(
@@ -140,12 +140,12 @@ class _Replayed:
 
 def replay_to_sinks(result, out: Path, mcap: bool = True, video: bool = False, camera: str = "tracking") -> None:
     """Write run.mcap (and video.mp4) of a finished run from its trajectory, through :class:`RunSink`."""
+    from ..core.recording import BLOCK_STEPS
     from ..core.sinks import RunInfo
-    from ..sim.mjcf import scenario_spec
-    from ..sim.recorder import BLOCK_STEPS
+    from ..sim.mjcf import plant_mjspec
 
     sc, traj = result.scenario, result.trajectory
-    model = scenario_spec(sc).compile()
+    model = plant_mjspec(sc.plant).compile()
     info = RunInfo(sc, result.controller, result.seed, result.belief, result.truth, model,
                    traj.meta.get("provenance", {}), traj.length)  # fmt: skip
     sink = RunSink(out, sc, mcap=mcap, video=video, camera=camera)

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..core.loop import RunResult, build_controller, run
-from ..core.sinks import Progress
+from ..core.loop import RunInterrupted, RunResult, build_controller, run
+from .progress import RunProgress
 from .rundir import write_run_files
 
 __all__ = ["run_to_dir"]
@@ -20,12 +20,17 @@ def run_to_dir(scenario, controller=None, seed=None, out: Path | None = None, mc
     returns the :class:`~spacerobot_mj.core.loop.RunResult`. ``label`` prefixes the progress line (e.g. "run 3/21")."""
     loaded = build_controller(scenario, controller, options)  # bad input fails before any file is written
     name = f"{scenario.name}/{loaded.name}"
-    sinks: list = [Progress(f"{label} {name}" if label else name)] if progress else []
+    sinks: list = [RunProgress(f"{label} {name}" if label else name)] if progress else []
     if out is not None and (mcap or video):
         from . import make_sinks
 
         sinks.extend(make_sinks(out, scenario, mcap=mcap, video=video, camera=camera))
-    result = run(scenario, loaded, seed, sinks=sinks)
+    try:
+        result = run(scenario, loaded, seed, sinks=sinks)
+    except RunInterrupted as exc:  # Ctrl-C: the run's files are closed; its numbers and channels are kept too
+        if out is not None:
+            write_run_files(exc.result, out)
+        raise
     if out is not None:
         write_run_files(result, out)
     return result

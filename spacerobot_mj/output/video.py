@@ -181,7 +181,7 @@ def render_saved_run(
     import numpy as np
 
     from ..core.scenario import load_scenario
-    from ..sim.mjcf import load_scenario_model
+    from ..sim.mjcf import load_plant_model
 
     run_dir = Path(run_dir)
     for f in ("trajectory.npz", "scenario.toml"):
@@ -190,7 +190,7 @@ def render_saved_run(
     scenario = load_scenario(run_dir / "scenario.toml")
     traj = np.load(run_dir / "trajectory.npz")
     qpos, t = traj["qpos"], traj["t"]
-    model, _ = load_scenario_model(scenario)
+    model, _ = load_plant_model(scenario.plant)
     data = mujoco.MjData(model)
     with VideoRecorder(model, run_dir / "video.mp4", width=width, height=height, fps=fps, camera=camera) as rec:
         n = int(np.floor(t[-1] * fps + 1e-9)) + 1

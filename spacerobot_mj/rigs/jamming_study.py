@@ -1,6 +1,6 @@
 """The jamming study: every measurement of the rig, written as DIR/jamming.json and plots.
 
-``spacerobot-mj jamming`` calls :func:`run_study` then :func:`write_study`. The rows (docs/jamming.md):
+``spacerobot-mj jamming`` calls :func:`run_jamming_study` then :func:`write_jamming_study`. The rows (docs/jamming.md):
 
 - ``two_point``: {theta_rad, d_m, D_m, tip_depth_m} measured tip depth at the onset of two-point
   contact (plus c, the commanded tilt and the exact value, for reading);
@@ -22,7 +22,7 @@ import numpy as np
 from . import jamming_theory as th
 from .jamming import Rig, RigParams, bisect_boundary, measure_two_point, measure_wedging
 
-__all__ = ["JammingStudy", "run_study", "write_study", "summary_lines"]
+__all__ = ["JammingStudy", "run_jamming_study", "write_jamming_study", "summary_lines"]
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ class JammingStudy:
                 raise ValueError(f"lambda = {lam} at mu = {mu} is too shallow for two-point contact")
 
 
-def run_study(s: JammingStudy) -> dict:
+def run_jamming_study(s: JammingStudy) -> dict:
     """Run every measurement; returns the jamming.json document."""
     s.validate()
     d = s.rig.d
@@ -142,7 +142,7 @@ def _finite_or_none(x):
     return x
 
 
-def write_study(result: dict, out: Path) -> list[Path]:
+def write_jamming_study(result: dict, out: Path) -> list[Path]:
     """Write out/jamming.json (atomically) and out/jamming_diagram.png, out/two_point.png."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / "jamming.json"

@@ -1,7 +1,7 @@
 """Planar frame angles from MuJoCo's quaternions, in the paper's convention (Liu & Chen 2023, eq. 4: clockwise).
 
 Pure numpy, elementwise: each function takes floats or arrays alike, so that a whole block of recorded rows
-(:class:`spacerobot_mj.sim.recorder.Recorder`) and one live step (:class:`spacerobot_mj.gym.reward.TruthProbe`)
+(:class:`spacerobot_mj.sim.recorder.TruthRecorder`) and one live step (:class:`spacerobot_mj.gym.reward.TruthProbe`)
 derive the same angle by the same arithmetic.
 """
 

@@ -13,10 +13,11 @@ not changed: the rig measured these settings with implicitfast at dt = 0.5 ms (d
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+
+from .spec import ClearanceHole
 
 __all__ = ["ClearanceHole", "apply_clearance_hole", "misalign_plug", "JAM_SOLREF", "JAM_SOLIMP", "WALL_SENSORS"]
 
@@ -32,27 +33,6 @@ PAD_SENSORS = ("pad_left_contact", "pad_right_contact")
 #: Ground-truth contact sensors of the clearance hole: the plug touches the left / right wall (one-point,
 #: two-point contact; the recorder's ``contact_state``).
 WALL_SENSORS = ("wall_left_contact", "wall_right_contact")
-
-
-@dataclass(frozen=True)
-class ClearanceHole:
-    """Parameters of the clearance hole. ``plug="box"`` makes the plug a sharp-cornered box of the
-    same width and length (the geometry of the jamming theory); ``"capsule"`` keeps its round nose."""
-
-    clearance: float = 0.01  # c = (D - d)/D [-], in (0, 0.5)
-    chamfer_m: float = 0.0  # 45 deg chamfer leg at each mouth corner [m], < the wall thickness
-    mu: float = 0.5  # Coulomb friction of the walls and floor [-], > 0
-    plug: str = "capsule"
-
-    def validate(self, wall_thickness: float) -> None:
-        if not 0.0 < self.clearance < 0.5:
-            raise ValueError(f"clearance ratio c = {self.clearance} must be in (0, 0.5)")
-        if not self.mu > 0.0:
-            raise ValueError(f"friction mu = {self.mu} must be > 0")
-        if not 0.0 <= self.chamfer_m < wall_thickness:
-            raise ValueError(f"chamfer {self.chamfer_m} m must be in [0, {wall_thickness}) m (the wall thickness)")
-        if self.plug not in ("capsule", "box"):
-            raise ValueError(f"plug {self.plug!r} must be 'capsule' or 'box'")
 
 
 def apply_clearance_hole(spec: mujoco.MjSpec, hole: ClearanceHole | None = None) -> mujoco.MjSpec:

@@ -32,15 +32,14 @@ pointing out of the mouth): it reads +F_f while the plug is pushed in, -F_f whil
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
 
 from .hole import FULL_ENGAGEMENT_DEPTH_M, PLUG_OUT_DEPTH_M  # noqa: F401  (re-exported)
+from .spec import EVENTS, PROFILE_KINDS, FrictionProfile  # noqa: F401  (re-exported)
 
 __all__ = [
     "BREAKAWAY_SPEED_M_S",
@@ -56,60 +55,13 @@ __all__ = [
     "effective_pad_mu",
 ]
 
-PROFILE_KINDS = ("none", "constant", "jam", "extraction")
 LOCK_TENDON = "hole_lock"  # the MJCF tendon of the hole lock
-EVENTS = ("first contact", "jam", "breakaway", "plug out")
 
 BREAKAWAY_SPEED_M_S = 1e-3
 """Slip speed [m/s] above which a stuck plug counts as broken away (and the hole lock lets go). Far above
 the creep of a locked plug (none) and far below the scenario speeds (10-20 mm/s)."""
 CLAMP_OPEN_DEPTH_M = 0.012  # tip depth [m] below which the clamps are open: the nose meets the pads at 12.2 mm
 CLAMP_OPEN_FRACTION = 0.01  # fraction of N an open clamp presses with: enough to keep an empty pad on its stop
-
-
-@dataclass(frozen=True)
-class FrictionProfile:
-    """What resistance the hole opposes to the plug, per scenario (Liu & Chen 2023, Section 5)."""
-
-    kind: str = "constant"
-    """One of ``PROFILE_KINDS``: "none" (pads off), "constant" (5.1), "jam" (5.2), "extraction" (5.3)."""
-    kinetic_n: float = 9.5
-    """Sliding friction [N] while the plug moves in the pads ("constant", "jam" before the jam,
-    "extraction" at s = 0 after breakaway)."""
-    jam_depth_m: float = 0.041
-    """"jam": plug-tip depth below the mouth [m] whose first crossing raises friction to ``jam_n``."""
-    jam_n: float = 19.5
-    """"jam": friction [N] from the jam on, static hold and sliding alike (one mu in MuJoCo)."""
-    static_n: float = 18.5
-    """"extraction": static limit [N] held by the clamp until the plug first breaks away."""
-    slope_n_per_m: float = 100.0
-    """"extraction": growth of sliding friction [N/m] with the withdrawn length s [m] since the
-    start: F = kinetic_n + slope_n_per_m * s after breakaway, 0 once the plug has left the pads."""
-
-    def __post_init__(self) -> None:
-        if self.kind not in PROFILE_KINDS:
-            raise ValueError(f"unknown friction profile kind {self.kind!r}; valid: {', '.join(PROFILE_KINDS)}")
-        for f in fields(self):
-            if f.name == "kind":
-                continue
-            v = getattr(self, f.name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"friction profile {f.name} must be a finite number >= 0, got {v!r}")
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> FrictionProfile:
-        """Build from a mapping (e.g. a scenario file); unknown keys raise ValueError."""
-        valid = [f.name for f in fields(cls)]
-        unknown = sorted(set(d) - set(valid))
-        if unknown:
-            raise ValueError(
-                f"unknown friction profile key(s) {', '.join(map(repr, unknown))}; valid keys: {', '.join(valid)}"
-            )
-        kind = str(d["kind"]) if "kind" in d else cls.kind
-        return cls(kind, **{k: float(v) for k, v in d.items() if k != "kind"})
-
-    def to_dict(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 class FrictionState(NamedTuple):

@@ -21,15 +21,16 @@ import mujoco
 import numpy as np
 
 from ..model.params import BodyParams, RobotParams
-from .clearance import ClearanceHole, apply_clearance_hole
+from .clearance import apply_clearance_hole
+from .spec import VARIANTS, ClearanceHole, PlantSpec
 
 __all__ = [
     "scene_xml",
     "ModelIndex",
     "ModelNameError",
     "load_model",
-    "load_scenario_model",
-    "scenario_spec",
+    "load_plant_model",
+    "plant_mjspec",
     "truth_params",
 ]
 
@@ -41,7 +42,6 @@ RELEASE_JOINTS = ("release_x", "release_y", "release_rot")
 GRASP_EQUALITIES = ("grasp_x", "grasp_y", "grasp_rot")
 PAD_JOINTS = ("pad_left", "pad_right")
 CLAMPS = ("clamp_left", "clamp_right")
-VARIANTS = ("insertion", "extraction", "clearance")
 
 
 def scene_xml() -> Path:
@@ -194,22 +194,21 @@ def build_spec(
     return spec
 
 
-def scenario_spec(scenario) -> mujoco.MjSpec:
-    """The MjSpec of a scenario's ground truth: its variant, and for ``clearance`` its ``[hole]`` (the hole and the
-    plug's misalignment in the gripper)."""
-    if scenario.variant != "clearance":
-        return build_spec(scenario.variant)
+def plant_mjspec(plant: PlantSpec) -> mujoco.MjSpec:
+    """The MjSpec of a plant's ground truth: its variant, and for ``clearance`` its hole and the plug's
+    misalignment in the gripper."""
+    if plant.variant != "clearance":
+        return build_spec(plant.variant)
     from .clearance import misalign_plug
 
-    h = scenario.hole
-    spec = build_spec("clearance", hole=ClearanceHole(h["clearance"], h["chamfer_m"], h["mu"], h["plug"]))
-    return misalign_plug(spec, h["lateral_offset_m"], h["tilt_rad"])
+    spec = build_spec("clearance", hole=plant.hole)
+    return misalign_plug(spec, plant.lateral_offset_m, plant.tilt_rad)
 
 
-def load_scenario_model(scenario) -> tuple[mujoco.MjModel, ModelIndex]:
-    """Compile :func:`scenario_spec` and resolve its ids."""
-    model = scenario_spec(scenario).compile()
-    return model, ModelIndex.build(model, scenario.variant)
+def load_plant_model(plant: PlantSpec) -> tuple[mujoco.MjModel, ModelIndex]:
+    """Compile :func:`plant_mjspec` and resolve its ids."""
+    model = plant_mjspec(plant).compile()
+    return model, ModelIndex.build(model, plant.variant)
 
 
 def load_model(

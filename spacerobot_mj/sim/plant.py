@@ -3,6 +3,8 @@
 What the loop asks of it, in order, each control step:
 
 - :meth:`Plant.observe`: what a real robot senses (joint angles and rates, the wrist force/torque sensor);
+  the plant counts its control steps (:attr:`Plant.k`, :attr:`Plant.time`): none of its calls takes the step or
+  the time;
 - :meth:`Plant.actuate`: the commanded torques, clipped to the actuators' ``ctrlrange`` into ``ctrl``, then the
   hole fixture (the scripted friction's clamp force, its events) and the force-limit watch;
 - :meth:`Plant.step`: ``mj_step`` for one control period, split so that its first forward pass (which
@@ -21,17 +23,15 @@ import mujoco
 import numpy as np
 
 from ..controllers.interface import Observation
-from ..core.scenario import Scenario
 from ..model._jit import njit
-from ..model.params import TABLE1, RobotParams
-from .friction import FULL_ENGAGEMENT_DEPTH_M, FrictionFixture, FrictionProfile, FrictionState
-from .mjcf import ModelIndex, load_scenario_model, truth_params
+from .friction import FULL_ENGAGEMENT_DEPTH_M, FrictionFixture, FrictionState
+from .mjcf import ModelIndex, load_plant_model, truth_params
+from .spec import PlantSpec
 
 __all__ = [
     "JamError",
     "PhysicsError",
     "Plant",
-    "believed_params",
     "integrator_stage",
     "split_step",
     "CLAMP_WARN_S",
@@ -50,16 +50,6 @@ class PhysicsError(RuntimeError):
 
 class JamError(PhysicsError):
     """The contact force stayed above the scenario's force limit: the plug is jammed (or wedged)."""
-
-
-def believed_params(scenario: Scenario) -> RobotParams:
-    """What a controller believes: Liu & Chen 2023, Table 1, perturbed by the scenario's ``[uncertainty]``."""
-    unc = scenario.uncertainty
-    return TABLE1.perturbed(
-        carrier_mass_scale=unc["carrier_mass_scale"],
-        payload_mass_scale=unc["payload_mass_scale"],
-        link3_com_shift=unc["link3_com_shift_m"],
-    )
 
 
 def _as_index(idx) -> slice | np.ndarray:
@@ -127,28 +117,28 @@ class Plant:
     """One scenario's ground truth. Attributes: ``model``, ``data``, ``ix`` (:class:`ModelIndex`), ``truth`` (the
     MJCF's parameter set), ``fixture``, ``events`` [(t [s], level, text)], ``ctrl_lo``/``ctrl_hi`` [N·m]."""
 
-    def __init__(self, scenario: Scenario):
-        self.scenario = scenario
-        self.model, self.ix = load_scenario_model(scenario)
+    def __init__(self, spec: PlantSpec):
+        self.spec = spec
+        self.model, self.ix = load_plant_model(spec)
         m, ix = self.model, self.ix
-        m.opt.timestep = scenario.physics_dt_s
+        m.opt.timestep = spec.physics_dt_s
         self._integrate_stage = integrator_stage(m)
         self.data = mujoco.MjData(m)
         self.truth = truth_params(m)
-        if scenario.variant == "clearance":  # MuJoCo's contact alone: the fixture only watches
+        if spec.variant == "clearance":  # MuJoCo's contact alone: the fixture only watches
             self.fixture: FrictionFixture | ClearanceWatch = ClearanceWatch(m, ix)
         else:
-            self.fixture = FrictionFixture(m, ix, FrictionProfile.from_dict(scenario.friction))
+            self.fixture = FrictionFixture(m, ix, spec.friction)
         self.ctrl_lo = m.actuator_ctrlrange[ix.act_robot, 0].copy()
         self.ctrl_hi = m.actuator_ctrlrange[ix.act_robot, 1].copy()
-        self.substeps = scenario.substeps
-        self.dt = scenario.control_dt_s
+        self.substeps = spec.substeps
+        self.dt = spec.control_dt_s
         self.events: list[tuple[float, str, str]] = []
         self._q_ix, self._dof_ix = _as_index(ix.qpos_theta), _as_index(ix.dof_theta)
         self._wf = slice(ix.sensor_wrist_force, ix.sensor_wrist_force + 2)
         self._wt = ix.sensor_wrist_torque + 2
         self._c = ix.sensor_contact
-        self._limit2 = scenario.force_limit_n**2  # [N^2]: the force-limit watch compares |F|^2
+        self._limit2 = spec.force_limit_n**2  # [N^2]: the force-limit watch compares |F|^2
         self._act_ix = _as_index(ix.act_robot)
         self.reset()
 
@@ -157,12 +147,13 @@ class Plant:
         """The scenario's initial state: keyframe, initial q_theta, the free plug in the hole (extraction)."""
         m, d, ix = self.model, self.data, self.ix
         mujoco.mj_resetDataKeyframe(m, d, 0)
-        d.qpos[ix.qpos_theta] = self.scenario.initial_q_theta
+        d.qpos[ix.qpos_theta] = self.spec.initial_q_theta
         if ix.qpos_release.size:
             d.qpos[ix.qpos_release] = _plug_release_qpos(m, d, ix)
         mujoco.mj_forward(m, d)
         self.fixture.reset(d)
         self.events.clear()
+        self.k = 0  # control steps integrated: the step the next observe/actuate belong to
         self.grasped = False
         self.fixture_state: FrictionState | None = None
         self._full_step = False
@@ -180,24 +171,31 @@ class Plant:
         self._v_warnings = d.warning.number
         self._no_warnings = bytes(self._v_warnings.nbytes)
 
-    def event(self, t: float, level: str, text: str) -> None:
-        self.events.append((t, level, text))
+    @property
+    def time(self) -> float:
+        """The simulated time of the current step [s]: :attr:`k` control periods."""
+        return self.k * self.dt
+
+    def event(self, level: str, text: str, t: float | None = None) -> None:
+        """Record an event at ``t`` [s] (default: now, :attr:`time`)."""
+        self.events.append((self.time if t is None else t, level, text))
 
     # -- the loop's calls --------------------------------------------------------------------
-    def observe(self, obs: Observation, t: float) -> Observation:
+    def observe(self, obs: Observation) -> Observation:
         """Fill ``obs`` with the true sensor values at this step (fresh arrays each step) and return it."""
         sd = self._v_sens
-        obs.t = t
+        obs.t = self.time
         obs.q_theta = self._v_qpos[self._q_ix].copy()
         obs.q_theta_dot = self._v_qvel[self._dof_ix].copy()
         obs.wrist_force = sd[self._wf].copy()
         obs.wrist_torque = float(sd[self._wt])
         return obs
 
-    def actuate(self, tau_cmd: np.ndarray, k: int, t: float, limited: bool = False) -> FrictionState:
+    def actuate(self, tau_cmd: np.ndarray, limited: bool = False) -> FrictionState:
         """Write ``clip(tau_cmd)`` into the robot's actuators; run the hole fixture on this state; watch the force
         limit. ``limited``: an actuator model upstream clipped the command (counts as saturation). Raises
         :class:`PhysicsError` on a non-finite torque."""
+        k, t = self.k, self.time
         if clip_kernel(tau_cmd, self.ctrl_lo, self.ctrl_hi, self._v_ctrl) or limited:
             if not math.isfinite(float(tau_cmd.sum())):
                 raise PhysicsError(f"controller returned non-finite torque at step {k}, t = {t:.3f} s")
@@ -208,13 +206,13 @@ class Plant:
         self.fixture_state = fr
         if fr.events:
             for e in fr.events:
-                self.event(t, "INFO", e)
+                self.event("INFO", e, t)
         # Below target while fully engaged (the nose ramp-in at entry and exit is expected).
         if not fr.clamp_saturated and fr.depth_m >= FULL_ENGAGEMENT_DEPTH_M:
             self._unsat += 1
             if self._unsat * self.dt > CLAMP_WARN_S and not self._clamp_warned:
                 self._clamp_warned = True
-                self.event(t, "WARNING", "hole clamp not saturated: friction below its target (docs/contact.md)")
+                self.event("WARNING", "hole clamp not saturated: friction below its target (docs/contact.md)", t)
         else:
             self._unsat = 0
         sd, c = self._v_sens, self._c
@@ -222,12 +220,14 @@ class Plant:
         self._over = self._over + 1 if f2 > self._limit2 else 0
         return fr
 
-    def step(self, k: int, t: float) -> None:
-        """Integrate one control period (:attr:`substeps` physics steps), then check for divergence."""
+    def step(self) -> None:
+        """Integrate one control period (:attr:`substeps` physics steps), check for divergence, and go on to the
+        next step."""
         self._integrate(self.substeps)
-        self._check(k, t)
+        self._check(self.k, self.time)
+        self.k += 1
 
-    def grasp(self, t: float) -> None:
+    def grasp(self) -> None:
         """Close the extraction grasp: lock the release joints where they are (joint equalities)."""
         m, d, ix = self.model, self.data, self.ix
         for eq, adr in zip(ix.eq_grasp, ix.qpos_release):
@@ -235,7 +235,7 @@ class Plant:
             d.eq_active[eq] = 1
         self.grasped = True
         self._full_step = True  # the constraints changed: this step's forward pass is redone whole
-        self.event(t, "INFO", "grasp closed")
+        self.event("INFO", "grasp closed")
 
     def momentum(self) -> np.ndarray:
         """Linear momentum of the whole free-floating system [kg·m/s] (the carrier's subtree)."""
@@ -263,7 +263,7 @@ class Plant:
             raise PhysicsError(f"simulation diverged: MuJoCo warning {name}{detail} at step {k}, t = {t:.3f} s")
         if self._over * self.dt > JAM_S:
             raise JamError(
-                f"jam: contact force above the force limit {self.scenario.force_limit_n} N for more than "
+                f"jam: contact force above the force limit {self.spec.force_limit_n} N for more than "
                 f"{JAM_S} s at step {k}, t = {t:.3f} s"
             )
         if self._saturated * self.dt > SATURATION_S:

@@ -1,9 +1,10 @@
-"""Recording a run: the raw ground truth of each step, and the recorded channels derived from it in blocks.
+"""Recording the ground truth: the raw state of each step, and the truth channels derived from it per block.
 
-Per step the loop hands over what must be copied in time: MuJoCo's ``sensordata`` (every ground-truth
-sensor of the MJCF, including the frames of the tracked points), ``qpos`` (for re-rendering), the commanded
-torque, the fixture's state and the controller's ``state()``. The channels of
-:data:`spacerobot_mj.core.trajectory.CHANNELS` are then derived vectorised per block (:meth:`Recorder.flush`).
+Per step the loop has the recorder copy what must be copied in time: MuJoCo's ``sensordata`` (every ground-truth
+sensor of the MJCF, including the frames of the tracked points), ``qpos`` (for re-rendering) and the fixture's
+state. The truth channels (:data:`TRUTH_CHANNELS`) are then derived vectorised per block
+(:meth:`TruthRecorder.derive`) into arrays the caller owns (the run's trajectory buffers): this package knows
+neither the trajectory, nor the reference, nor the controller.
 
 Ground truth is read from MuJoCo, never from the controller's analytic model: the task pose X of the tracked
 point (the plug tip B_t, or the gripper) from sites relative to O1, its rate and acceleration from MuJoCo's
@@ -24,8 +25,6 @@ import mujoco
 import numpy as np
 
 from ..controllers.base import wrist_force_along_rows
-from ..core.state_log import ControllerStateError, StateLog
-from ..core.trajectory import CONTROLLER_PREFIX, Trajectory
 from .angles import clockwise_angle, near
 from .clearance import WALL_SENSORS
 from .hole import CONTACT_STATES  # noqa: F401  (the values of contact_state)
@@ -34,9 +33,15 @@ from .mjcf import _id
 STUCK_SPEED_M_S = 1e-3  # |plug speed along n| below this counts as not moving [m/s]
 PUSHED_N = 1.0  # |F_meas| above this counts as pushed [N]
 
-__all__ = ["BLOCK_STEPS", "CONTACT_STATES", "ControllerStateError", "Recorder"]
+__all__ = ["CONTACT_STATES", "FIXTURE_CHANNELS", "TRUTH_CHANNELS", "TruthRecorder"]
 
-BLOCK_STEPS = 250  # rows derived and handed to the sinks at a time (0.25 s at 1 kHz), and the raw ring size
+#: the channels :meth:`TruthRecorder.derive` writes per block (``contact_state`` only in the clearance hole)
+TRUTH_CHANNELS = (
+    "X", "X_dot", "X_ddot", "F_meas", "F_contact", "contact_norm", "plug_speed", "F_meas_sensed", "momentum",
+    "true.q_theta", "true.q_theta_dot", "true.wrist_force", "true.wrist_torque",
+)  # fmt: skip
+#: the channels :meth:`TruthRecorder.fixture` writes per step: the hole fixture's state
+FIXTURE_CHANNELS = ("F_friction_target", "plug_depth", "engaged")
 
 _SENSORS = (
     "theta0_pos", "theta0_vel", "plug_tip_in_carrier", "gripper_in_carrier", "plug_quat_in_carrier",
@@ -45,7 +50,6 @@ _SENSORS = (
     "gripper_angacc", "carrier_angacc", "wrist_force", "wrist_torque", "plug_contact", "hole_out_axis",
     "system_com_vel",
 )  # fmt: skip
-_SENSED = ("q_theta", "q_theta_dot", "wrist_force", "wrist_torque")
 
 
 def _perp(r: np.ndarray) -> np.ndarray:
@@ -53,159 +57,149 @@ def _perp(r: np.ndarray) -> np.ndarray:
     return np.stack([-r[:, 1], r[:, 0]], axis=1)
 
 
-class Recorder:
-    """Raw rows of a run and their derivation into a :class:`Trajectory` (see the module docstring)."""
+class TruthRecorder:
+    """Raw ground truth of a run and its truth channels (see the module docstring).
 
-    def __init__(self, plant: Any, traj: Trajectory, ref_table: Any, scenario: Any):
+    Args:
+        plant: the run's :class:`~.plant.Plant` (its model, data and fixture state are read).
+        tracked_tip: per stage, whether the tracked point is the plug tip (else the gripper).
+        axes: per stage, the task axis n in X coordinates, ``(stages, 4)``.
+        out: channel name -> the caller's array of all rows (``(capacity, ...)``), for every name of
+            :data:`TRUTH_CHANNELS` and :data:`FIXTURE_CHANNELS` (and ``contact_state`` when
+            :attr:`has_contact_state`).
+        qpos: ``(capacity, nq)``, the caller's array of the recorded qpos.
+        ring_rows: raw rows held between two :meth:`derive` calls.
+    """
+
+    def __init__(self, plant: Any, tracked_tip: np.ndarray, axes: np.ndarray, out: dict[str, np.ndarray],
+                 qpos: np.ndarray, ring_rows: int):  # fmt: skip
         m, ix = plant.model, plant.ix
-        self.plant, self.traj, self.ref, self.scenario = plant, traj, ref_table, scenario
+        self.plant, self.out, self.ring_rows = plant, out, ring_rows
         a = {n: int(m.sensor_adr[_id(m, mujoco.mjtObj.mjOBJ_SENSOR, n, "sensor", m.nsensor)]) for n in _SENSORS}
         self._a = a
-        # The clearance hole's wall contacts (sim/clearance.py), for the contact state: absent in the pad hole.
-        walls = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, n) for n in WALL_SENSORS]
-        self._walls = [int(m.sensor_adr[i]) for i in walls] if min(walls) >= 0 else None
-        if self._walls is not None:
-            traj.add_channel("contact_state", (), "-")
-        self._sens = np.full((BLOCK_STEPS, m.nsensordata), np.nan)
+        self._walls = _wall_sensors(m)
+        self._sens = np.full((ring_rows, m.nsensordata), np.nan)
         self._v_sens, self._v_qpos = plant.data.sensordata, plant.data.qpos
-        traj.qpos = np.full((traj.capacity, m.nq), np.nan)
-        self._qpos = traj.qpos
-        self._tau_cmd = traj.buffer("tau_cmd")
-        self._tau = traj.buffer("tau")
-        self._sensed = {n: traj.buffer("sensed." + n) for n in _SENSED}
-        self.sensed_given = False  # sensed.* recorded per step (a sensor model), else equal to the true values
-        self._target = traj.buffer("F_friction_target")
-        self._depth = traj.buffer("plug_depth")
-        self._engaged = traj.buffer("engaged")
-        self._tip = np.array([s.tracked == "plug_tip" for s in scenario.stages])
-        self._axes = np.array([s.axis for s in scenario.stages], dtype=float)
+        self._qpos = qpos
+        self._target, self._depth, self._engaged = (out[n] for n in FIXTURE_CHANNELS)
+        self._tip = np.asarray(tracked_tip, dtype=bool)
+        self._axes = np.asarray(axes, dtype=float)
         self._mass = float(m.body_subtreemass[ix.body_carrier])
         d = plant.data
         R0 = d.xmat[ix.body_carrier].reshape(3, 3)
         # The hole is fixed on the carrier: its outward axis in the carrier frame is a constant.
         self._hole_out_carrier = (R0.T @ d.site_xmat[ix.site_mouth].reshape(3, 3)[:, 1])[:2]
         self.P0 = plant.momentum().copy()
-        self._state = StateLog(traj, BLOCK_STEPS)  # the controller.<key> channels
-        self.rows = 0  # raw rows recorded
-        self.flushed = 0  # rows whose channels are derived
+        self.derived = 0  # rows whose channels are derived
+
+    @property
+    def has_contact_state(self) -> bool:
+        """The model has the clearance hole's wall sensors: ``contact_state`` is derived too."""
+        return self._walls is not None
 
     # -- per step ------------------------------------------------------------------------------
-    def record_sensed(self, k: int, obs: Any) -> None:
-        """What the controller was given at step ``k`` (called only when a sensor model is on)."""
-        s = self._sensed
-        s["q_theta"][k] = obs.q_theta
-        s["q_theta_dot"][k] = obs.q_theta_dot
-        s["wrist_force"][k] = obs.wrist_force
-        s["wrist_torque"][k] = obs.wrist_torque
-        self.sensed_given = True
-
     def snapshot(self, k: int) -> None:
         """Step ``k``'s raw ground truth as the robot sensed it (MuJoCo's forward pass of this state), taken before
         anything of this step (the actuators, the fixture) touches the data."""
-        if k - self.flushed >= BLOCK_STEPS:
-            self.flush()
+        if k - self.derived >= self.ring_rows:
+            raise RuntimeError(f"step {k}: rows from {self.derived} on were never derived (ring of {self.ring_rows})")
         self._qpos[k] = self._v_qpos
-        self._sens[k % BLOCK_STEPS] = self._v_sens
+        self._sens[k % self.ring_rows] = self._v_sens
 
-    def record(self, k: int, tau_cmd: np.ndarray, tau_applied: np.ndarray, state: Any) -> None:
-        """Step ``k``'s torque command, the torque sent to the actuators, the fixture's state and the controller's
-        state (after :meth:`snapshot`)."""
-        self._tau_cmd[k] = tau_cmd
-        self._tau[k] = tau_applied
+    def fixture(self, k: int) -> None:
+        """Step ``k``'s fixture state, once the plant has run the fixture on it (after ``actuate``)."""
         fr = self.plant.fixture_state
         self._target[k] = fr.target_n if fr.engaged else 0.0
         self._depth[k] = fr.depth_m
         self._engaged[k] = fr.engaged
-        self._state.record(k, state)
-        self.rows = k + 1
 
     # -- per block -----------------------------------------------------------------------------
-    def flush(self) -> tuple[int, int]:
-        """Derive the recorded channels of the rows not yet derived; returns that row range."""
-        k0, k1 = self.flushed, self.rows
+    def derive(self, k0: int, k1: int, stage: np.ndarray, sensed_wrist_force: np.ndarray | None = None) -> None:
+        """Derive the truth channels of rows [k0, k1) (``stage``: their stage indices; ``sensed_wrist_force``: the
+        wrist force the controller was given in those rows, ``(k1 - k0, 2)``, None where it was the true one)."""
         if k1 <= k0:
-            return k0, k0
-        self._state.flush(k1)  # the controller's channels first: F_virtual below reads its gains
-        T, R, a = self.traj, self.ref, self._a
-        rows = slice(k0, k1)
-        sd = self._sens[np.arange(k0, k1) % BLOCK_STEPS]
-        stage = R.stage[rows]
+            return
+        sd = self._sens[np.arange(k0, k1) % self.ring_rows]
         axes = self._axes[stage]
         tip = self._tip[stage][:, None]
+        out = self._pose(sd, tip)
+        theta_plug = out.pop("theta_plug")
+        out.update(self._forces(sd, theta_plug, axes, sensed_wrist_force))
+        out["plug_speed"] = np.einsum("ij,ij->i", out["X_dot"], axes)
+        out["momentum"] = self._mass * self._s(sd, "system_com_vel", 2) - self.P0
+        if self._walls is not None:
+            n_walls = (sd[:, self._walls[0]] > 0).astype(int) + (sd[:, self._walls[1]] > 0).astype(int)
+            jammed = (n_walls == 2) & (np.abs(out["plug_speed"]) < STUCK_SPEED_M_S) & (np.abs(out["F_meas"]) > PUSHED_N)
+            out["contact_state"] = np.where(jammed, 3, n_walls).astype(float)
+        rows = slice(k0, k1)
+        for key, v in out.items():
+            self.out[key][rows] = v
+        self.derived = k1
 
-        def s(name: str, width: int) -> np.ndarray:
-            return sd[:, a[name] : a[name] + width]
+    def _s(self, sd: np.ndarray, name: str, width: int) -> np.ndarray:
+        a = self._a[name]
+        return sd[:, a : a + width]
 
-        q, qd = s("theta0_pos", 4), s("theta0_vel", 4)
+    def _pose(self, sd: np.ndarray, tip: np.ndarray) -> dict[str, np.ndarray]:
+        """X, X_dot, X_ddot of the tracked point in the carrier frame (module docstring), the true joint state and
+        the plug's clockwise angle ``theta_plug`` (the wrist sensor's frame)."""
+        s = self._s
+        q, qd = s(sd, "theta0_pos", 4), s(sd, "theta0_vel", 4)
         # The tracked point P and frame: the plug tip and the plug, or the gripper and link 3.
-        rho = np.where(tip, s("plug_tip_in_carrier", 2), s("gripper_in_carrier", 2))
+        rho = np.where(tip, s(sd, "plug_tip_in_carrier", 2), s(sd, "gripper_in_carrier", 2))
         branch = q[:, 1] + q[:, 2] + q[:, 3]
-        qp, qg, qc = s("plug_quat_in_carrier", 4), s("gripper_quat_in_carrier", 4), s("carrier_quat", 4)
+        qp, qg, qc = s(sd, "plug_quat_in_carrier", 4), s(sd, "gripper_quat_in_carrier", 4), s(sd, "carrier_quat", 4)
         theta_plug = near(clockwise_angle(qp[:, 0], qp[:, 3]), branch)
         theta_t = np.where(tip[:, 0], theta_plug, near(clockwise_angle(qg[:, 0], qg[:, 3]), branch))
         phi0 = -clockwise_angle(qc[:, 0], qc[:, 3])  # the carrier's counter-clockwise attitude
         c, si = np.cos(phi0)[:, None], np.sin(phi0)[:, None]
-        w0 = s("carrier_angvel", 3)[:, 2:3]
-        al0 = s("carrier_angacc", 3)[:, 2:3]
+        w0 = s(sd, "carrier_angvel", 3)[:, 2:3]
+        al0 = s(sd, "carrier_angacc", 3)[:, 2:3]
 
         def to_carrier(v: np.ndarray) -> np.ndarray:  # R0^T v for rows of world vectors (n, 2)
             return np.concatenate([c * v[:, :1] + si * v[:, 1:2], -si * v[:, :1] + c * v[:, 1:2]], axis=1)
 
-        v_rel = np.where(tip, s("plug_tip_linvel", 2), s("gripper_linvel", 2)) - s("o1_linvel", 2)
-        a_rel = np.where(tip, s("plug_tip_linacc", 2), s("gripper_linacc", 2)) - s("o1_linacc", 2)
+        v_rel = np.where(tip, s(sd, "plug_tip_linvel", 2), s(sd, "gripper_linvel", 2)) - s(sd, "o1_linvel", 2)
+        a_rel = np.where(tip, s(sd, "plug_tip_linacc", 2), s(sd, "gripper_linacc", 2)) - s(sd, "o1_linacc", 2)
         rho_dot = to_carrier(v_rel) - w0 * _perp(rho)
         rho_ddot = to_carrier(a_rel) - 2.0 * w0 * _perp(rho_dot) - al0 * _perp(rho) + w0**2 * rho
-        w_t = np.where(tip, s("plug_angvel", 3)[:, 2:3], s("gripper_angvel", 3)[:, 2:3])
-        al_t = np.where(tip, s("plug_angacc", 3)[:, 2:3], s("gripper_angacc", 3)[:, 2:3])
-        X = np.column_stack([q[:, 0], rho, theta_t])
-        X_dot = np.column_stack([qd[:, 0], rho_dot, -(w_t - w0)])
-        X_ddot = np.column_stack([-al0, rho_ddot, -(al_t - al0)])
+        w_t = np.where(tip, s(sd, "plug_angvel", 3)[:, 2:3], s(sd, "gripper_angvel", 3)[:, 2:3])
+        al_t = np.where(tip, s(sd, "plug_angacc", 3)[:, 2:3], s(sd, "gripper_angacc", 3)[:, 2:3])
+        return {
+            "X": np.column_stack([q[:, 0], rho, theta_t]),
+            "X_dot": np.column_stack([qd[:, 0], rho_dot, -(w_t - w0)]),
+            "X_ddot": np.column_stack([-al0, rho_ddot, -(al_t - al0)]),
+            "true.q_theta": q,
+            "true.q_theta_dot": qd,
+            "theta_plug": theta_plug,
+        }
 
-        # The wrist force sensor in its own (the plug's) frame, rotated into the carrier frame, along n.
-        fw = np.ascontiguousarray(s("wrist_force", 2))
-        F_meas = np.empty(k1 - k0)
+    def _forces(self, sd: np.ndarray, theta_plug: np.ndarray, axes: np.ndarray,
+                sensed_wrist_force: np.ndarray | None) -> dict[str, np.ndarray]:  # fmt: skip
+        """The wrist force along n (true and sensed: the sensor's own, the plug's, frame rotated into the carrier
+        frame), the wrist sensor's raw values, and the contact force on the plug."""
+        s = self._s
+        fw = np.ascontiguousarray(s(sd, "wrist_force", 2))
+        F_meas = np.empty(len(sd))
         wrist_force_along_rows(fw, theta_plug, axes, F_meas)
-        true = {"q_theta": q, "q_theta_dot": qd, "wrist_force": fw, "wrist_torque": s("wrist_torque", 3)[:, 2]}
-        sensed = {n: (self._sensed[n][rows] if self.sensed_given else true[n]) for n in _SENSED}
-        F_sensed = np.empty(k1 - k0)
-        wrist_force_along_rows(np.ascontiguousarray(sensed["wrist_force"]), theta_plug, axes, F_sensed)
-        ct = a["plug_contact"]
+        sensed = fw if sensed_wrist_force is None else np.ascontiguousarray(sensed_wrist_force)
+        F_sensed = np.empty(len(sd))
+        wrist_force_along_rows(sensed, theta_plug, axes, F_sensed)
+        ct = self._a["plug_contact"]
         f_contact = sd[:, ct + 1 : ct + 4]
-        axial = np.where(sd[:, ct] > 0, np.einsum("ij,ij->i", f_contact, s("hole_out_axis", 3)), 0.0)
-        dot = lambda u, v: np.einsum("ij,ij->i", u, v)  # noqa: E731
-        out = {
-            "t": R.t[rows],
-            "stage": stage,
-            "X": X,
-            "X_dot": X_dot,
-            "X_ddot": X_ddot,
-            "X_d": R.X_d[rows],
-            "X_d_dot": R.X_d_dot[rows],
-            "X_d_ddot": R.X_d_ddot[rows],
-            "F_yd": R.F_yd[rows],
+        axial = np.where(sd[:, ct] > 0, np.einsum("ij,ij->i", f_contact, s(sd, "hole_out_axis", 3)), 0.0)
+        return {
             "F_meas": F_meas,
+            "F_meas_sensed": F_sensed,
             # Contact force on the plug along n (the hole's outward axis is -n for insertion).
             "F_contact": axial * (axes[:, 1:3] @ self._hole_out_carrier),
             "contact_norm": np.linalg.norm(f_contact, axis=1),
-            "plug_speed": dot(X_dot, axes),
-            "F_meas_sensed": F_sensed,
-            "tau": np.clip(T.buffer("tau")[rows], self.plant.ctrl_lo, self.plant.ctrl_hi),
-            "momentum": self._mass * s("system_com_vel", 2) - self.P0,
-            **{"true." + n: v for n, v in true.items()},
-            **{"sensed." + n: v for n, v in sensed.items()},
+            "true.wrist_force": fw,
+            "true.wrist_torque": s(sd, "wrist_torque", 3)[:, 2],
         }
-        if self._walls is not None:
-            n_walls = (sd[:, self._walls[0]] > 0).astype(int) + (sd[:, self._walls[1]] > 0).astype(int)
-            jammed = (n_walls == 2) & (np.abs(out["plug_speed"]) < STUCK_SPEED_M_S) & (np.abs(F_meas) > PUSHED_N)
-            out["contact_state"] = np.where(jammed, 3, n_walls).astype(float)
-        gains = [T.controller(g) for g in ("M_Bt", "B_Bt", "K_Bt")]
-        if all(g is not None for g in gains):
-            M, B, K = (T.buffer(CONTROLLER_PREFIX + g)[rows] for g in ("M_Bt", "B_Bt", "K_Bt"))
-            # Liu & Chen 2023, eq. 6, along n: F_Bt = M_Bt (X_ddot - X_d_ddot) + B_Bt (X_dot - X_d_dot) + K_Bt (X - X_d)
-            F = M[:, None] * (X_ddot - out["X_d_ddot"]) + B[:, None] * (X_dot - out["X_d_dot"])
-            out["F_virtual"] = dot(axes, F + K[:, None] * (X - out["X_d"]))
-        for key, v in out.items():
-            T.buffer(key)[rows] = v
-        T.length = k1
-        self.flushed = k1
-        return k0, k1
+
+
+def _wall_sensors(m: mujoco.MjModel) -> list[int] | None:
+    """The sensordata addresses of the clearance hole's wall contacts (sim/clearance.py), None in the pad hole."""
+    walls = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, n) for n in WALL_SENSORS]
+    return [int(m.sensor_adr[i]) for i in walls] if min(walls) >= 0 else None

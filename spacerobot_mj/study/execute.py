@@ -17,9 +17,9 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..output.progress import StudyProgress
 from ..output.rundir import OutputExistsError, write_json_atomic
 from .design import RunSpec, design, run_spec
-from .progress import Progress
 from .spec import Study, StudyError, load_study, resolved_study
 from .store import RowStore
 from .table import VOLATILE, write_parquet
@@ -127,7 +127,7 @@ def run_study(
     done = store.done()
     pending = [s for s in design(study) if s.run_id not in done]
     failed_before = sum(1 for r in store.rows() if r["success"] is not True) if done else 0
-    bar = Progress(study.n_total, len(done), failed_before, enabled=progress)
+    bar = StudyProgress(study.n_total, len(done), failed_before, enabled=progress)
     src = str(out / "scenario.toml")
     if pending:
         own = client is None

@@ -9,7 +9,6 @@ Each dispersion is checked at load against the scenario loader itself: its bound
 
 from __future__ import annotations
 
-import copy
 import difflib
 import math
 import re
@@ -17,7 +16,14 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..core.scenario import FRICTION_KEYS, UNCERTAINTY_KEYS, ScenarioError, parse_scenario, resolve_path
+from ..core.scenario import (
+    FRICTION_KEYS,
+    UNCERTAINTY_KEYS,
+    ScenarioError,
+    apply_overrides,
+    parse_scenario,
+    resolve_path,
+)
 
 __all__ = [
     "StudyError",
@@ -26,7 +32,6 @@ __all__ = [
     "load_study",
     "parse_study",
     "dispersible_keys",
-    "apply_overrides",
     "resolved_study",
 ]
 
@@ -114,21 +119,6 @@ def dispersible_keys(raw: dict) -> dict[str, object]:
             f = s.get("F_yd", 0.0)
             if isinstance(f, int | float):
                 out[f"stages.{s['name']}.F_yd"] = f
-    return out
-
-
-def apply_overrides(raw: dict, overrides: dict[str, object]) -> dict:
-    """A deep copy of the parsed scenario with each dotted key set (keys from :func:`dispersible_keys`)."""
-    out = copy.deepcopy(raw)
-    for key, v in overrides.items():
-        parts = key.split(".")
-        if parts[0] == "stages":
-            stage = next(s for s in out["stages"] if s.get("name") == ".".join(parts[1:-1]))
-            stage[parts[-1]] = v
-        elif len(parts) == 1:
-            out[key] = v
-        else:
-            out.setdefault(parts[0], {})[parts[1]] = v
     return out
 
 

@@ -18,11 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .spec import apply_overrides
 from .table import flatten_metrics
 from .tomlw import dumps
 
-__all__ = ["scenario_with", "run_one", "rerun_to_dir", "warm_up", "worker_name"]
+__all__ = ["run_scenario", "run_one", "rerun_to_dir", "warm_up", "worker_name"]
 
 #: statuses of a row; "interrupted" rows are never stored (the run did not finish; --resume reruns it)
 STATUS_INVALID = "invalid"  # the dispersed parameters give an invalid scenario (e.g. a normal's tail)
@@ -37,10 +36,12 @@ def _raw(scenario_text: str) -> dict:
 
 def scenario_text_with(scenario_text: str, overrides: dict) -> str:
     """The scenario file of one run: the study's scenario with the run's dispersed values written in."""
+    from ..core.scenario import apply_overrides
+
     return dumps(apply_overrides(_raw(scenario_text), overrides)) if overrides else scenario_text
 
 
-def scenario_with(scenario_text: str, src: str, overrides: dict):
+def run_scenario(scenario_text: str, src: str, overrides: dict):
     """The run's Scenario, parsed from :func:`scenario_text_with` (the same text a rerun writes to disk)."""
     from ..core.scenario import parse_scenario
 
@@ -82,7 +83,7 @@ def run_one(scenario_text: str, src: str, overrides: dict, controller: str, seed
     t0 = time.perf_counter()
     row: dict = {"status": "ok", "message": "", "success": False}
     try:
-        scenario = scenario_with(scenario_text, src, overrides)
+        scenario = run_scenario(scenario_text, src, overrides)
     except ScenarioError as exc:
         row.update(status=STATUS_INVALID, message=str(exc))
     else:
@@ -129,7 +130,7 @@ def warm_up(scenario_text: str, src: str, controllers: tuple[str, ...]) -> str:
 
     from ..core.loop import run
 
-    sc = scenario_with(scenario_text, src, {})
+    sc = run_scenario(scenario_text, src, {})
     first = replace(sc.stages[0], t_end=min(sc.stages[0].t_end, 0.01))
     short = replace(sc, duration_s=first.t_end, stages=(first,))
     for c in controllers:
