@@ -1,8 +1,7 @@
 """spacerobot-mj: run the paper's scenarios on MuJoCo ground truth.
 
-The CLI only wires stages together (scenario -> run -> metrics, plots, logs) and holds no physics.
-Exit codes: 0 success, 1 the run finished but failed its success criterion, 2 bad input (one line on stderr,
-no folder left behind), 3 the run stopped early (diverged, jammed, or the controller raised), 130 interrupted.
+The CLI only wires stages together (scenario -> run -> metrics, plots, logs) and holds no physics. Its exit codes
+are :data:`EXIT_CODES`.
 """
 
 from __future__ import annotations
@@ -23,7 +22,19 @@ from .controllers.base import IMPEDANCE_MODES
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
+EXIT_OUTPUT = 4
 EXIT_INTERRUPTED = 130
+#: every exit code of every command, and what it means (the README's table is checked against it)
+EXIT_CODES = {
+    0: "success",
+    EXIT_FAILED: "the run finished but missed its success criterion (`criteria_failed` in metrics.json says which)",
+    EXIT_BAD_INPUT: "bad input: one line on stderr, no traceback, no folder left behind",
+    EXIT_DIVERGED: "the run stopped early (diverged, jammed beyond the force limit, controller error)",
+    EXIT_OUTPUT: "an output could not be written (disk full, permission, a vanished folder): one line naming the "
+    "file and the OS error; every file written completely stays",
+    EXIT_INTERRUPTED: "interrupted (Ctrl-C, SIGTERM): the run's files are closed, partial results kept "
+    "(`complete: false`)",
+}
 
 
 def _summary(metrics: dict) -> str:
@@ -51,7 +62,7 @@ def _summary(metrics: dict) -> str:
 def _cmd_run(args) -> int:
     from .core.loop import RunInterrupted, build_controller
     from .core.scenario import load_scenario, with_impedance
-    from .output.run_to_dir import run_to_dir
+    from .output.run_to_dir import RunOutputError, run_to_dir
     from .output.rundir import prepare_run_dir
 
     scenario = with_impedance(load_scenario(args.scenario), args.impedance)
@@ -72,6 +83,11 @@ def _cmd_run(args) -> int:
         print(_summary(exc.result.metrics))
         print(f"interrupted: {exc.result.message}; partial results kept", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except RunOutputError as exc:
+        print(_summary(exc.result.metrics))
+        kept = _wrote(out) if out is not None else ""
+        print(f"error: {exc}" + (f" ({kept.replace('wrote', 'kept', 1)})" if kept else ""), file=sys.stderr)
+        return EXIT_OUTPUT
     metrics = result.metrics
     print(_summary(metrics))
     if out is not None:
@@ -446,7 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from .controllers.loading import ControllerError
-    from .core.errors import ScenarioError
+    from .core.errors import OutputError, ScenarioError
     from .core.interrupts import GUARD
     from .output.rundir import OutputExistsError, release_run_dirs, remove_created_run_dirs
 
@@ -456,10 +472,16 @@ def main(argv: list[str] | None = None) -> int:
     guarded = GUARD.acquire()
     try:
         return args.func(args)
-    except (ScenarioError, OutputExistsError, ControllerError, _BadInput, OSError) as exc:
-        remove_created_run_dirs()  # no empty (or half-written) folder left by bad input
+    except (ScenarioError, OutputExistsError, ControllerError, _BadInput) as exc:
+        remove_created_run_dirs()  # no empty folder left by bad input (a folder with a file in it stays)
         print(f"error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # the reader of stdout has gone (| head): nothing more to say, nothing went wrong
+        _quiet_stdout()
+        return 0
+    except (OutputError, OSError) as exc:  # an output fault, not bad input: what was written stays
+        print(f"error: {_one_line(OutputError.of(exc))}", file=sys.stderr)
+        return EXIT_OUTPUT
     except (KeyboardInterrupt, SystemExit) as exc:
         if isinstance(exc, SystemExit) and exc.code in (0, None):
             raise
@@ -473,6 +495,15 @@ def main(argv: list[str] | None = None) -> int:
 
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null: the flush at exit would hit the closed pipe again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 def console_main() -> NoReturn:

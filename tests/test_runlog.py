@@ -681,34 +681,57 @@ def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tm
     np.testing.assert_array_equal([[p.translation.x, p.translation.y] for p in last], data.xpos[frames.ids, :2])
 
 
-def test_a_sink_that_raises_in_block_is_the_error_and_the_mcap_is_finished(tmp_path):
-    """A sink's block() that raises (a full disk, say) ends the run with that error; the rows it was handed are not
-    handed out again at the end (the MCAP writer would refuse rows that go back in time and hide the error), and
+class _RaisingSink:
+    """A sink whose second block() raises ``exc``."""
+
+    def __init__(self, exc: BaseException):
+        self.exc, self.calls, self.status = exc, 0, None
+
+    def start(self, info):
+        pass
+
+    def block(self, traj, k0, k1):
+        self.calls += 1
+        if self.calls == 2:
+            raise self.exc
+
+    def close(self, traj, status):
+        self.status = status
+
+
+def test_a_sink_that_cannot_write_is_dropped_and_the_run_goes_on(tmp_path):
+    """A sink's block() that raises an OSError (a full disk, say) is an output fault, not the run's: the sink is
+    closed and not fed again, the error is on the result, and the run and the other sinks go on to the end."""
+    from spacerobot_mj.core.loop import run
+    from spacerobot_mj.core.scenario import parse_scenario
+    from spacerobot_mj.output import RunSink
+    from tests.helpers import hold_scenario
+
+    sc = parse_scenario(hold_scenario("pd", duration=2.5), "hold.toml")
+    full = _RaisingSink(OSError(28, "No space left on device"))
+    result = run(sc, sinks=[RunSink(tmp_path, sc), full])
+    assert result.status == "ok" and full.status == "interrupted" and full.calls == 2
+    assert [str(e) for e in result.output_errors] == ["cannot write an output file: [Errno 28] No space left on device"]
+    read, summary = read_run(tmp_path / "run.mcap")
+    assert summary is not None
+    t = [m[3].t for m in read["messages"]["/state"]]
+    assert t == sorted(set(t)) and len(t) == result.trajectory.length  # every row, each once
+
+
+def test_a_sink_that_raises_otherwise_is_the_error_and_the_mcap_is_finished(tmp_path):
+    """A sink's block() that raises anything else (a bug) ends the run with that error; the rows it was handed are
+    not handed out again at the end (the MCAP writer would refuse rows that go back in time and hide the error), and
     the other sinks' files are finished."""
     from spacerobot_mj.core.loop import run
     from spacerobot_mj.core.scenario import parse_scenario
     from spacerobot_mj.output import RunSink
     from tests.helpers import hold_scenario
 
-    class FullDisk:
-        calls = 0
-
-        def start(self, info):
-            pass
-
-        def block(self, traj, k0, k1):
-            FullDisk.calls += 1
-            if FullDisk.calls == 2:
-                raise OSError(28, "No space left on device")
-
-        def close(self, traj, status):
-            self.status = status
-
     sc = parse_scenario(hold_scenario("pd", duration=2.5), "hold.toml")
-    full = FullDisk()
-    with pytest.raises(OSError, match="No space left"):
-        run(sc, sinks=[RunSink(tmp_path, sc), full])
-    assert full.status == "error"
+    buggy = _RaisingSink(ValueError("a bug in the sink"))
+    with pytest.raises(ValueError, match="a bug in the sink"):
+        run(sc, sinks=[RunSink(tmp_path, sc), buggy])
+    assert buggy.status == "error"
     read, summary = read_run(tmp_path / "run.mcap")
     assert summary is not None
     t = [m[3].t for m in read["messages"]["/state"]]

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +29,7 @@ from ..controllers.interface import Observation, Reference
 from ..controllers.loading import LoadedController, check_instance, load_controller
 from ..model.params import RobotParams
 from ..sim.plant import JamError, PhysicsError, Plant
+from .errors import OutputError
 from .recording import BLOCK_STEPS, ControllerStateError, Recording
 from .reference import ReferenceGenerator
 from .scenario import Scenario
@@ -55,6 +56,8 @@ class RunResult:
     message: str
     belief: RobotParams
     truth: RobotParams
+    #: outputs that failed while the run went on (a sink that could not write: disk full, permission, ...)
+    output_errors: list[OutputError] = field(default_factory=list)
 
     @property
     def events(self) -> list[tuple[float, str, str]]:
@@ -136,6 +139,7 @@ class Episode:
         self._sinks = list(sinks)
         self._live: list[Any] = [s for s in self._sinks if getattr(s, "live", False)]
         self._started: list[Any] = []  # the sinks whose start() returned: they get the blocks and close()
+        self.output_errors: list[OutputError] = []  # sinks that could not write: dropped, the run goes on
         self._suite, self._actuators = _sensing(sc, self.plant, self.seed)
         c = loaded.controller
         self._compute, self._state = c.compute, getattr(c, "state", None)
@@ -183,7 +187,11 @@ class Episode:
 
     def _start(self) -> None:
         for s in self._sinks:
-            s.start(self.info)
+            try:
+                s.start(self.info)
+            except (OSError, OutputError) as exc:
+                self._drop(s, exc, started=False)
+                continue
             self._started.append(s)
         reset = getattr(self.controller.controller, "reset", None)
         if reset is not None:
@@ -234,7 +242,10 @@ class Episode:
         if k + 1 < self.n:
             plant.step()
             for s in self._live:
-                s.step(plant, k)
+                try:
+                    s.step(plant, k)
+                except (OSError, OutputError) as exc:
+                    self._drop(s, exc)
         if (k + 1) % BLOCK_STEPS == 0:
             self._emit()
         if k + 1 == self.n:
@@ -251,8 +262,24 @@ class Episode:
 
             with GUARD.critical():
                 k0, self._emitted = self._emitted, traj.length  # first: a sink that raises is not handed them again
-                for s in self._started:
-                    s.block(traj, k0, self._emitted)
+                for s in list(self._started):
+                    try:
+                        s.block(traj, k0, self._emitted)
+                    except (OSError, OutputError) as exc:
+                        self._drop(s, exc)
+
+    def _drop(self, sink: Any, exc: BaseException, started: bool = True) -> None:
+        """A sink that could not write (an output fault, not the run's): recorded, closed as far as it goes, and
+        not fed again; the run goes on."""
+        self.output_errors.append(OutputError.of(exc))
+        if sink in self._live:
+            self._live.remove(sink)
+        if started and sink in self._started:
+            self._started.remove(sink)
+            try:
+                sink.close(self.trajectory, "interrupted")
+            except (OSError, OutputError):
+                pass
 
     def _end(self, status: str, message: str, final: bool = True) -> None:
         """The last rows to the sinks, the sinks closed, the metrics (``final``: not for a bug of ours, which
@@ -270,14 +297,17 @@ class Episode:
         finally:
             started, self._started = self._started, []
             for s in started:
-                s.close(traj, status)
+                try:
+                    s.close(traj, status)
+                except (OSError, OutputError) as exc:
+                    self.output_errors.append(OutputError.of(exc))
         if not final:
             return
         traj.meta.update(status=status, message=message, wall_time_s=time.perf_counter() - self._t_wall)
         metrics = compute_metrics(traj, sc)
         traj.meta["wall_time_s"] = metrics["wall_time_s"] = time.perf_counter() - self._t_wall
         self.result = RunResult(sc, self.controller.name, self.seed, traj, metrics, status, message, self.belief,
-                                self.plant.truth)  # fmt: skip
+                                self.plant.truth, self.output_errors)  # fmt: skip
 
 
 def _sensing(scenario: Scenario, plant: Plant, seed: int):

@@ -20,6 +20,7 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullLocator  # noqa: E402
 
 from ..core.metrics import SPEC_ANGLE_RAD, SPEC_POSITION_M  # noqa: E402
+from .files import write_atomic  # noqa: E402
 
 __all__ = ["FIGURES", "MAX_POINTS", "WIDTH_PX", "RunFigures", "decimate", "plot_comparison", "plot_run"]
 
@@ -108,11 +109,14 @@ def _layout(fig) -> None:
 
 
 def _save(fig, path: Path, title: str | None = None) -> Path:
+    """Write the figure as ``path`` whole or not at all (:func:`~.rundir.write_atomic`), and close it."""
     if title:
         fig.suptitle(title, fontsize=11)
     _layout(fig)
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
+    try:
+        write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=DPI, format="png"))
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -12,12 +12,14 @@ integer control-step counter: t_ns = T0 + k * dt_ns. Each block's messages go ou
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
+from ..core.errors import OutputError
 from .blocks import DEFAULT_T0_NS, TF_RATE_HZ, BlockLayout, block_rows
 
 if TYPE_CHECKING:
@@ -61,29 +63,32 @@ class RunSink:
             xml = plant_mjspec(sc.plant).to_xml().encode()
             from .mcap_log import RunLogger
 
-            self.log = RunLogger(
-                self.out / "run.mcap",
-                metadata=meta,
-                attachments=[
-                    ("model.xml", "application/xml", xml),
-                    ("scenario.toml", "application/toml", text.encode()),
-                ],
-                model=model,
-                blocks=self.layout,
-            )
+            with _writing(self.out / "run.mcap"):
+                self.log = RunLogger(
+                    self.out / "run.mcap",
+                    metadata=meta,
+                    attachments=[
+                        ("model.xml", "application/xml", xml),
+                        ("scenario.toml", "application/toml", text.encode()),
+                    ],
+                    model=model,
+                    blocks=self.layout,
+                )
         if self.video:
             from .video import VideoRecorder  # here: a run without video does not load PyAV and EGL
 
-            self.rec = VideoRecorder(model, self.out / "video.mp4", fps=VIDEO_FPS, camera=self.camera)
+            with _writing(self.out / "video.mp4"):
+                self.rec = VideoRecorder(model, self.out / "video.mp4", fps=VIDEO_FPS, camera=self.camera)
             self._next_frame = 0
 
     def block(self, traj, k0: int, k1: int) -> None:
         """Rows [k0, k1) of ``traj`` are final: to /state, /tf (built by the log, :mod:`.blocks`) and /log."""
         if self.log is None:
             return
-        self.log.write_block(k0, k1, block_rows(traj, k0, k1, self.layout))
-        self._flush_events(traj, self.layout.t_ns(k1))
-        self.log.flush()
+        with _writing(self.out / "run.mcap"):
+            self.log.write_block(k0, k1, block_rows(traj, k0, k1, self.layout))
+            self._flush_events(traj, self.layout.t_ns(k1))
+            self.log.flush()
 
     def step(self, plant, k: int) -> None:
         """Video frames from the live state: after step k the data holds the state at step k + 1."""
@@ -94,9 +99,11 @@ class RunSink:
         kd = min(k + 1, self.n_steps - 1)
         t = kd * self.scenario.control_dt_s
         while self._next_frame / VIDEO_FPS <= t + 1e-9 and self._next_frame / VIDEO_FPS <= self.scenario.duration_s:
-            packet = self.rec.frame(plant.data, caption_at(self.scenario, self._next_frame / VIDEO_FPS))
+            with _writing(self.out / "video.mp4"):
+                packet = self.rec.frame(plant.data, caption_at(self.scenario, self._next_frame / VIDEO_FPS))
             if self.log is not None:
-                self.log.write_video(self.t0_ns + round(self._next_frame / VIDEO_FPS * 1e9), packet)
+                with _writing(self.out / "run.mcap"):
+                    self.log.write_video(self.t0_ns + round(self._next_frame / VIDEO_FPS * 1e9), packet)
             self._next_frame += 1
 
     def _flush_events(self, traj, until_ns: int | None = None) -> None:
@@ -113,17 +120,31 @@ class RunSink:
             self._n_events += 1
 
     def close(self, traj, status: str) -> None:
+        """Finish the files (the MCAP's summary, the video's trailer); every file is closed even if one fails."""
+        mcap = self.out / "run.mcap"
         try:
             if self.log is not None:
-                self._flush_events(traj)
-                self.log.attach("status.json", "application/json", json.dumps({"status": status}).encode())
+                with _writing(mcap):
+                    self._flush_events(traj)
+                    self.log.attach("status.json", "application/json", json.dumps({"status": status}).encode())
         finally:
             try:
                 if self.rec is not None:
-                    self.rec.close()
+                    with _writing(self.out / "video.mp4"):
+                        self.rec.close()
             finally:
                 if self.log is not None:
-                    self.log.close()
+                    with _writing(mcap):
+                        self.log.close()
+
+
+@contextmanager
+def _writing(path: Path):
+    """An OSError while writing ``path`` is an :class:`~spacerobot_mj.core.errors.OutputError` naming it."""
+    try:
+        yield
+    except OSError as exc:
+        raise OutputError(path, OutputError.of(exc).reason) from None
 
 
 class _Replayed:

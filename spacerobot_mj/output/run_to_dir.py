@@ -6,11 +6,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..core.errors import OutputError
 from ..core.loop import RunInterrupted, RunResult, build_controller, run
 from .progress import RunProgress
 from .rundir import write_run_files
 
-__all__ = ["run_to_dir"]
+__all__ = ["RunOutputError", "run_to_dir"]
 
 
 def run_to_dir(scenario, controller=None, seed=None, out: Path | None = None, mcap: bool = True, video: bool = False,
@@ -32,5 +33,16 @@ def run_to_dir(scenario, controller=None, seed=None, out: Path | None = None, mc
             write_run_files(exc.result, out)
         raise
     if out is not None:
-        write_run_files(result, out)
+        errors = [*result.output_errors, *write_run_files(result, out)]
+        if errors:
+            raise RunOutputError(result, errors)
     return result
+
+
+class RunOutputError(OutputError):
+    """A run finished (``result``) but some of its files could not be written (``errors``, the first named); every
+    other file was written."""
+
+    def __init__(self, result: RunResult, errors: list[OutputError]):
+        super().__init__(errors[0].path, errors[0].reason)
+        self.result, self.errors = result, errors

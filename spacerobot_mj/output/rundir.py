@@ -12,15 +12,14 @@ input (no empty folder left behind)."""
 from __future__ import annotations
 
 import fcntl
-import json
 import os
 import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
-from ..core.trajectory import to_jsonable
+from ..core.errors import OutputError
+from .files import write_atomic, write_json_atomic
 
 __all__ = [
     "LOCK_NAME",
@@ -31,7 +30,6 @@ __all__ = [
     "release_run_dirs",
     "remove_created_run_dirs",
     "write_json_atomic",
-    "to_jsonable",
     "save_result",
     "write_run_files",
 ]
@@ -63,7 +61,12 @@ def prepare_run_dir(path: Path, force: bool) -> Path:
     if path.exists() and not path.is_dir():
         raise OutputExistsError(f"{path}: exists and is not a directory")
     top = next((a for a in reversed([path, *path.parents]) if not a.exists()), None)  # the first folder made
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except (NotADirectoryError, FileExistsError) as exc:  # a part of the path is a file: the path is bad input
+        raise OutputExistsError(f"{path}: cannot be a folder ({exc.strerror}: {exc.filename})") from None
+    except OSError as exc:
+        raise OutputError.of(exc, path) from None
     _lock(path)  # busy: another run took the folder (even one we made): it is theirs, left alone
     if top is not None:
         _CREATED.append(top)
@@ -133,59 +136,78 @@ def release_run_dirs() -> None:
 
 
 def remove_created_run_dirs() -> None:
-    """Remove the run directories this process created, with what is in them (a command that ended on bad
-    input leaves no folder behind); directories that existed before are left alone."""
+    """Remove the run directories this process created that hold nothing but their lock (a command that ended on bad
+    input leaves no empty folder behind); a folder with any file in it, and folders that existed before, stay."""
     release_run_dirs()
     while _CREATED:
-        shutil.rmtree(_CREATED.pop(), ignore_errors=True)
-
-
-def write_json_atomic(path: Path, data: dict) -> None:
-    """Write JSON to a temporary file in the same folder, then rename it into place."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(to_jsonable(data), f, indent=2, sort_keys=False, allow_nan=False)
-            f.write("\n")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        top = _CREATED.pop()
+        if top.is_dir() and not any(p.is_file() for p in top.rglob("*")):
+            shutil.rmtree(top, ignore_errors=True)
 
 
 def save_result(result, out: Path, mcap: bool = True, video: bool = False, plots: bool = True,
                 camera: str = "tracking") -> Path:  # fmt: skip
-    """Write a finished run's artifacts into ``out``: metrics.json (atomic), scenario.toml, trajectory.npz,
-    plots/ and, replayed from the trajectory through the same sink the CLI uses, run.mcap (``mcap``) and
-    video.mp4 (``video``, rendered from the recorded qpos)."""
+    """Write a finished run's artifacts into ``out``: metrics.json, scenario.toml, trajectory.npz, plots/ and,
+    replayed from the trajectory through the same sink the CLI uses, run.mcap (``mcap``) and video.mp4 (``video``,
+    rendered from the recorded qpos). Raises :class:`~spacerobot_mj.core.errors.OutputError` for the first file that
+    could not be written, once every other file is written."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError.of(exc, out) from None
+    errors = []
     if mcap or video:
         from . import replay_to_sinks
 
-        replay_to_sinks(result, out, mcap=mcap, video=video, camera=camera)
-    write_run_files(result, out, plots=plots)
+        try:
+            replay_to_sinks(result, out, mcap=mcap, video=video, camera=camera)
+        except (OSError, OutputError) as exc:
+            errors.append(OutputError.of(exc, out / "run.mcap"))
+    errors += write_run_files(result, out, plots=plots)
+    if errors:
+        raise errors[0]
     return out
 
 
-def write_run_files(result, out: Path, plots: bool = True) -> None:
-    """scenario.toml, trajectory.npz, metrics.json (atomic) and plots/ of a finished run. metrics.json is written
-    before the plots (a run's numbers are never lost to a plotting failure or a Ctrl-C); if the plots do not
-    complete, it is rewritten with ``complete: false`` and a message saying so, and the error propagates."""
+def write_run_files(result, out: Path, plots: bool = True) -> list[OutputError]:
+    """metrics.json, scenario.toml, trajectory.npz and plots/ of a finished run, in that order (the numbers first,
+    the large files last), each written whole or not at all (:func:`write_atomic`). Returns the files that could not
+    be written (:class:`~spacerobot_mj.core.errors.OutputError`); every other file is written. If the plots fail for
+    another reason (or Ctrl-C), metrics.json is rewritten with ``complete: false`` and a message saying so, and the
+    error propagates."""
     sc, traj = result.scenario, result.trajectory
-    (out / "scenario.toml").write_text(sc.text(), encoding="utf-8")
-    traj.save(out / "trajectory.npz")
-    write_json_atomic(out / "metrics.json", result.metrics)
-    try:
-        if plots and traj.length > 1:
-            from .plots import plot_run
+    errors: list[OutputError] = []
 
-            plot_run(traj, out / "plots", f"{sc.name} — {result.controller}", [s.t_start for s in sc.stages],
-                     [s.name for s in sc.stages])  # fmt: skip
-    except BaseException as exc:
-        why = "interrupted" if isinstance(exc, KeyboardInterrupt | SystemExit) else type(exc).__name__
-        partial = {**result.metrics, "complete": False, "message": f"plots not written ({why})"}
-        write_json_atomic(out / "metrics.json", partial)
-        raise
+    def attempt(fn, *args) -> None:
+        try:
+            fn(*args)
+        except OutputError as exc:
+            errors.append(exc)
+
+    attempt(write_json_atomic, out / "metrics.json", result.metrics)
+    attempt(write_atomic, out / "scenario.toml", lambda p: p.write_text(sc.text(), encoding="utf-8"))
+    attempt(write_atomic, out / "trajectory.npz", traj.save)
+    if plots and traj.length > 1:
+        try:
+            _plots(result, out / "plots")
+        except OutputError as exc:
+            errors.append(exc)
+        except BaseException as exc:
+            why = "interrupted" if isinstance(exc, KeyboardInterrupt | SystemExit) else type(exc).__name__
+            partial = {**result.metrics, "complete": False, "message": f"plots not written ({why})"}
+            attempt(write_json_atomic, out / "metrics.json", partial)
+            raise
+    return errors
+
+
+def _plots(result, folder: Path) -> None:
+    from .plots import plot_run
+
+    sc = result.scenario
+    try:
+        folder.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise OutputError.of(exc, folder) from None
+    plot_run(result.trajectory, folder, f"{sc.name} — {result.controller}", [s.t_start for s in sc.stages],
+             [s.name for s in sc.stages])  # fmt: skip
