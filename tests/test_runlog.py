@@ -758,3 +758,34 @@ def test_a_sink_that_never_started_does_not_hold_the_interpreter(how, tmp_path):
     script.write_text(UNSTARTED_SINK)
     p = subprocess.run([sys.executable, str(script), how], capture_output=True, text=True, timeout=60)
     assert p.returncode == (1 if how == "raise" else 0), p.stderr[-500:]
+
+
+def _records(path: Path) -> tuple[list, dict, list]:
+    """(messages as (topic, schema, log time, publish time, data), the "run" metadata, attachments) of a file."""
+    with open(path, "rb") as f:
+        r = make_reader(f)
+        msgs = [(c.topic, s.name, m.log_time, m.publish_time, bytes(m.data)) for s, c, m in r.iter_messages(
+            log_time_order=False)]  # fmt: skip
+        meta = {x.name: dict(x.metadata) for x in r.iter_metadata()}
+        att = [(a.name, a.media_type, bytes(a.data)) for a in r.iter_attachments()]
+    return msgs, meta, att
+
+
+def test_the_runs_messages_are_those_of_the_reference_file(tmp_path):
+    """tests/data/reference_hold.mcap was written by the mcap-library writer before run.mcap moved to foxglove-sdk:
+    the same run writes the same messages, in the same order, with the same metadata (but the provenance: another
+    commit) and attachments."""
+    from spacerobot_mj.core.loop import run
+    from spacerobot_mj.core.scenario import load_scenario
+
+    data = HERE / "data"
+    result = run(load_scenario(data / "reference_hold.toml"))
+    result.save(tmp_path, mcap=True, plots=False)
+    got, want = _records(tmp_path / "run.mcap"), _records(data / "reference_hold.mcap")
+    assert len(got[0]) == len(want[0]) > 2000
+    assert got[0] == want[0]
+    for meta in (got[1], want[1]):
+        meta["run"].pop("provenance")
+    assert got[1] == want[1]
+    assert [a[:2] for a in got[2]] == [a[:2] for a in want[2]]
+    assert [a[2] for a in got[2] if a[0] != "scenario.toml"] == [a[2] for a in want[2] if a[0] != "scenario.toml"]

@@ -21,6 +21,13 @@ the same bytes. Per-topic log times must not decrease (checked). Messages are he
 (the run sink flushes once per block) and written sorted by log time, so the file is in log-time order across
 topics too: a streaming reader never sees time run backwards.
 
+The writer is foxglove-sdk's (its Rust MCAP writer, one :class:`foxglove.Context` per log: the channels a live
+view could subscribe to are the file's), zstd chunks compressed on one native thread (pinned: the bytes depend on
+whether zstd runs threaded), and every :meth:`RunLogger.flush` ends the chunk, so the file is on disk as the run goes:
+a run killed with SIGKILL leaves a file that mcap's stream reader reads up to its last flush. A write that fails
+(disk full, a vanished folder) raises ``OSError`` at that flush or at ``close``, naming the file: foxglove-sdk
+reports it there, not at each message (its per-message complaints are captured, not printed).
+
 Closing: the file is written as ``<path>.part`` and renamed to ``path`` by :meth:`RunLogger.close`, so ``path``
 only ever holds a finished, indexed file (a SIGKILL or power loss leaves only the ``.part``). ``close`` runs on
 every exit of a ``with`` block: exceptions, ``KeyboardInterrupt``, and SIGTERM, which is turned into
@@ -31,20 +38,23 @@ interpreter exit is closed too.
 
 from __future__ import annotations
 
+import errno
 import json
+import logging
 import os
 import weakref
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
+import foxglove
 import mujoco
 import numpy as np
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from ..core.interrupts import GUARD, SignalGuard, Terminated
@@ -87,18 +97,58 @@ def _metadata_strings(metadata: Mapping[str, object]) -> dict[str, str]:
     }
 
 
-def _write_sorted(writer: Writer, pending: list[tuple[int, int, int, bytes]]) -> None:
-    """Write the held messages in log-time order (ties in call order) and empty the list."""
+def _write_sorted(channels: dict[int, Any], pending: list[tuple[int, int, int, bytes]]) -> None:
+    """Log the held messages in log-time order (ties in call order) and empty the list."""
     pending.sort(key=lambda m: (m[0], m[1]))
-    add = writer.add_message
     for t_ns, _, cid, data in pending:
-        add(channel_id=cid, log_time=t_ns, data=data, publish_time=t_ns)
+        channels[cid].log(data, log_time=t_ns)
     pending.clear()
 
 
-def _finish(writer: Writer, stream: IO[bytes], part: Path, final: Path, guard: SignalGuard, guarded: bool,
+#: foxglove-sdk's error names (its Rust io::ErrorKind) -> errno, for the OSError a failed write raises
+_ERRNO = {"StorageFull": errno.ENOSPC, "NotFound": errno.ENOENT, "PermissionDenied": errno.EACCES,
+          "ReadOnlyFilesystem": errno.EROFS, "QuotaExceeded": errno.EDQUOT}  # fmt: skip
+
+
+def _os_error(exc: BaseException, path: Path) -> OSError:
+    """foxglove-sdk's RuntimeError of a failed write (or its OSError) as an OSError naming ``path``."""
+    if isinstance(exc, OSError):
+        return OSError(exc.errno, exc.strerror or str(exc), str(path))
+    text = " ".join(str(exc).split())
+    code = next((v for k, v in _ERRNO.items() if k in text), errno.EIO)
+    return OSError(code, f"{os.strerror(code)} ({text})", str(path))
+
+
+class _Captured(logging.Handler):
+    """foxglove-sdk's per-message write complaints (logger ``foxglove``): kept, not printed; the error itself is
+    raised at the next flush or close."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.last = ""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.last = record.getMessage()
+
+
+_CAPTURED: list[_Captured] = []
+
+
+def _capture_sdk_log() -> None:
+    """Route foxglove-sdk's log to :class:`_Captured` (once per process, when the first log is opened)."""
+    if _CAPTURED:
+        return
+    handler = _Captured()
+    logger = logging.getLogger("foxglove")
+    logger.addHandler(handler)
+    logger.propagate = False
+    foxglove.set_log_level("WARNING")
+    _CAPTURED.append(handler)
+
+
+def _finish(writer: Any, channels: dict[int, Any], part: Path, final: Path, guard: SignalGuard, guarded: bool,
             pending: list[tuple[int, int, int, bytes]]) -> None:  # fmt: skip
-    """Write the summary and footer, close the stream, publish the file under its final name.
+    """Log what is held, write the summary and footer, close the file, publish it under its final name.
 
     Ctrl-C/SIGTERM arriving meanwhile are raised once the file is complete. Runs once per logger: from
     :meth:`RunLogger.close`, or when the logger is garbage-collected or the interpreter exits.
@@ -106,10 +156,12 @@ def _finish(writer: Writer, stream: IO[bytes], part: Path, final: Path, guard: S
     try:
         with guard.critical():
             try:
-                _write_sorted(writer, pending)  # what was held since the last flush
-                writer.finish()
+                _write_sorted(channels, pending)  # what was held since the last flush
             finally:
-                stream.close()
+                try:
+                    writer.close()
+                except RuntimeError as exc:
+                    raise _os_error(exc, part) from None
             os.replace(part, final)
     finally:
         if guarded:
@@ -162,16 +214,22 @@ class RunLogger:
         self._scene = SceneUpdate(entities=scene_entities(model)) if model is not None else None
         guarded = handle_signals and GUARD.acquire()
         self._guard = GUARD if guarded else SignalGuard()  # an uninstalled guard never defers anything
+        _capture_sdk_log()
+        self._context = foxglove.Context()
+        options = MCAPWriteOptions(compression=MCAPCompression.Zstd, chunk_size=chunk_size, compression_threads=1)
         try:
-            self._stream = open(self._part, "wb")  # noqa: SIM115 (closed by _finish)
-        except BaseException:
+            self._writer = foxglove.open_mcap(str(self._part), allow_overwrite=True, context=self._context,
+                                              writer_options=options)  # fmt: skip
+        except BaseException as exc:
             if guarded:
                 GUARD.release()
+            if isinstance(exc, OSError | RuntimeError):
+                raise _os_error(exc, self._part) from None
             raise
-        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._pending: list[tuple[int, int, int, bytes]] = []  # (log time, sequence, channel, data) until flush
+        self._by_id: dict[int, Any] = {}  # our channel id -> the SDK's channel
         self._finalizer = weakref.finalize(
-            self, _finish, self._writer, self._stream, self._part, self.path, self._guard, guarded, self._pending
+            self, _finish, self._writer, self._by_id, self._part, self.path, self._guard, guarded, self._pending
         )
         self._channels: dict[str, int] = {}
         self._last_ns: dict[str, int] = {}
@@ -180,13 +238,15 @@ class RunLogger:
         self._log = Log(name="spacerobot_mj")
         self._next_scene_ns: int | None = None
         try:
-            self._writer.start()
             if metadata:
                 strings = _metadata_strings(metadata)
                 with self._guard.critical():
-                    self._writer.add_metadata(METADATA_NAME, strings)
+                    self._writer.write_metadata(METADATA_NAME, strings)
             for name, media_type, data in attachments:
                 self.attach(name, media_type, data)
+        except RuntimeError as exc:
+            self.close()
+            raise _os_error(exc, self._part) from None
         except BaseException:
             self.close()
             raise
@@ -204,13 +264,16 @@ class RunLogger:
         return self._closed
 
     def flush(self) -> None:
-        """Write the messages held since the last flush, sorted by log time (ties in call order)."""
+        """Write the messages held since the last flush, sorted by log time (ties in call order), and end the chunk."""
         if not self._pending:
             return
         guard = self._guard
-        guard.busy = True  # inline guard.critical(): a message is never cut in half
+        guard.busy = True  # inline guard.critical(): a block is logged whole
         try:
-            _write_sorted(self._writer, self._pending)
+            _write_sorted(self._by_id, self._pending)
+            self._writer.flush()  # ends the chunk: on disk now; a failed write raises here
+        except RuntimeError as exc:
+            raise _os_error(exc, self._part) from None
         finally:
             guard.busy = False
         if guard.pending is not None:
@@ -228,10 +291,11 @@ class RunLogger:
     def _register(self, key: str, schema_name: str, schema_data: bytes) -> int:
         if self._closed:
             raise ValueError(f"write to {TOPICS.get(key, key)} after the logger was closed")
-        with self._guard.critical():
-            schema_id = self._writer.register_schema(name=schema_name, encoding="protobuf", data=schema_data)
-            topic = TOPICS.get(key) or COMPANION_TOPICS[key]
-            cid = self._writer.register_channel(topic=topic, message_encoding="protobuf", schema_id=schema_id)
+        topic = TOPICS.get(key) or COMPANION_TOPICS[key]
+        schema = foxglove.Schema(name=schema_name, encoding="protobuf", data=schema_data)
+        channel = foxglove.Channel(topic, message_encoding="protobuf", schema=schema, context=self._context)
+        cid = len(self._by_id) + 1
+        self._by_id[cid] = channel
         self._channels[key] = cid
         self._last_ns[key] = -1
         return cid
@@ -387,6 +451,9 @@ class RunLogger:
         if self._closed:
             raise ValueError("attach after the logger was closed")
         with self._guard.critical():
-            self._writer.add_attachment(
-                create_time=self.t0_ns, log_time=self.t0_ns, name=name, media_type=media_type, data=bytes(data)
-            )
+            try:
+                self._writer.attach(
+                    log_time=self.t0_ns, create_time=self.t0_ns, name=name, media_type=media_type, data=bytes(data)
+                )
+            except RuntimeError as exc:
+                raise _os_error(exc, self._part) from None
