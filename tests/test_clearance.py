@@ -118,6 +118,7 @@ def test_robot_plug_jams_above_the_line_and_slides_below():
     assert _robot_push(model, ix, _place_in_two_point_contact(model, ix, l, d, D), 0.0, 0.95 * Y_star) > ROBOT_SLIDE_M
 
 
+@pytest.mark.slow
 def test_the_robot_inserts_into_the_clearance_hole_and_jams_when_the_grasp_is_off():
     """insertion_clearance (misalignment inside the 0.1 mm gap): the default controller completes it, momentum
     conserved; 0.15 mm off-centre: the plug lands on the chamfer, touches one wall and the default controller,

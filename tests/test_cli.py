@@ -29,6 +29,7 @@ def cli(*args):
                           text=True, env=ENV, timeout=600)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_run_writes_the_contract(tmp_path):
     sc = tmp_path / "hold.toml"
     sc.write_text(to_toml(hold_scenario("nominal_rbf", duration=3.0)))
@@ -70,6 +71,7 @@ def test_run_writes_the_contract(tmp_path):
     assert r.returncode == 0, r.stderr
 
 
+@pytest.mark.slow
 def test_compare_and_list(tmp_path):
     sc = tmp_path / "hold.toml"
     sc.write_text(to_toml(hold_scenario("nominal_rbf", duration=2.5)))
@@ -82,6 +84,7 @@ def test_compare_and_list(tmp_path):
     assert r.returncode == 0 and "insertion_friction_jump" in r.stdout and "computed_torque" in r.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["insertion_constant_friction"])
 def test_wrist_force_and_contact_force_agree_within_m_a(name):
     """Along the hole axis, the gripper's force on the plug plus the contact force on it is m_p a."""

@@ -24,6 +24,7 @@ MOMENTUM_MAX = 1e-9  # [kg m/s] the bar: total linear momentum drift over a whol
 CORNERS = [p for p in C.PERTURBATIONS if p.name in ("soft corner", "stiff corner")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("perturbation", CORNERS, ids=lambda p: p.name)
 def test_friction_on_target_at_the_corners_of_the_pad_contact_ranges(perturbation, tmp_path):
     """solref 0.03 / 0.01 s, solimp width 1 mm, impratio 10, clamp stiffness x0.5 / x2 at once."""
@@ -61,6 +62,7 @@ def test_clamp_closure():
     assert clamp_closure(0.5 * (CLAMP_OPEN_DEPTH_M + FULL_ENGAGEMENT_DEPTH_M)) == pytest.approx(0.5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["insertion_constant_friction", "insertion_friction_jump", "extraction"])
 def test_linear_momentum_conserved_over_the_whole_scenario(name):
     """The bar of docs/contact.md, "Momentum": <= 1e-9 kg m/s from start to end, contact included."""

@@ -16,6 +16,7 @@ FLOOR_TOL_N = 0.1  # [N] measured force within 0.1 N of the physical floor / the
 V_DROP = 1e-6  # the S-term of V must fall by at least this factor over a 4 s hold
 
 
+@pytest.mark.slow
 def test_rbf_update_matches_hand_computation():
     net = RBFNetwork()
     y = np.arange(20, dtype=float).reshape(4, 5) * 0.05 - 0.4
@@ -37,6 +38,7 @@ def test_rbf_update_matches_hand_computation():
     np.testing.assert_allclose(net.W_hat, W2, rtol=RBF_TOL)
 
 
+@pytest.mark.slow
 def test_lyapunov_S_term_decreases_on_a_hold():
     """V_S = 1/2 S^T M_X K_d^-1 S (eq. 19) of the paper's controller, nominal, free space."""
     r = run(parse_scenario(hold_scenario("rbf")))
@@ -48,6 +50,7 @@ def test_lyapunov_S_term_decreases_on_a_hold():
     assert all(b < a for a, b in zip(env, env[1:])), env
 
 
+@pytest.mark.slow
 def test_oracle_tracks_free_space_to_1e6():
     r = run(load_scenario("free_space_tracking"), "computed_torque")
     e = np.abs(r.trajectory["X_d"] - r.trajectory["X"]).max(axis=0)
@@ -55,6 +58,7 @@ def test_oracle_tracks_free_space_to_1e6():
     assert e.max() <= ORACLE_TOL, e
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(REGISTRY))
 def test_every_controller_is_deterministic(name):
     sc = parse_scenario(hold_scenario(name, duration=3.0))
@@ -73,6 +77,7 @@ def default_runs():
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["insertion_constant_friction", "insertion_friction_jump", "extraction"])
 def test_default_controller_meets_the_spec_on_ground_truth(default_runs, name):
     m = default_runs[name]
@@ -88,6 +93,7 @@ def test_default_controller_meets_the_spec_on_ground_truth(default_runs, name):
         assert abs(f["static"]["mean"]) <= FLOOR_TOL_N
 
 
+@pytest.mark.slow
 def test_paper_ablation_pd_worse_than_rbf_on_insertion():
     """The paper's Fig. 3: with the network off the insertion falls short (here: less depth)."""
     sc = load_scenario("insertion_constant_friction")

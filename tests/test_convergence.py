@@ -25,6 +25,7 @@ def test_tolerance_rule():
     assert rows == {"errors.x_m.max": False, "breakaway_events": False, "success": True}  # wall time is no metric
 
 
+@pytest.mark.slow
 def test_extraction_plug_out_transient_converges_in_dt():
     a, b = (run_at("extraction", dt, duration_s=CUT_S) for dt in (0.001, 0.0005))
     assert a["status"] == b["status"] == "ok" and a["breakaway_events"] == 2  # the hold, the 11 s re-slip

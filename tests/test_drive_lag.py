@@ -59,6 +59,7 @@ def test_told_lag_engages_the_compensation_at_construction_only_if_it_lags():
     assert explicit.controller.inner.delay_compensation is False  # an explicit setting wins
 
 
+@pytest.mark.slow
 def test_told_drives_meet_the_spec_with_realistic_actuators():
     """5.1's free-space approach (prepare and close, 10 s) with [actuators] preset = "realistic" and ideal
     sensors: by default the lagging plug-inertia feedforward oscillates (x 4.3e-3 m, theta_t 9.4e-3 rad over the
@@ -84,6 +85,7 @@ def test_told_sensor_delay_engages_the_compensation_at_construction():
     assert explicit.controller.inner.delay_compensation is False  # an explicit setting wins
 
 
+@pytest.mark.slow
 def test_told_sensor_delay_meets_the_spec_with_gyro_rates():
     """5.1's free-space approach with a pure 2 ms sensor delay (rates from rate sensors: no evidence for the
     pre-stage): by default the delayed plug-inertia feedforward misses the spec; told the delay, it is met."""

@@ -199,6 +199,7 @@ def test_linear_momentum_conserved_under_random_torques():
     assert worst <= MOMENTUM_TOL
 
 
+@pytest.mark.slow
 def test_fast_evaluators_match_the_reference_ones():
     """ReducedModel (composite-body, compiled) and TaskModel vs the reference implementations; closed-form J^-1."""
     from spacerobot_mj.model import TABLE1, ReducedModel, TaskModel, plug_jacobian_inverse, plug_kinematics

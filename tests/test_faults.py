@@ -39,6 +39,7 @@ def _one_line(err: str) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 def test_a_file_that_cannot_be_written_is_one_line_exit_4_and_the_rest_is_kept(tmp_path, monkeypatch, capsys):
     """trajectory.npz cannot be written (ENOSPC): exit 4, one line naming it; metrics.json (written first), the
     MCAP, scenario.toml and the plots are there; no half-written trajectory.npz, no temporary file."""
@@ -90,6 +91,7 @@ def test_a_folder_that_vanishes_mid_run_is_exit_4_not_bad_input(tmp_path, capsys
     assert rc == 4 and line.startswith("error: cannot write ") and str(out) in line
 
 
+@pytest.mark.slow
 def test_compare_keeps_the_finished_runs_when_a_later_one_cannot_write(tmp_path, monkeypatch, capsys):
     from spacerobot_mj.output import rundir
 

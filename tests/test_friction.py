@@ -31,6 +31,7 @@ def cal(tmp_path_factory):
     return C.calibrate(C.CASES, tuple(float(d) for d in DTS), tmp_path_factory.mktemp("cal"), plot=False)
 
 
+@pytest.mark.slow
 def test_json_shape(cal):
     assert set(cal) == {"dt_s", "segments", "static", "entry_peak_n", "per_dt"}
     assert set(cal["per_dt"]) == set(DTS) and cal["dt_s"] == 0.001
@@ -39,6 +40,7 @@ def test_json_shape(cal):
     assert all(set(s) == {"name", "target_n", "breakaway_n", "creep_mm_s"} for s in cal["static"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dt", DTS)
 def test_bar(cal, dt):
     """Kinetic 9.5 / 19.5 / 9.5 + 100 s N within 2 %, ripple <= 0.1 N; static 19.5 and 18.5 N break away
@@ -61,6 +63,7 @@ def test_bar(cal, dt):
     assert r["entry_peak_n"] <= ENTRY_PEAK_MAX_N
 
 
+@pytest.mark.slow
 def test_dt_agreement(cal):
     """Every figure at dt 0.5 ms agrees with 1 ms within 1 % (noise-level figures absolutely)."""
     a, b = cal["per_dt"]["0.0005"], cal["per_dt"]["0.001"]
@@ -75,6 +78,7 @@ def test_dt_agreement(cal):
                 assert math.isclose(va, sb[f], rel_tol=DT_REL_TOL, abs_tol=DT_ABS_FLOOR.get(f, 1e-9)), (sa, sb)
 
 
+@pytest.mark.slow
 def test_events_and_sign():
     """Events fire in order; the contact sensor reads the force ON the plug, + out of the hole."""
     segs, stat, entry, rows = C._run_case(C.CASES[1], 0.001)
@@ -115,6 +119,7 @@ def _engaged_from_contacts(data, ix) -> bool:
     return bool((with_plug & with_pad).any())
 
 
+@pytest.mark.slow
 def test_fixture_sensors_agree_with_the_contact_list_and_the_sites():
     """The fixture reads the pad contact sensors and the tip-in-mouth sensor: the same as the contact list and
     the site frames, every step of an insertion and an extraction (entry, sliding, breakaway, exit)."""

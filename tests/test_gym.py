@@ -1,8 +1,7 @@
 """spacerobot_mj.gym: the registered ids pass Gymnasium's checker; a zero-residual episode is the CLI run (metrics
-bit for bit, within twice its time); seeded resets repeat; the action modes reach the actuators as documented;
+bit for bit); seeded resets repeat; the action modes reach the actuators as documented;
 failures terminate; the observation is what the controller sees; frames; the async vector env steps."""
 
-import time
 import warnings
 
 import gymnasium
@@ -15,17 +14,9 @@ import spacerobot_mj.gym as srg
 from spacerobot_mj.gym.spaces import OBSERVATION, observation_slices
 from tests.helpers import same_metrics
 
-EPISODE_TIME_RATIO = 2.0  # the acceptance bar: a zero-residual episode within 2x the CLI run's time (CPU time)
 NOISE_N = 0.5  # wrist force noise for the seed tests [N]: large enough that two seeds surely differ
 STEPS = 200  # the acceptance bar: 200 steps finite
 SL = observation_slices()
-
-
-def timed(fn):
-    """(CPU time of this process [s], result) of one call."""
-    t0 = time.process_time()
-    out = fn()
-    return time.process_time() - t0, out
 
 
 def make(id_="spacerobot_mj/Insertion-v0", **kw):
@@ -43,7 +34,9 @@ def test_every_registered_id_passes_the_env_checker_without_a_warning(env_id):
     assert env.unwrapped.scenario.name == srg.ENV_IDS[env_id]
 
 
-def test_a_zero_residual_episode_is_the_cli_run_within_twice_its_time():
+@pytest.mark.slow
+def test_a_zero_residual_episode_is_the_cli_run():
+    """Bit for bit (its speed against the CLI run is benchmarks/gym_bench.py's)."""
     sc = sr.load_scenario("insertion_constant_friction")
     env = make()
 
@@ -55,16 +48,13 @@ def test_a_zero_residual_episode_is_the_cli_run_within_twice_its_time():
             steps, done = steps + 1, terminated or truncated
         return steps, reward, terminated, truncated, info
 
-    t_cli, cli = timed(lambda: sr.run(sc))
-    t_env, (steps, reward, terminated, truncated, info) = timed(episode)
-    if t_env > EPISODE_TIME_RATIO * t_cli:  # the shared machine's load: one more of each, the best of two
-        t_env, t_cli = min(t_env, timed(episode)[0]), min(t_cli, timed(lambda: sr.run(sc))[0])
+    cli = sr.run(sc)
+    steps, reward, terminated, truncated, info = episode()
     assert np.isfinite(reward)
     assert terminated and not truncated and info["success"] and info["status"] == "ok"
     assert steps == round(sc.duration_s / sc.control_dt_s)  # one step per control period, the final row included
     assert cli.metrics["success"]
     same_metrics(info["metrics"], cli.metrics)
-    assert t_env <= EPISODE_TIME_RATIO * t_cli, (t_env, t_cli)
 
 
 def _rollout(env, seed, actions):
@@ -162,6 +152,7 @@ def test_a_failing_step_terminates_with_the_failure_penalty_and_the_metrics():
         env.step(np.zeros(4))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", ["spacerobot_mj/Insertion-v0", "spacerobot_mj/Extraction-v0"])
 def test_the_reward_reads_the_recorded_ground_truth_row_by_row(env_id):
     """The reward's X and F_meas (TruthProbe) after each step are the recorder's X and F_meas of the state that step

@@ -96,6 +96,7 @@ def _boundary_ok(p: RigParams, lam: float, X: np.ndarray, Y: np.ndarray) -> tupl
     return ok, msg
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("mu", "lam"), CASES)
 def test_jamming_line(mu, lam):
     p = RigParams(mu=mu)

@@ -201,6 +201,7 @@ def test_model_based_torque_kernel_matches_the_reference(adaptive, wrist, force_
         _close(V, want[5], "V")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", IMPEDANCE_MODES)
 def test_impedance_kernel_matches_the_reference(mode):
     """Over a run of steps (the state carries over), with the static-force integral on, stuck and sliding."""

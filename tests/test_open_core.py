@@ -37,6 +37,7 @@ def example():
         sys.path.remove(str(EXAMPLE.parent))
 
 
+@pytest.mark.slow
 def test_a_user_controller_file_runs_5_1_through_the_cli_and_its_state_is_recorded(tmp_path, example):
     out = tmp_path / "run"
     r = cli("run", "insertion_constant_friction", "--controller", f"{EXAMPLE}:TaskPD", "--out", out, "--no-mcap")
@@ -54,6 +55,7 @@ def test_a_user_controller_file_runs_5_1_through_the_cli_and_its_state_is_record
     same_metrics(again, m)
 
 
+@pytest.mark.slow
 def test_module_name_and_set_on_5_2_change_the_result_and_match_the_api(tmp_path, example):
     env = {**ENV, "PYTHONPATH": f"{EXAMPLE.parent}{os.pathsep}{ENV.get('PYTHONPATH', '')}"}
     outs = {}
@@ -109,6 +111,7 @@ class _Wild:
         return {"V": 1.0}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "ctrl, status",
     [(_Only(), "ok"), (_Raises(), "controller_error"), (_BadShape(), "controller_error"), (_NaN(), "diverged"),
@@ -130,6 +133,7 @@ def test_extraction_ends_cleanly_whatever_the_controller_does(ctrl, status, tmp_
     assert (tmp_path / "saved" / "run.mcap").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_a_controller_error_exits_3_with_one_line(tmp_path):
     f = tmp_path / "ctrl.py"
     f.write_text("import numpy as np\nclass C:\n    def compute(self, obs, ref):\n        raise ValueError('boom')\n")
@@ -141,6 +145,7 @@ def test_a_controller_error_exits_3_with_one_line(tmp_path):
     assert "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "spec, sets, expect",
     [
@@ -246,6 +251,7 @@ def _imports(path: Path, pkg: str) -> set[str]:
     return out - {mod}
 
 
+@pytest.mark.slow
 def test_no_import_cycle_in_the_package():
     pkg = "spacerobot_mj"
     graph = {}

@@ -32,6 +32,7 @@ def test_the_bundled_data_are_the_repositorys_folders_reached_from_the_package()
     assert resources.layout_path().read_bytes() == (ROOT / "foxglove" / "layout.json").read_bytes()
 
 
+@pytest.mark.slow
 def test_importing_the_package_sets_no_environment_and_rendering_picks_its_context():
     env = {k: v for k, v in ENV.items() if k != "MUJOCO_GL"}
     code = (

@@ -57,6 +57,7 @@ def _compare_split(model, data, rng, n, act):
             assert np.array_equal(getattr(data, name), getattr(ref, name)), name
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", ["RK4", "EULER", "IMPLICIT", "IMPLICITFAST"])
 def test_split_step_is_bit_identical_to_mj_step_for_every_integrator(integrator):
     """With the plug between the pads (contacts, the clamp servo, the solver's warm start)."""
@@ -82,6 +83,7 @@ CHECK_EVERY = 10  # steps between two checks away from events
 CHECK_AFTER_EVENT = 5  # steps checked from each event on
 
 
+@pytest.mark.slow
 def test_split_step_matches_mj_step_through_a_whole_extraction():
     """Steps of 5.3, against mj_step on a copy: every step from an event or a switch of the hole lock on (the
     grasp's equalities change the constraints; the lock's switches rebuild them) to CHECK_AFTER_EVENT steps
@@ -129,6 +131,7 @@ def test_an_unsupported_integrator_is_refused():
         integrator_stage(Fake)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["insertion_constant_friction", "extraction"])
 def test_recorded_ground_truth_equals_the_analytic_model_with_the_true_parameters(name):
     """X, X_dot, X_ddot recorded from MuJoCo's sites and frame sensors agree with Liu & Chen 2023, eq. 4, 5, 8

@@ -139,12 +139,14 @@ def nominal_run():
     return simulate(T_APPROACH + 1.0, approach_reference)
 
 
+@pytest.mark.slow
 def test_error_stays_inside_funnel(nominal_run):
     z = np.abs(nominal_run["e"]) / nominal_run["rho"]
     assert int(nominal_run["violations"]) == 0
     assert z.max() < FUNNEL_TOL, f"max |e/rho| = {z.max():.3g}"
 
 
+@pytest.mark.slow
 def test_final_error_small(nominal_run):
     e_final = np.abs(nominal_run["X"][-1] - X_GOAL)
     assert e_final.max() < FINAL_ERROR_TOL, f"final |X - X_d| = {e_final}"
@@ -152,6 +154,7 @@ def test_final_error_small(nominal_run):
     assert np.abs(nominal_run["X"][i5] - X_GOAL).max() < FINAL_ERROR_TOL
 
 
+@pytest.mark.slow
 def test_torque_within_limit(nominal_run):
     assert np.abs(nominal_run["tau"]).max() <= TAU_LIMIT + 1e-9
 
@@ -163,6 +166,7 @@ def test_deterministic():
         assert a[key].tobytes() == b[key].tobytes(), key
 
 
+@pytest.mark.slow
 def test_estimator_converges_to_constant_disturbance():
     D_ext = np.array([2.0, 5.0, -9.5, 1.0])  # [N·m, N, N, N·m]
     run = simulate(ESTIMATOR_SETTLE + 0.5, hold_reference, D_ext=D_ext)

@@ -62,6 +62,7 @@ BAD = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(BAD))
 def test_bad_scenario_one_line_exit_2(tmp_path, case):
     text, needle = BAD[case]
@@ -72,6 +73,7 @@ def test_bad_scenario_one_line_exit_2(tmp_path, case):
     assert needle in lines[0] and "bad.toml" in lines[0], lines[0]
 
 
+@pytest.mark.slow
 def test_unknown_controller_and_missing_file(tmp_path):
     r = cli("run", "insertion_constant_friction", "--controller", "magic", "--no-output")
     assert r.returncode == 2 and "unknown controller 'magic'" in r.stderr
@@ -79,6 +81,7 @@ def test_unknown_controller_and_missing_file(tmp_path):
     assert r.returncode == 2 and "file not found" in r.stderr
 
 
+@pytest.mark.slow
 def test_bad_camera_and_render_dir(tmp_path):
     r = cli("run", "free_space_tracking", "--video", "--camera", "nosuch", "--no-output")
     assert r.returncode == 2 and "unknown camera 'nosuch'; the scene has: tracking" in r.stderr, r.stderr
@@ -86,6 +89,7 @@ def test_bad_camera_and_render_dir(tmp_path):
     assert r.returncode == 2 and "no trajectory.npz" in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_existing_output_needs_force(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
@@ -95,6 +99,7 @@ def test_existing_output_needs_force(tmp_path):
     assert (out / "keep.txt").read_text() == "mine"
 
 
+@pytest.mark.slow
 def test_force_leaves_no_artifact_of_the_earlier_run(tmp_path):
     """A run with an MCAP, then --force --no-mcap into the same directory: the old run.mcap must not stay
     beside the new metrics as if it were the new run's."""
@@ -116,6 +121,7 @@ def _readable(path: Path) -> dict[str, int]:
     return counts
 
 
+@pytest.mark.slow
 def test_divergence_exit_3_with_readable_mcap(tmp_path):
     raw = mutate(control={"dt_s": 0.001, "controller": "computed_torque", "options": {"omega": 4000.0}})
     p = write(tmp_path, to_toml(raw), "wild.toml")
@@ -127,6 +133,7 @@ def test_divergence_exit_3_with_readable_mcap(tmp_path):
     assert counts["/state"] > 0 and counts["/log"] > 0
 
 
+@pytest.mark.slow
 def test_jam_beyond_the_force_limit_exit_3(tmp_path):
     """5.1 with a 5 N force limit: the 9.5 N friction is a jam beyond it."""
     p = write(tmp_path, to_toml(mutate(force_limit_n=5.0)), "fragile.toml")
@@ -139,6 +146,7 @@ def test_jam_beyond_the_force_limit_exit_3(tmp_path):
 PART_STEPPING_BYTES = 1_000_000  # run.mcap.part this large holds chunks of /state [bytes]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupt_exit_130_partial_results(tmp_path, sig):
     # 5.1 runs in about a second now: a 300 s hold is long enough to be interrupted mid-run.
@@ -163,6 +171,7 @@ def test_interrupt_exit_130_partial_results(tmp_path, sig):
     assert _readable(out / "run.mcap")["/state"] > 0
 
 
+@pytest.mark.slow
 def test_same_seed_same_numbers_and_mcap_payloads(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     for d in (a, b):

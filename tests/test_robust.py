@@ -179,6 +179,7 @@ def test_bad_estimator_options():
     assert isinstance(ctrl, EstimatedController) and ctrl.estimator.lateral == "on"
 
 
+@pytest.mark.slow
 def test_default_controller_meets_the_spec_with_realistic_sensors():
     """5.1 with [sensors] preset = "realistic", default options: success, the spec (x 1.5e-3 m, theta_t 3.7e-3 rad
     without the pre-stage: the 26 Hz mode of the delayed wrist feedforward), and the sliding force error (2.4 N

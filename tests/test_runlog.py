@@ -281,6 +281,7 @@ def _wait_ready(proc: subprocess.Popen) -> None:
     assert line.strip() == "ready", proc.stderr.read()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["raise", "sigterm", "sigint"])
 @pytest.mark.parametrize("attempt", range(SIGNAL_ATTEMPTS))
 def test_file_of_interrupted_process_is_readable(tmp_path, mode, attempt):
@@ -299,6 +300,7 @@ def test_file_of_interrupted_process_is_readable(tmp_path, mode, attempt):
     assert not out.with_name(out.name + ".part").exists()
 
 
+@pytest.mark.slow
 def test_sigkill_leaves_a_part_file_readable_up_to_its_last_chunk(tmp_path):
     """SIGKILL of the writing process: the final name never holds an unfinished file, and the ``.part`` it leaves
     is readable by mcap's stream reader up to its last complete chunk (chunks are written as the run goes)."""
@@ -592,6 +594,7 @@ def _logger_calls(log, model) -> None:
     log.close()
 
 
+@pytest.mark.slow
 def test_sinks_get_every_row_once_in_order_and_the_mcap_holds_them(tmp_path):
     """Blocks handed to the sinks tile the run: contiguous, in order, each row once; the MCAP has every row."""
     from spacerobot_mj.core.loop import run
@@ -750,6 +753,7 @@ if sys.argv[1] == "raise":
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["raise"])
 def test_a_sink_that_never_started_does_not_hold_the_interpreter(how, tmp_path):
     """RunSink forks its MCAP writer when it is made; a run that never starts it must still let Python exit

@@ -34,6 +34,7 @@ class _Seen:
         return np.array([0.0, 0.5, -0.3, 0.2])  # the robot moves, so a delay shows
 
 
+@pytest.mark.slow
 def test_noise_and_bias_have_the_set_statistics_and_follow_the_seed():
     sc = _scenario({"wrist_force": {"noise_std_n": 0.2, "bias_n": [0.3, -0.5]}})
     a, b, c = sr.run(sc), sr.run(sc), sr.run(sc, seed=7)

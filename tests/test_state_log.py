@@ -140,6 +140,7 @@ def test_a_mapping_with_items_only_and_keys_that_are_not_strings():
         run(lambda k: {0: float(k)})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["nominal_rbf"])
 def test_the_bundled_controllers_record_the_same_numbers_on_both_paths(controller, monkeypatch):
     """5.1: every controller.* channel, fast path on and off (the default: its state() holds views of three kernel

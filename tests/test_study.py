@@ -191,6 +191,7 @@ def test_bad_study_is_one_line(tmp_path, case):
     assert fragment in msg and "\n" not in msg and msg.startswith("s.toml: ")
 
 
+@pytest.mark.slow
 def test_cli_bad_input_and_non_empty_dir_exit_2(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\nscenario = "insertion_constant_friction"\ncontrollers = ["pd"]\nruns = 2\n'
@@ -233,11 +234,13 @@ def test_run_k_is_always_the_same_run(tmp_path):
 
 
 # -- execution ------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_default_cluster_listens_on_loopback_only(study):
     assert study["a_listening"], "the cluster should have listening sockets"
     assert all(a.ip == "127.0.0.1" for a in study["a_listening"]), study["a_listening"]
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly_and_keeps_finished_rows(study):
     assert study["a_rc"] == 130, study["a_err"]
     assert "Traceback" not in study["a_err"] and "rows kept" in study["a_err"]
@@ -247,6 +250,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_rows(study):
     assert not [c for c in study["a_children"] if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
 
 
+@pytest.mark.slow
 def test_killed_worker_every_row_exactly_once(study):
     st = load_study(study["path"])
     assert study["killed"]["done_before"] < st.n_total  # the kill happened mid-study
@@ -256,6 +260,7 @@ def test_killed_worker_every_row_exactly_once(study):
     assert all(r["status"] == "ok" for r in rows)
 
 
+@pytest.mark.slow
 def test_resume_runs_only_what_is_missing_with_the_same_rows(study):
     res = study["a_resumed"]
     assert res.ran == load_study(study["path"]).n_total - len(study["a_kept"])
@@ -263,6 +268,7 @@ def test_resume_runs_only_what_is_missing_with_the_same_rows(study):
     assert comparable(RowStore(study["a"]).rows()) == comparable(RowStore(study["b"]).rows())
 
 
+@pytest.mark.slow
 def test_same_numbers_in_one_process(study):
     st = load_study(study["path"])
     got = comparable(RowStore(study["b"]).rows())
@@ -277,11 +283,13 @@ def test_same_numbers_in_one_process(study):
     assert other["stages.move.errors.x_m.max"] != got[0]["stages.move.errors.x_m.max"]
 
 
+@pytest.mark.slow
 def test_resume_refuses_another_study(study, tmp_path):
     with pytest.raises(StudyError, match="different study"):
         run_study(write_study(tmp_path / "other", duration=0.8, seed=8), study["a"], resume=True, progress=False)
 
 
+@pytest.mark.slow
 def test_outputs(study):
     out, st = study["b"], load_study(study["path"])
     table = pq.read_table(out / "results.parquet")
@@ -302,6 +310,7 @@ def test_outputs(study):
     assert load_study(out / "study.toml").keys == st.keys  # the resolved study loads again
 
 
+@pytest.mark.slow
 def test_rerun_reproduces_a_row(study, tmp_path):
     # a run whose dispersed values matter: the model-based controller (its belief), the finer physics step
     st = load_study(study["path"])

@@ -46,6 +46,7 @@ def test_success_table_is_strict(table, needle):
     assert str(e.value).startswith("s.toml: ") and needle in str(e.value) and "\n" not in str(e.value)
 
 
+@pytest.mark.slow
 def test_success_table_bad_input_is_one_line_and_exit_2(tmp_path):
     r = raw()
     r["success"] = {"max_stick_slip_events": "none"}
@@ -122,6 +123,7 @@ def bundled():
                                                            "extraction")}  # fmt: skip
 
 
+@pytest.mark.slow
 def test_bundled_runs_meet_every_criterion_and_the_bars(bundled):
     expected = {"insertion_constant_friction": (0, 0), "insertion_friction_jump": (0, 1), "extraction": (1, 2)}
     for name, m in bundled.items():
@@ -135,6 +137,7 @@ def test_bundled_runs_meet_every_criterion_and_the_bars(bundled):
     json.dumps(bundled)  # metrics.json stays JSON
 
 
+@pytest.mark.slow
 def test_a_missed_criterion_fails_the_run_and_is_named():
     """5.3 with no stick-slip allowed: its one re-stick at the 11 s stage switch fails the run, by name only."""
     r = raw("extraction")

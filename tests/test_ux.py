@@ -148,6 +148,7 @@ def test_a_finished_run_that_misses_its_criterion_exits_1(tmp_path):
     assert code == 0, (out, err)
 
 
+@pytest.mark.slow
 def test_plain_seed_and_impedance_runs_share_a_working_folder(tmp_path):
     """Without --out and --force: each run gets its own folder, named after what changes its result."""
     sc = hold_file(tmp_path)
@@ -162,6 +163,7 @@ def test_plain_seed_and_impedance_runs_share_a_working_folder(tmp_path):
     assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == sorted(Path(f).name for f in folders)
 
 
+@pytest.mark.slow
 def test_the_wrote_line_names_every_file(tmp_path):
     code, out, _ = main_in(tmp_path, ["run", hold_file(tmp_path), "--out", "r"])
     assert code == 0
@@ -171,6 +173,7 @@ def test_the_wrote_line_names_every_file(tmp_path):
     assert not (tmp_path / "r" / ".lock").exists()  # the lock goes with the run
 
 
+@pytest.mark.slow
 def test_two_runs_into_one_folder_one_refuses(tmp_path):
     """Started together into one folder (even with --force): one completes, the other exits 2 'in use by'."""
     sc = hold_file(tmp_path)
@@ -244,6 +247,7 @@ def test_decimate_keeps_every_extreme():
     assert yd.max() == y.max() and yd.min() == y.min()
 
 
+@pytest.mark.slow
 def test_plots_show_errors_with_the_spec_legends_stage_names_and_no_clipping(tmp_path, monkeypatch):
     import numpy as np
 
@@ -316,6 +320,7 @@ def test_the_readme_commands_table_names_every_command_and_flag():
 # -- speed of a whole command --------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_run_without_output_loads_neither_pyav_nor_matplotlib_nor_mcap(tmp_path):
     """What a run's own process imports is paid by every command: a run that writes nothing loads neither the
     MCAP stack (mcap, protobuf), nor matplotlib, nor PyAV (only loaded for --video)."""
@@ -359,6 +364,7 @@ def test_trajectory_npz_deflates_only_what_shrinks_and_gives_the_same_bytes_twic
         assert np.array_equal(z["X"], traj["X"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("argv", "status"), [(["list"], 0), (["run", "nosuch"], cli.EXIT_BAD_INPUT)])
 def test_the_program_ends_without_the_interpreters_teardown(argv, status):
     """Tearing down numba's, mujoco's and numpy's modules took 0.1-0.25 s after the last file was written: the
@@ -377,6 +383,7 @@ def test_the_program_ends_without_the_interpreters_teardown(argv, status):
     assert ("controllers:" in lines) if status == 0 else r.stderr.startswith("error: "), (r.stdout, r.stderr)
 
 
+@pytest.mark.slow
 def test_run_to_dir_draws_the_plots_and_the_run_is_complete(tmp_path):
     """run_to_dir draws the plots after the run; when it returns they are all on disk and the run is complete."""
     import json
@@ -420,6 +427,7 @@ def test_run_summary_and_compare_use_one_statistic_per_name():
 # -- MCAP and the Foxglove layout ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_mcap_in_log_time_order_with_a_100hz_state_companion(tmp_path):
     """A streaming reader sees time go forward only (today: chunks overlapped, time ran backwards); /state_100hz
     is /state every 10 ms."""
@@ -518,6 +526,7 @@ def test_the_carrier_is_shaded_and_the_frame_carries_time_and_stage():
     assert stamped.shape == image.shape and (stamped[:30, :150] != image[:30, :150]).any()
 
 
+@pytest.mark.slow
 def test_compare_and_report_number_their_runs(tmp_path, capsys):
     """Progress lines say "run k/n" across the calls that make up a report (here runs 4 and 5 of 7)."""
     from spacerobot_mj.core.scenario import load_scenario
