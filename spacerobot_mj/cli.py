@@ -29,7 +29,7 @@ EXIT_CODES = {
     0: "success",
     EXIT_FAILED: "the run finished but missed its success criterion (`criteria_failed` in metrics.json says which)",
     EXIT_BAD_INPUT: "bad input: one line on stderr, no traceback, no folder left behind",
-    EXIT_DIVERGED: "the run stopped early (diverged, jammed beyond the force limit, controller error)",
+    EXIT_DIVERGED: "the run stopped early (diverged, over the force limit, controller error)",
     EXIT_OUTPUT: "an output could not be written (disk full, permission, a vanished folder): one line naming the "
     "file and the OS error; every file written completely stays",
     EXIT_INTERRUPTED: "interrupted (Ctrl-C, SIGTERM): the run's files are closed, partial results kept "
@@ -60,6 +60,7 @@ def _summary(metrics: dict) -> str:
 
 
 def _cmd_run(args) -> int:
+    from .core.episode import STOPPED
     from .core.loop import RunInterrupted, build_controller
     from .core.scenario import load_scenario, with_impedance
     from .output.run_to_dir import RunOutputError, run_to_dir
@@ -92,7 +93,7 @@ def _cmd_run(args) -> int:
     print(_summary(metrics))
     if out is not None:
         print(_wrote(out))
-    if result.status in ("diverged", "jammed", "controller_error"):
+    if result.status in STOPPED:
         print(f"error: {result.message}", file=sys.stderr)
         return EXIT_DIVERGED
     if not metrics["success"]:
@@ -185,6 +186,7 @@ def _check_camera(name: str, variant: str) -> None:
 
 
 def _cmd_compare(args) -> int:
+    from .core.episode import STOPPED
     from .core.loop import build_controller
     from .core.scenario import load_scenario
     from .output.rundir import prepare_run_dir
@@ -204,8 +206,7 @@ def _cmd_compare(args) -> int:
     table = compare(scenario, names, out, seed=args.seed, mcap=not args.no_mcap)
     print(table["markdown"])
     print(f"wrote {out}/comparison.md, {out}/comparison.json")
-    bad = ("diverged", "jammed", "controller_error")
-    return EXIT_DIVERGED if any(r["status"] in bad for r in table["runs"].values()) else 0
+    return EXIT_DIVERGED if any(r["status"] in STOPPED for r in table["runs"].values()) else 0
 
 
 def _cmd_list(args) -> int:

@@ -130,6 +130,6 @@ def test_the_robot_inserts_into_the_clearance_hole_and_jams_when_the_grasp_is_of
     assert r.metrics["linear_momentum_drift"] <= 1e-9
     assert set(r.metrics["contact_states"]) == {"free", "one-point", "two-point", "jammed"}
     bad = sr.run(sr.load_scenario("insertion_clearance_misaligned"))
-    assert bad.status == "jammed" and not bad.metrics["success"], bad.message
+    assert bad.status == "force_limit" and not bad.metrics["success"], bad.message
     assert bad.metrics["contact_states"]["one-point"] > 0.0
     assert np.isin(bad.trajectory["contact_state"], [0, 1, 2, 3]).all()

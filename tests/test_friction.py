@@ -47,7 +47,7 @@ def test_bar(cal, dt):
     within 2 %, creep <= 0.1 mm/s under a 90 % hold; aligned entry <= 25 N."""
     r = cal["per_dt"][dt]
     names = [s["name"] for s in r["segments"]]
-    assert names == ["5.1 kinetic", "5.2 kinetic", "5.2 jammed kinetic", "5.3 kinetic 9.5+100s", "5.3 out"]
+    assert names == ["5.1 kinetic", "5.2 kinetic", "5.2 jump kinetic", "5.3 kinetic 9.5+100s", "5.3 out"]
     for s in r["segments"]:
         if s["target_n"] == 0.0:
             assert abs(s["measured_n"]) <= OUT_ABS_TOL_N, s
@@ -55,7 +55,7 @@ def test_bar(cal, dt):
             assert abs(s["measured_n"] / s["target_n"] - 1) <= KINETIC_REL_TOL, s
         assert s["ripple_std_n"] <= RIPPLE_MAX_N, s
     kinetic = {s["name"]: s["target_n"] for s in r["segments"]}
-    assert kinetic["5.1 kinetic"] == kinetic["5.2 kinetic"] == 9.5 and kinetic["5.2 jammed kinetic"] == 19.5
+    assert kinetic["5.1 kinetic"] == kinetic["5.2 kinetic"] == 9.5 and kinetic["5.2 jump kinetic"] == 19.5
     assert sorted(s["target_n"] for s in r["static"]) == [18.5, 19.5]
     for s in r["static"]:
         assert abs(s["breakaway_n"] / s["target_n"] - 1) <= STATIC_REL_TOL, s
@@ -83,7 +83,7 @@ def test_events_and_sign():
     """Events fire in order; the contact sensor reads the force ON the plug, + out of the hole."""
     segs, stat, entry, rows = C._run_case(C.CASES[1], 0.001)
     events = [e for r in rows if r[6] != "settle" for e in r[7]]  # the fixture is reset after settling
-    assert events[:3] == ["first contact", "jam", "breakaway"]
+    assert events[:3] == ["first contact", "friction jump", "breakaway"]
     segs, stat, entry, rows_out = C._run_case(C.CASES[2], 0.001)
     assert [e for r in rows_out if r[6] != "settle" for e in r[7]] == ["first contact", "breakaway", "plug out"]
     # contact sensor: equals the servo's push going in, and minus its pull going out (constant speed)
@@ -95,14 +95,14 @@ def test_events_and_sign():
 
 
 def test_profile_from_dict_strict():
-    p = FrictionProfile.from_dict({"kind": "jam", "jam_n": 19.5})
-    assert p.kind == "jam" and p.jam_n == 19.5 and p.kinetic_n == 9.5
+    p = FrictionProfile.from_dict({"kind": "jump", "jump_n": 19.5})
+    assert p.kind == "jump" and p.jump_n == 19.5 and p.kinetic_n == 9.5
     with pytest.raises(ValueError, match="valid keys: kind, kinetic_n"):
-        FrictionProfile.from_dict({"kind": "jam", "jam_force": 1})
-    with pytest.raises(ValueError, match="valid: none, constant, jam, extraction"):
+        FrictionProfile.from_dict({"kind": "jump", "jump_force": 1})
+    with pytest.raises(ValueError, match="valid: none, constant, jump, extraction"):
         FrictionProfile.from_dict({"kind": "sticky"})
     with pytest.raises(ValueError, match="finite number >= 0"):
-        FrictionProfile.from_dict({"kind": "jam", "jam_n": -1.0})
+        FrictionProfile.from_dict({"kind": "jump", "jump_n": -1.0})
 
 
 def test_momentum_conserved_while_sliding():

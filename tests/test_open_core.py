@@ -121,7 +121,7 @@ class _Wild:
 def test_extraction_ends_cleanly_whatever_the_controller_does(ctrl, status, tmp_path):
     sc = sr.load_scenario("extraction")
     r = sr.run(sc, controller=ctrl)
-    assert r.status in ("ok", "diverged", "jammed", "controller_error")
+    assert r.status in ("ok", "diverged", "force_limit", "controller_error")
     if status is not None:
         assert r.status == status, r.message
     assert "\n" not in r.message

@@ -134,12 +134,12 @@ def test_divergence_exit_3_with_readable_mcap(tmp_path):
 
 
 @pytest.mark.slow
-def test_jam_beyond_the_force_limit_exit_3(tmp_path):
-    """5.1 with a 5 N force limit: the 9.5 N friction is a jam beyond it."""
+def test_over_the_force_limit_exit_3(tmp_path):
+    """5.1 with a 5 N force limit: the 9.5 N friction is over it."""
     p = write(tmp_path, to_toml(mutate(force_limit_n=5.0)), "fragile.toml")
     r = cli("run", p, "--out", tmp_path / "out")
-    assert r.returncode == 3 and "jam: contact force above the force limit 5.0 N" in r.stderr, r.stderr
-    assert json.loads((tmp_path / "out" / "metrics.json").read_text())["status"] == "jammed"
+    assert r.returncode == 3 and "contact force above the force limit 5.0 N" in r.stderr, r.stderr
+    assert json.loads((tmp_path / "out" / "metrics.json").read_text())["status"] == "force_limit"
     assert _readable(tmp_path / "out" / "run.mcap")["/log"] > 0
 
 

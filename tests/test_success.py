@@ -104,14 +104,14 @@ def test_a_crawl_around_the_stuck_speed_is_one_stick():
 
 
 def test_a_static_breakaway_is_bracketed_by_the_force_at_rest_and_moving():
-    """5.2 after the jam (41 mm): held at rest while the push ramps to 19.5 N, then slipping at 19.8 N."""
+    """5.2 after the friction jump (41 mm): held at rest while the push ramps to 19.5 N, then slipping at 19.8 N."""
     n = 1000
     v = np.zeros(n)
     v[500:] = V
     F = np.linspace(10.0, 19.5, n)
     F[500:] = 19.8
     T, sc = synthetic(v, F, "insertion_friction_jump")
-    T["plug_depth"] = T["plug_depth"] + 0.03  # 50 mm deep: past the jam
+    T["plug_depth"] = T["plug_depth"] + 0.03  # 50 mm deep: past the jump
     b = stick_slip(T, sc)["breakaways"]
     assert len(b) == 1 and b[0]["static_limit_n"] == 19.5
     assert b[0]["force_at_rest_n"] == pytest.approx(F[499]) and b[0]["force_moving_n"] == 19.8

@@ -4,7 +4,7 @@ An :class:`Episode` builds the run (the plant of :mod:`spacerobot_mj.sim.plant`,
 ``compute(obs, ref)``, or a name, ``file.py:Name``, ``package.module:Name``; the reference; the recording; the
 sinks) and stops at step 0, after sensing. Each :meth:`Episode.step` runs one control step and stops after the
 next step's sensing; :func:`spacerobot_mj.core.loop.run` is a loop over it. A run always ends with a status:
-``ok``; ``jammed`` (the contact force above the scenario's force limit for 50 ms); ``diverged`` (MuJoCo's
+``ok``; ``force_limit`` (the net contact force above the scenario's force limit for 50 ms); ``diverged`` (MuJoCo's
 warnings, persistent saturation, a non-finite torque); ``controller_error`` (the controller raised or returned
 something that is not 4 torques); ``interrupted`` (Ctrl-C, SIGTERM, or :meth:`Episode.close` before the end); and
 ``error`` (a bug of the testbed: the files say so, then it propagates). Its :class:`RunResult` carries the
@@ -28,7 +28,7 @@ import numpy as np
 from ..controllers.interface import Observation, Reference
 from ..controllers.loading import LoadedController, check_instance, load_controller
 from ..model.params import RobotParams
-from ..sim.plant import JamError, PhysicsError, Plant
+from ..sim.plant import ForceLimitError, PhysicsError, Plant
 from .errors import OutputError
 from .recording import BLOCK_STEPS, ControllerStateError, Recording
 from .reference import ReferenceGenerator
@@ -36,7 +36,21 @@ from .scenario import Scenario
 from .sinks import RunInfo, Sink
 from .trajectory import Trajectory
 
-__all__ = ["Episode", "RunInterrupted", "RunResult", "build_controller"]
+__all__ = ["STATUSES", "STOPPED", "Episode", "RunInterrupted", "RunResult", "build_controller"]
+
+#: every status a run ends with, and what it means (docs/metrics.md's list is generated from it)
+STATUSES = {
+    "ok": "the run reached its end",
+    "force_limit": "the net contact force on the plug stayed above the scenario's `force_limit_n` for 50 ms: the "
+    "run stopped there (a jam, a wedge, a crash)",
+    "diverged": "MuJoCo warned (NaN/inf or a huge state), the torques stayed saturated for 1 s, or the controller "
+    "returned a non-finite torque",
+    "controller_error": "the controller raised, or returned something that is not 4 torques",
+    "interrupted": "Ctrl-C or SIGTERM (or `Episode.close()` before the end): partial results",
+    "error": "a bug of the testbed: the files say so, then its exception propagates",
+}
+#: the statuses of a run that stopped early for a reason of its own (the CLI's exit 3)
+STOPPED = ("force_limit", "diverged", "controller_error")
 
 
 class _ControllerFault(RuntimeError):
@@ -175,7 +189,7 @@ class Episode:
         except (_ControllerFault, ControllerStateError) as exc:
             self._end("controller_error", str(exc))
         except PhysicsError as exc:
-            self._end("jammed" if isinstance(exc, JamError) else "diverged", str(exc))
+            self._end("force_limit" if isinstance(exc, ForceLimitError) else "diverged", str(exc))
         except (KeyboardInterrupt, SystemExit) as exc:  # SIGTERM as raised by the signal guard
             self.close()
             assert self.result is not None

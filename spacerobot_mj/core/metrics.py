@@ -17,7 +17,7 @@ Stick and slip, from the plug tip's depth (the hole fixture's rule, sim/friction
 length, tip depth >= 16 mm, where the friction is the profile's): the plug is stuck while slower than 1 mm/s
 along the hole axis; two sticks are one unless it slid faster than 2 mm/s between them; a **breakaway** is the end
 of a stick in slip; a **stick-slip event** is a stick that starts while X_d moves along n (the plug stopped
-although told to move). A breakaway from a static hold (5.2 after the jam, 5.3's first) has the profile's static
+although told to move). A breakaway from a static hold (5.2 after the jump, 5.3's first) has the profile's static
 limit; the force it let go at is bracketed by the largest F_meas at rest in the stick (<= 0.1 mm/s) and F_meas
 once the plug moves, and "within a tolerance" means the bracket reaches the limit within that fraction.
 ``success`` needs every criterion: the target, the force limit, no divergence and the scenario's ``[success]``
@@ -141,8 +141,8 @@ def stick_slip(T: dict, sc: Scenario) -> dict:
     out: list[dict] = []
     for i, j in (r for r in runs if r[1] < t.size and full[r[1]]):  # a stuck run that ends in slip, not out
         limit = None
-        if fr.get("kind") == "jam" and depth[:j].max() >= fr["jam_depth_m"]:
-            limit = float(fr["jam_n"])
+        if fr.get("kind") == "jump" and depth[:j].max() >= fr["jump_depth_m"]:
+            limit = float(fr["jump_n"])
         elif fr.get("kind") == "extraction" and not out:
             limit = float(fr["static_n"])
         # The force the hold let go at lies between the largest F_meas at rest (no inertia: a lower bound) and

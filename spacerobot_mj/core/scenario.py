@@ -240,7 +240,7 @@ STAGE_KEYS = (
     "settle_s", "contact",
 )  # fmt: skip
 UNCERTAINTY_KEYS = ("carrier_mass_scale", "payload_mass_scale", "link3_com_shift_m")
-FRICTION_KEYS = ("kind", "kinetic_n", "jam_depth_m", "jam_n", "static_n", "slope_n_per_m")
+FRICTION_KEYS = ("kind", "kinetic_n", "jump_depth_m", "jump_n", "static_n", "slope_n_per_m")
 
 
 def _trajectory(src: str, key: str, v, t0: float, t1: float) -> DesiredPath:
@@ -396,6 +396,9 @@ def _uncertainty(src: str, unc) -> dict:
 
 def _friction(src: str, fr) -> dict:
     """The ``[friction]`` table as the fixture's profile, every key explicit (what the fixture and metrics use)."""
+    if isinstance(fr, dict) and (fr.get("kind") == "jam" or {"jam_depth_m", "jam_n"} & set(fr)):
+        raise _err(src, "friction", "the kind 'jam' is now 'jump' and its keys jump_depth_m, jump_n (the paper's 5.2 "
+                   "friction jump; 'jam' names the physical jamming of the clearance hole)")  # fmt: skip
     _check_keys(src, "friction", fr, FRICTION_KEYS, required=("kind",))
     from ..sim.spec import PROFILE_KINDS, FrictionProfile
 

@@ -7,7 +7,7 @@ sensors=...)`` building any scenario file from any of them:
 id                                 scenario                                   Liu & Chen 2023
 =================================  =========================================  ============================
 ``spacerobot_mj/Insertion-v0``     ``insertion_constant_friction``            sec. 5.1
-``spacerobot_mj/InsertionJam-v0``  ``insertion_friction_jump``                sec. 5.2
+``spacerobot_mj/InsertionFrictionJump-v0``  ``insertion_friction_jump``      sec. 5.2
 ``spacerobot_mj/Extraction-v0``    ``extraction``                             sec. 5.3
 =================================  =========================================  ============================
 
@@ -27,7 +27,7 @@ __all__ = ["ACTION_MODES", "ENV_IDS", "OBSERVATION", "RewardConfig", "SpaceRobot
 #: the registered ids and their scenarios
 ENV_IDS = {
     "spacerobot_mj/Insertion-v0": "insertion_constant_friction",
-    "spacerobot_mj/InsertionJam-v0": "insertion_friction_jump",
+    "spacerobot_mj/InsertionFrictionJump-v0": "insertion_friction_jump",
     "spacerobot_mj/Extraction-v0": "extraction",
 }
 

@@ -9,7 +9,7 @@ Episode: ``reset`` builds the run (the plant, the base controller, the reference
 observation of step 0; each ``step`` integrates ``action_repeat`` (1) control periods with the action held; the last
 one also records the final row (with the same action: no integration follows it), so an episode of duration T at
 control period dt has ceil(T / dt / action_repeat) steps.
-It ends with the run: ``terminated`` on success (at the duration) or failure (the loop's own statuses: ``jammed``
+It ends with the run: ``terminated`` on success (at the duration) or failure (the loop's own statuses: ``force_limit``
 beyond the force limit, ``diverged``, ``controller_error``), ``truncated`` at the duration without success.
 ``info``: ``t`` [s], ``stage``, ``stage_index``, ``success`` (False until the end), ``status``; at the end also
 ``metrics``, the run's metrics.json dictionary.

@@ -43,7 +43,7 @@ class RewardConfig:
         force: per newton of force error beyond the floor [1/N].
         torque: per unit of sum((tau / tau_max)^2) [-].
         success: bonus on the last step of a successful run [-].
-        failure: penalty on the step that ends a run by a failure (jammed, diverged, controller_error) [-].
+        failure: penalty on the step that ends a run by a failure (force_limit, diverged, controller_error) [-].
     """
 
     tracking: float = 0.01

@@ -66,7 +66,7 @@ class Case:
 
 CASES: tuple[Case, ...] = (
     Case("5.1", FrictionProfile("constant", kinetic_n=9.5), 0.01),
-    Case("5.2", FrictionProfile("jam", kinetic_n=9.5, jam_depth_m=0.041, jam_n=19.5), 0.02),
+    Case("5.2", FrictionProfile("jump", kinetic_n=9.5, jump_depth_m=0.041, jump_n=19.5), 0.02),
     Case("5.3", FrictionProfile("extraction", kinetic_n=9.5, static_n=18.5, slope_n_per_m=100.0), 0.02),
 )
 
@@ -276,19 +276,17 @@ def _run_case(case: Case, dt: float, spec_edit=None) -> tuple[list[dict], list[d
     rig = Rig(dt, p, spec_edit)
     segs, stat, entry = [], [], None
     floor = 0.1 - FLOOR_MARGIN_M
-    if p.kind in ("none", "constant", "jam"):
+    if p.kind in ("none", "constant", "jump"):
         rig.place(START_DEPTH_M)
         rig.run_servo(0.0, "settle", lambda r: r[0] >= SETTLE_S)
         rig.fixture.reset(rig.data)
-        if p.kind == "jam":
-            rig.run_servo(v, "in", lambda r: "jam" in r[7])
+        if p.kind == "jump":
+            rig.run_servo(v, "in", lambda r: "friction jump" in r[7])
             rig.run_servo(0.0, "stop", lambda r: abs(r[5]) < 1e-4 and r[0] > 0)
-            stat.append({"name": f"{case.name} jam static", **rig.static_test(p.jam_n, +1.0, "jam")})
-            rig.run_servo(v, "in jammed", lambda r: r[1] >= floor)
-            segs.append(_segment(rig.rows, f"{case.name} kinetic", "in", 0.02, p.jam_depth_m - 0.003, 1.0))
-            segs.append(
-                _segment(rig.rows, f"{case.name} jammed kinetic", "in jammed", p.jam_depth_m + 0.01, floor, 1.0)
-            )
+            stat.append({"name": f"{case.name} jump static", **rig.static_test(p.jump_n, +1.0, "jump")})
+            rig.run_servo(v, "in jumped", lambda r: r[1] >= floor)
+            segs.append(_segment(rig.rows, f"{case.name} kinetic", "in", 0.02, p.jump_depth_m - 0.003, 1.0))
+            segs.append(_segment(rig.rows, f"{case.name} jump kinetic", "in jumped", p.jump_depth_m + 0.01, floor, 1.0))
         else:
             rig.run_servo(v, "in", lambda r: r[1] >= floor)
             segs.append(_segment(rig.rows, f"{case.name} kinetic", "in", 0.02, floor, 1.0))

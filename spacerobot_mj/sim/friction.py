@@ -10,14 +10,14 @@ the Coulomb sliding friction on the plug is
     F_f = 2 * mu * N        (two pads, elliptic cone, pads' mu wins the mixing by priority)
 
 This module chooses N at run time, ``model.actuator_forcerange[clamp, 1] = F_target / (2 mu)``,
-following the scenario's friction profile (Liu & Chen 2023, Section 5: 5.1 constant 9.5 N;
-5.2 a jam at 41 mm that raises it to 19.5 N; 5.3 extraction, static 18.5 N then 9.5 + 100 s N),
+following the scenario's friction profile (Liu & Chen 2023, Section 5: 5.1 constant 9.5 N; 5.2 a jump at
+41 mm that raises it to 19.5 N, the paper's "jam"; 5.3 extraction, static 18.5 N then 9.5 + 100 s N),
 and closes the clamps over the plug's nose (:func:`clamp_closure`).
 
 Static holds are not contact. MuJoCo's soft contact lets a plug held below mu N creep, at a rate set
 by solref, solimp and impratio (0.03 mm/s bundled, up to 46 mm/s across ordinary ranges), and the
 noslip solver does nothing for elliptic cones in this planar model. Wherever the profile has a static
-limit (5.2 from the jam on, 5.3 until the first breakaway) and the plug is stuck, the **hole lock**
+limit (5.2 from the jump on, 5.3 until the first breakaway) and the plug is stuck, the **hole lock**
 holds it: a spatial tendon ``hole_lock`` from the hole (carrier side) to the plug tip whose
 frictionloss is set to the static limit, solved without creep by noslip. Meanwhile the pads keep
 pressing (condim 1: frictionless), so the hold is exactly the limit; once the plug slips faster than
@@ -193,7 +193,7 @@ class FrictionFixture:
 
     Call :meth:`update` after ``mj_forward``: it reads sensors (pad contacts, the tip in the mouth frame),
     which ``mj_step`` under RK4 leaves one step old. The plant (sim/plant.py) calls it once per control step (about
-    2 µs); events such as the jam depth and breakaway then fire within one step (0.02 mm at 20 mm/s).
+    2 µs); events such as the jump depth and breakaway then fire within one step (0.02 mm at 20 mm/s).
     With a control period <= 10 ms the staircase error of the extraction slope term is at most
     slope * v * T = 100 * 0.02 * 0.01 = 0.02 N; the calibration rig calls it every physics step.
 
@@ -242,7 +242,7 @@ class FrictionFixture:
     def reset_flags(self) -> None:
         """Forget the events (a new scenario); the lock is released."""
         self._touched = False
-        self._jammed = False
+        self._jumped = False
         self._broken = False
         self._out = False
         self._was_engaged = False
@@ -281,8 +281,8 @@ class FrictionFixture:
             return 0.0
         if p.kind == "constant":
             return p.kinetic_n
-        if p.kind == "jam":
-            return p.jam_n if self._jammed else p.kinetic_n
+        if p.kind == "jump":
+            return p.jump_n if self._jumped else p.kinetic_n
         # extraction
         if self._out:
             return 0.0
@@ -303,8 +303,8 @@ class FrictionFixture:
     def _static_limit(self) -> float | None:
         """The static limit [N] of the current phase, or None where the profile has only sliding friction."""
         p = self.profile
-        if p.kind == "jam" and self._jammed:
-            return p.jam_n
+        if p.kind == "jump" and self._jumped:
+            return p.jump_n
         if p.kind == "extraction" and not self._broken and not self._out:
             return p.static_n
         return None
@@ -359,9 +359,9 @@ class FrictionFixture:
             self._touched = True
             events.append("first contact")
         kind = self.profile.kind
-        if kind == "jam" and not self._jammed and depth >= self.profile.jam_depth_m:
-            self._jammed = True
-            events.append("jam")
+        if kind == "jump" and not self._jumped and depth >= self.profile.jump_depth_m:
+            self._jumped = True
+            events.append("friction jump")
         if engaged and self._was_stuck and not stuck:
             events.append("breakaway")
             self._broken = True

@@ -29,27 +29,27 @@ from .mjcf import ModelIndex, load_plant_model, truth_params
 from .spec import PlantSpec
 
 __all__ = [
-    "JamError",
+    "ForceLimitError",
     "PhysicsError",
     "Plant",
     "integrator_stage",
     "split_step",
     "CLAMP_WARN_S",
-    "JAM_S",
+    "FORCE_LIMIT_S",
     "SATURATION_S",
 ]
 
 CLAMP_WARN_S = 0.05  # an engaged clamp below its target for longer than this is reported [s]
-JAM_S = 0.05  # contact force above the scenario's force limit for longer than this stops the run [s]
+FORCE_LIMIT_S = 0.05  # contact force above the scenario's force limit for longer than this stops the run [s]
 SATURATION_S = 1.0  # torques clipped for longer than this stops the run [s]
 
 
 class PhysicsError(RuntimeError):
-    """The simulation diverged (NaN/inf, MuJoCo warning), jammed beyond the force limit, or saturated."""
+    """The simulation diverged (NaN/inf, MuJoCo warning), exceeded the force limit, or saturated."""
 
 
-class JamError(PhysicsError):
-    """The contact force stayed above the scenario's force limit: the plug is jammed (or wedged)."""
+class ForceLimitError(PhysicsError):
+    """The net contact force on the plug stayed above the scenario's force limit (a jam, a wedge, a crash)."""
 
 
 def _as_index(idx) -> slice | np.ndarray:
@@ -261,10 +261,10 @@ class Plant:
             bad_state = name in ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
             detail = " (NaN/inf or huge state)" if bad_state else ""
             raise PhysicsError(f"simulation diverged: MuJoCo warning {name}{detail} at step {k}, t = {t:.3f} s")
-        if self._over * self.dt > JAM_S:
-            raise JamError(
-                f"jam: contact force above the force limit {self.spec.force_limit_n} N for more than "
-                f"{JAM_S} s at step {k}, t = {t:.3f} s"
+        if self._over * self.dt > FORCE_LIMIT_S:
+            raise ForceLimitError(
+                f"contact force above the force limit {self.spec.force_limit_n} N for more than "
+                f"{FORCE_LIMIT_S} s at step {k}, t = {t:.3f} s"
             )
         if self._saturated * self.dt > SATURATION_S:
             raise PhysicsError(f"torques saturated for more than {SATURATION_S:g} s at step {k}, t = {t:.3f} s")

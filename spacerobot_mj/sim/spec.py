@@ -15,8 +15,8 @@ __all__ = ["EVENTS", "PROFILE_KINDS", "VARIANTS", "ClearanceHole", "FrictionProf
 
 VARIANTS = ("insertion", "extraction", "clearance")
 """Model variants of the one robot file (:mod:`.mjcf`)."""
-PROFILE_KINDS = ("none", "constant", "jam", "extraction")
-EVENTS = ("first contact", "jam", "breakaway", "plug out")
+PROFILE_KINDS = ("none", "constant", "jump", "extraction")
+EVENTS = ("first contact", "friction jump", "breakaway", "plug out")
 """What the pad fixture reports (:mod:`.friction`), in the order it checks them."""
 
 
@@ -25,14 +25,15 @@ class FrictionProfile:
     """What resistance the hole opposes to the plug, per scenario (Liu & Chen 2023, Section 5)."""
 
     kind: str = "constant"
-    """One of ``PROFILE_KINDS``: "none" (pads off), "constant" (5.1), "jam" (5.2), "extraction" (5.3)."""
+    """One of ``PROFILE_KINDS``: "none" (pads off), "constant" (5.1), "jump" (5.2: the friction jumps at a depth,
+    the paper's "jam"), "extraction" (5.3)."""
     kinetic_n: float = 9.5
-    """Sliding friction [N] while the plug moves in the pads ("constant", "jam" before the jam,
+    """Sliding friction [N] while the plug moves in the pads ("constant", "jump" before the jump,
     "extraction" at s = 0 after breakaway)."""
-    jam_depth_m: float = 0.041
-    """"jam": plug-tip depth below the mouth [m] whose first crossing raises friction to ``jam_n``."""
-    jam_n: float = 19.5
-    """"jam": friction [N] from the jam on, static hold and sliding alike (one mu in MuJoCo)."""
+    jump_depth_m: float = 0.041
+    """"jump": plug-tip depth below the mouth [m] whose first crossing raises friction to ``jump_n``."""
+    jump_n: float = 19.5
+    """"jump": friction [N] from the jump on, static hold and sliding alike (one mu in MuJoCo)."""
     static_n: float = 18.5
     """"extraction": static limit [N] held by the clamp until the plug first breaks away."""
     slope_n_per_m: float = 100.0
