@@ -1,0 +1,47 @@
+"""The docs' lists that restate the code are the code's: the generated blocks are current (spacerobot_mj.rigs.docs),
+and the lists they are made from are the code's own (every status a run ends with, every exit code a command
+returns, every channel the ground truth writes)."""
+
+import ast
+import inspect
+
+from spacerobot_mj import cli
+from spacerobot_mj.core import episode
+from spacerobot_mj.core.trajectory import CHANNELS
+from spacerobot_mj.rigs import docs
+from spacerobot_mj.sim.recorder import FIXTURE_CHANNELS, TRUTH_CHANNELS
+
+from .helpers import ROOT
+
+
+def test_every_generated_block_is_what_the_code_says():
+    assert docs.update(ROOT, check=True) == [], "run: python -m spacerobot_mj.rigs.docs"
+
+
+def _strings_passed_to(source: str, method: str) -> set[str]:
+    """The string constants in the first argument of every call ``*.method(...)`` in ``source``."""
+    found = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Call) and getattr(node.func, "attr", None) == method and node.args:
+            found |= {n.value for n in ast.walk(node.args[0]) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
+    return found
+
+
+def test_the_statuses_listed_are_those_a_run_ends_with():
+    ended = _strings_passed_to(inspect.getsource(episode), "_end")
+    assert ended == set(episode.STATUSES), ended ^ set(episode.STATUSES)
+    assert set(episode.STOPPED) < set(episode.STATUSES)
+
+
+def test_the_exit_codes_listed_are_those_the_commands_return():
+    constants = {v for k, v in vars(cli).items() if k.startswith("EXIT_") and isinstance(v, int)}
+    assert constants | {0} == set(cli.EXIT_CODES)
+    returned = set()
+    for node in ast.walk(ast.parse(inspect.getsource(cli))):
+        if isinstance(node, ast.Return) and isinstance(node.value, ast.Name) and node.value.id.startswith("EXIT_"):
+            returned.add(getattr(cli, node.value.id))
+    assert returned <= set(cli.EXIT_CODES) and cli.EXIT_OUTPUT in returned
+
+
+def test_every_channel_the_ground_truth_writes_is_a_documented_channel():
+    assert set(TRUTH_CHANNELS) | set(FIXTURE_CHANNELS) <= set(CHANNELS)
