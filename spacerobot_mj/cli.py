@@ -53,10 +53,22 @@ def _summary(metrics: dict) -> str:
             cells.append(f"{text:>{w}}")
         rows.append(f"{s['name']:<10} " + " ".join(cells))
     rows.append(LEGEND)
-    sp = metrics["spec"]
-    met = "met" if sp["met"] else "not reported (no X_c)" if sp["met"] is None else "NOT met"
-    rows.append(f"spec: {met}; success: {metrics['success']}; wall {metrics['wall_time_s']:.2f} s (simulation)")
+    rows.append(_verdicts(metrics))
     return "\n".join(rows)
+
+
+def _verdicts(metrics: dict) -> str:
+    """The run's two verdicts, each saying what it covers: the spec over the rows it judged, then whether the run
+    stopped early, then success with the criteria it missed."""
+    sp = metrics["spec"]
+    span = sp.get("over_s")
+    over = f" over {span[0]:.1f}–{span[1]:.1f} s" if span else ""
+    parts = [f"spec: {'met' if sp['met'] else 'NOT met'}{over}"]
+    if metrics["status"] != "ok":
+        parts.append(f"the run stopped: {metrics['status']}")
+    missed = metrics.get("criteria_failed") or []
+    parts.append(f"success: {metrics['success']}" + (f" (missed: {', '.join(missed)})" if missed else ""))
+    return "; ".join(parts) + f"; wall {metrics['wall_time_s']:.2f} s (simulation)"
 
 
 def _cmd_run(args) -> int:

@@ -23,7 +23,9 @@ def _strings_passed_to(source: str, method: str) -> set[str]:
     found = set()
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Call) and getattr(node.func, "attr", None) == method and node.args:
-            found |= {n.value for n in ast.walk(node.args[0]) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
+            found |= {
+                n.value for n in ast.walk(node.args[0]) if isinstance(n, ast.Constant) and isinstance(n.value, str)
+            }
     return found
 
 
@@ -45,3 +47,32 @@ def test_the_exit_codes_listed_are_those_the_commands_return():
 
 def test_every_channel_the_ground_truth_writes_is_a_documented_channel():
     assert set(TRUTH_CHANNELS) | set(FIXTURE_CHANNELS) <= set(CHANNELS)
+
+
+def _documented_keys() -> set[str]:
+    """The backticked names in the first column of docs/metrics.md's metrics.json table."""
+    import re
+
+    text = (ROOT / "docs" / "metrics.md").read_text()
+    table = text[text.index("| key | meaning |") : text.index("Criteria (each a name")]
+    rows = [line for line in table.splitlines()[2:] if line.startswith("|")]
+    return {k for line in rows for k in re.findall(r"`([a-z_0-9]+)`", line.split("|")[1])}
+
+
+def test_the_metrics_keys_documented_are_those_a_run_writes():
+    from spacerobot_mj.core.metrics import compute_metrics
+
+    from .test_verdicts import built
+
+    m = compute_metrics(*built())
+    assert _documented_keys() == set(m), set(m) ^ _documented_keys()
+
+
+def test_the_criteria_documented_are_those_a_run_can_miss():
+    from spacerobot_mj.core.metrics import CRITERIA
+
+    text = (ROOT / "docs" / "metrics.md").read_text()
+    para = text[text.index("Criteria (each a name") : text.index("**The spec is judged")]
+    import re
+
+    assert set(re.findall(r"`([a-z_]+)`", para)) >= set(CRITERIA)

@@ -126,7 +126,8 @@ def test_extraction_ends_cleanly_whatever_the_controller_does(ctrl, status, tmp_
         assert r.status == status, r.message
     assert "\n" not in r.message
     assert r.metrics["status"] == r.status and r.metrics["success"] is False
-    assert r.metrics["spec"]["met"] is None  # no X_c reported: absent, not a crash
+    # No X_c or gains reported: the spec is judged against X_d (not skipped), and none of these tracks it.
+    assert r.metrics["spec"]["controller_X_c"] is None and r.metrics["spec"]["met"] is False
     assert r.metrics["errors"]["force_virtual_n"]["mean"] is None  # no impedance gains reported
     r.save(tmp_path / "saved", mcap=True)
     assert json.loads((tmp_path / "saved" / "metrics.json").read_text())["status"] == r.status

@@ -191,6 +191,7 @@ def test_default_controller_meets_the_spec_with_realistic_sensors():
     spec = r.metrics["spec"]
     assert spec["met"], spec["max_abs"]
     assert max(spec["max_abs"].values()) < 5e-4
+    assert spec["controller_X_c"]["agrees"], spec["controller_X_c"]  # the testbed's X_c is the controller's
     assert abs(r.metrics["errors"]["force_n"]["sliding"]["excess_over_floor_n"]) < 0.1
     T = r.trajectory
     assert np.asarray(T["controller.rate_observed"])[-1].tolist() == [0.0, 1.0, 1.0, 1.0]  # theta0: gyro

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..model import TaskModel
 from ..model._jit import njit
+from ..model.impedance import admittance_step
 from ..model.kinematics import SINGULAR, row_norms_kernel
 from ..model.params import RobotParams
 from ..model.task import task_model_kernel
@@ -144,27 +145,10 @@ class Admittance:
 @njit
 def admittance_kernel(imp: np.ndarray, e_F: float, stuck: bool) -> None:
     """One step of M_Bt s_ddot + B_Bt s_dot + K_Bt s = e_F (Liu & Chen 2023, eq. 6), e_F = F_yd - F_ref, on the
-    state x = [s, s_dot, s_ddot, F_i] of ``imp`` (:data:`IMPEDANCE`).
-
-    Implicit in the stiffness and damping terms: unconditionally stable at any dt. With k_i > 0, while
-    ``stuck`` (the plug held by static friction, as the controller senses it) F_i += dt k_i e_F is added to the
-    force error, so the static output force converges to F_yd whatever the stuck offset; once sliding, F_i
-    decays at ``leak`` [1/s] (a project extension, docs/controllers.md).
-    """
+    state x = [s, s_dot, s_ddot, F_i] of ``imp`` (:data:`IMPEDANCE`): :func:`spacerobot_mj.model.impedance.
+    admittance_step`, the discretisation the testbed's own reference steps too."""
     a = imp[0]
-    x, dt, M, B, K = a.x, a.dt, a.M_Bt, a.B_Bt, a.K_Bt
-    if a.k_i > 0.0:
-        if stuck:
-            x[3] += dt * a.k_i * e_F
-        else:
-            x[3] -= dt * a.leak * x[3]
-        e_F = e_F + x[3]
-    # Liu & Chen 2023, eq. 6 with s_ddot = (s_new - s - dt s_dot) / dt², s_dot_new = (s_new - s) / dt:
-    s_new = (e_F + M / dt**2 * (x[0] + dt * x[1]) + B / dt * x[0]) / (M / dt**2 + B / dt + K)
-    s_dot_new = (s_new - x[0]) / dt
-    x[2] = (s_dot_new - x[1]) / dt
-    x[0] = s_new
-    x[1] = s_dot_new
+    admittance_step(a.x, a.dt, a.M_Bt, a.B_Bt, a.K_Bt, a.k_i, a.leak, e_F, stuck)
 
 
 @njit
@@ -272,14 +256,17 @@ class ImpedanceController:
         return self.torque(obs, ref, kin)
 
     def state(self) -> dict[str, float | np.ndarray]:
-        """Logged every step (docs/controllers.md): X_c, the impedance gains, s, F_i, F_meas (the wrist force
-        along n as the controller sees it) and a subclass's own."""
+        """Logged every step (docs/controllers.md): X_c, the impedance gains it declares (the testbed integrates its
+        own reference from them), s, F_i, F_meas (the wrist force along n as the controller sees it) and a
+        subclass's own."""
         a = self.admittance
         return {
             "X_c": self.X_c,
             "M_Bt": a.M_Bt,
             "B_Bt": a.B_Bt,
             "K_Bt": a.K_Bt,
+            "force_integral": a.force_integral,
+            "integral_leak": a.integral_leak,
             "s": float(a.x[0]),
             "F_i": float(a.x[3]),
             "F_meas": self.F_meas,

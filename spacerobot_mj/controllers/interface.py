@@ -70,12 +70,18 @@ class Reference:
 
 #: Names in ``state()`` that the loop and the metrics understand (all optional; docs/controllers.md).
 STATE_KEYS = {
-    "X_c": "compliant reference X_c the inner loop tracks (4) [rad, m, m, rad]: spec check, /state, plots",
+    "M_Bt": "impedance inertia [kg] (Liu & Chen 2023, eq. 6) you declare: the testbed integrates its own compliant "
+    "reference X_c from your declared gains and the sensed force, and judges the spec against it; the virtual "
+    "force of eq. 6",
+    "B_Bt": "impedance damping [N·s/m] (eq. 6): as M_Bt",
+    "K_Bt": "impedance stiffness [N/m] (eq. 6): as M_Bt. None of the three declared: the reference is X_d",
+    "force_integral": "k_i [1/s] of the static-force integral of the project's admittance (docs/controllers.md), if "
+    "you use it: as M_Bt",
+    "integral_leak": "its decay while sliding [1/s]: as force_integral",
+    "X_c": "your own compliant reference (4) [rad, m, m, rad]: compared with the testbed's (metrics.json reports "
+    "where they disagree), plots, /state",
     "V": "a Lyapunov function value [controller-specific]: plots, /state",
     "W_norm": "norms of adaptive weight blocks [-]: plots, /state",
-    "M_Bt": "impedance inertia [kg]: the virtual force of Liu & Chen 2023, eq. 6",
-    "B_Bt": "impedance damping [N·s/m]: the virtual force of eq. 6",
-    "K_Bt": "impedance stiffness [N/m]: the virtual force of eq. 6",
 }
 
 

@@ -149,7 +149,7 @@ class Episode:
                             provenance(sc), self.n)  # fmt: skip
         self.trajectory = Trajectory(self.n, _meta(sc, loaded, self.seed, self.info.provenance))
         self.trajectory.events = self.plant.events  # the same list: a sink's block() sees the events as they happen
-        self._rec = Recording(self.plant, self.trajectory, self._table, sc)
+        self._rec = Recording(self.plant, self.trajectory, self._table, sc, self.belief)
         self._sinks = list(sinks)
         self._live: list[Any] = [s for s in self._sinks if getattr(s, "live", False)]
         self._started: list[Any] = []  # the sinks whose start() returned: they get the blocks and close()
@@ -208,8 +208,8 @@ class Episode:
                 continue
             self._started.append(s)
         reset = getattr(self.controller.controller, "reset", None)
-        if reset is not None:
-            _call(reset, "reset", 0, 0.0, self.belief, self.scenario.control_dt_s)
+        if reset is not None:  # what it returns may declare its impedance gains (core/compliance.py)
+            self._rec.compliance.declare(_call(reset, "reset", 0, 0.0, self.belief, self.scenario.control_dt_s))
         self._sense(0)
 
     def _sense(self, k: int) -> None:

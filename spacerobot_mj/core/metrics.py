@@ -36,8 +36,19 @@ from ..sim.hole import CONTACT_STATES, FULL_ENGAGEMENT_DEPTH_M
 from .scenario import Scenario
 from .trajectory import Trajectory
 
-__all__ = ["compute_metrics", "stick_slip", "SPEC_ANGLE_RAD", "SPEC_POSITION_M", "SLIDING_SPEED_M_S", "STUCK_SPEED_M_S"]
+__all__ = [
+    "CRITERIA",
+    "compute_metrics",
+    "stick_slip",
+    "SPEC_ANGLE_RAD",
+    "SPEC_POSITION_M",
+    "SLIDING_SPEED_M_S",
+    "STUCK_SPEED_M_S",
+]
 
+#: every criterion a run's success may need, in the order criteria_failed lists them (docs/metrics.md)
+CRITERIA = ("status", "target", "force_limit", "in_hole", "force_excess", "stick_slip", "static_breakaways",
+            "breakaway_force")  # fmt: skip
 SPEC_ANGLE_RAD = 1e-3  # Liu & Chen 2023, sec. 1 and abstract
 SPEC_POSITION_M = 1e-3
 SLIDING_SPEED_M_S = 1e-3  # |plug speed| above this while engaged counts as sliding [m/s]
@@ -205,11 +216,14 @@ def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
     fs = errors["force_n"]
     spec["force_within_0p1_of_floor"] = _force_on_floor(fs)
     peak = float(np.nanmax(T["contact_norm"])) if t.size else 0.0
-    reached, target = _target(T, sc, spec_mask, has_X_c)
+    place = _placement(T, sc)
+    reached, target = _target(T, sc, spec_mask, has_X_c, place)
     events = stick_slip(T, sc)
     base = {"status": status == "ok", "target": reached, "force_limit": peak <= sc.force_limit_n}
+    if place is not None:
+        base["in_hole"] = place["in_hole"]
     criteria, extra = _criteria(sc, base, fs["sliding"]["excess_over_floor_n"], events)
-    failed = [k for k, ok in criteria.items() if not ok]
+    failed = [k for k in CRITERIA if k in criteria and not criteria[k]]
     meta = traj.meta
     return {
         "scenario": sc.name,
@@ -223,10 +237,12 @@ def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
         + (f"; {extra}" if extra else ""),
         "criteria_failed": failed,
         "final_depth_m": float(T["plug_depth"][-1]) if t.size else None,
+        "placement": place,
         "errors": errors,
         "stages": stages,
         "spec": spec,
         "peak_contact_force_n": peak,
+        "peak_resisting_force_n": float(np.nanmax(np.abs(T["F_resist"]))) if t.size else 0.0,
         **_torques_and_momentum(T),
         **events,
         "contact_states": _contact_states(T),
@@ -242,12 +258,35 @@ def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
 
 
 def _channels(traj: Trajectory) -> dict:
-    """The recorded channels, with ``X_c`` the controller's reported compliant reference (NaN if not reported)."""
+    """The recorded channels; ``X_c`` is the testbed's compliant reference (core/compliance.py), ``X_c_own`` the
+    controller's reported one (NaN if it reports none)."""
     T = {k: traj[k] for k in traj}
     n = traj.length
-    X_c = traj.controller("X_c")
-    T["X_c"] = X_c if X_c is not None and X_c.shape == (n, 4) else np.full((n, 4), np.nan)
+    own = traj.controller("X_c")
+    T["X_c_own"] = own if own is not None and own.shape == (n, 4) else np.full((n, 4), np.nan)
     return T
+
+
+def _placement(T: dict, sc: Scenario) -> dict | None:
+    """Where the plug ends against the hole (sim/hole.py: "in the hole" is below the mouth, between the walls,
+    within the tilt limit; anywhere else below the mouth plane is beside it): None without a contact stage.
+
+    ``in_hole``, the criterion: an insertion ends with the tip in the hole and was never beside it; an extraction
+    was never beside it (its plug leaves through the mouth)."""
+    if not any(s.contact for s in sc.stages) or not T["t"].size:
+        return None
+    inside = T["in_hole"] > 0.5
+    beside = (T["plug_depth"] > 0.0) & ~inside
+    dt = float(T["t"][1] - T["t"][0]) if T["t"].size > 1 else 0.0
+    end_in = bool(inside[-1])
+    ok = not beside.any() and (end_in or sc.variant == "extraction")
+    return {
+        "in_hole": ok,
+        "in_hole_at_end": end_in,
+        "beside_hole_s": float(beside.sum() * dt),
+        "final_lateral_m": float(T["plug_lateral"][-1]),
+        "final_tilt_rad": float(T["plug_tilt"][-1]),
+    }
 
 
 def _stages(T: dict, sc: Scenario, has_X_c: bool) -> tuple[list[dict], np.ndarray, np.ndarray]:
@@ -272,32 +311,49 @@ def _stages(T: dict, sc: Scenario, has_X_c: bool) -> tuple[list[dict], np.ndarra
 
 
 def _spec(T: dict, spec_mask: np.ndarray, has_X_c: bool) -> dict:
-    """The paper's accuracy (Liu & Chen 2023, sec. 1): max |X_c - X| outside settle windows against the tolerances."""
+    """The paper's accuracy (Liu & Chen 2023, sec. 1): max |X_c - X| outside settle windows against the tolerances,
+    X_c the testbed's compliant reference (core/compliance.py); beside it max |X_d - X| over the same rows, and
+    how far the controller's own X_c is from the testbed's."""
     ec = (T["X_c"] - T["X"])[spec_mask]
     max_abs = np.abs(ec).max(axis=0) if ec.size and has_X_c else np.full(4, np.nan)
+    e_d = np.abs((T["X_d"] - T["X"])[spec_mask]).max(axis=0) if ec.size else np.full(4, np.nan)
+    t = T["t"][spec_mask]
     spec: dict = {
-        "against": "X_c in impedance stages, X_d elsewhere; outside settle windows",
+        "against": "the testbed's X_c (Liu & Chen 2023, eq. 6-7 with the controller's declared gains and the sensed "
+        "force; X_d where none are declared or impedance is off); outside settle windows",
         "angle_tolerance_rad": SPEC_ANGLE_RAD,
         "position_tolerance_m": SPEC_POSITION_M,
-        "max_abs": {
-            "theta0_rad": float(max_abs[0]),
-            "x_m": float(max_abs[1]),
-            "y_m": float(max_abs[2]),
-            "theta_t_rad": float(max_abs[3]),
-        },
+        "max_abs": _pose_dict(max_abs),
+        "over_s": [float(t[0]), float(t[-1])] if t.size else None,
+        "max_abs_against_X_d": _pose_dict(e_d),
+        "controller_X_c": _own_X_c(T, spec_mask),
     }
-    spec["met"] = (
-        bool(
-            ec.size
-            and max_abs[0] < SPEC_ANGLE_RAD
-            and max_abs[3] < SPEC_ANGLE_RAD
-            and max_abs[1] < SPEC_POSITION_M
-            and max_abs[2] < SPEC_POSITION_M
-        )
-        if has_X_c
-        else None
+    spec["met"] = bool(
+        ec.size
+        and max_abs[0] < SPEC_ANGLE_RAD
+        and max_abs[3] < SPEC_ANGLE_RAD
+        and max_abs[1] < SPEC_POSITION_M
+        and max_abs[2] < SPEC_POSITION_M
     )
     return spec
+
+
+def _pose_dict(v: np.ndarray) -> dict:
+    return {"theta0_rad": float(v[0]), "x_m": float(v[1]), "y_m": float(v[2]), "theta_t_rad": float(v[3])}
+
+
+#: the controller's own X_c agrees with the testbed's when within this of it, per coordinate [rad or m]
+OWN_X_C_TOL = 1e-6
+
+
+def _own_X_c(T: dict, mask: np.ndarray) -> dict | None:
+    """The largest |X_c (the controller's) - X_c (the testbed's)| over the spec's rows, and whether they agree
+    (within :data:`OWN_X_C_TOL`); None when the controller reports no X_c."""
+    own = T["X_c_own"][mask]
+    if not own.size or not np.isfinite(own).all():
+        return None
+    d = np.abs(own - T["X_c"][mask]).max(axis=0)
+    return {"max_abs_difference": _pose_dict(d), "agrees": bool(np.all(d <= OWN_X_C_TOL))}
 
 
 def _force_on_floor(fs: dict) -> bool | None:
@@ -310,8 +366,9 @@ def _force_on_floor(fs: dict) -> bool | None:
     return force_ok
 
 
-def _target(T: dict, sc: Scenario, spec_mask: np.ndarray, has_X_c: bool) -> tuple[bool, str]:
-    """Whether the run reached its target, and the target in words."""
+def _target(T: dict, sc: Scenario, spec_mask: np.ndarray, has_X_c: bool, place: dict | None) -> tuple[bool, str]:
+    """Whether the run reached its target, and the target in words: an insertion's depth counts only with the tip
+    in the hole (``place``, :func:`_placement`)."""
     t, depth = T["t"], T["plug_depth"]
     if not any(s.contact for s in sc.stages):
         # No contact stage: the tracking spec, against X_d where the controller reports no X_c.
@@ -322,10 +379,11 @@ def _target(T: dict, sc: Scenario, spec_mask: np.ndarray, has_X_c: bool) -> tupl
         )
         return reached, "no contact stage: tracking spec met"
     if sc.variant == "extraction":
-        return bool(t.size and depth[-1] < 0.0), "the plug left the hole"
+        return bool(t.size and depth[-1] < 0.0), "the plug left the hole through its mouth"
     final_target = -float(sc.stages[-1].X_d.points[-1][3]) if sc.stages[-1].X_d.kind == "points" else 0.0
-    reached = bool(t.size and depth[-1] >= final_target - SPEC_POSITION_M)
-    return reached, f"tip depth >= {final_target - SPEC_POSITION_M:.4f} m"
+    in_hole = place is not None and place["in_hole_at_end"]
+    reached = bool(t.size and in_hole and depth[-1] >= final_target - SPEC_POSITION_M)
+    return reached, f"tip in the hole at depth >= {final_target - SPEC_POSITION_M:.4f} m"
 
 
 def _torques_and_momentum(T: dict) -> dict:

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..sim.recorder import FIXTURE_CHANNELS, TRUTH_CHANNELS, TruthRecorder
+from .compliance import CompliantReference
 from .state_log import ControllerStateError, StateLog
 from .trajectory import CONTROLLER_PREFIX, Trajectory
 
@@ -29,7 +30,7 @@ class Recording:
     """The rows of one run (see the module docstring): :meth:`snapshot`, :meth:`record_sensed`, :meth:`record` each
     step, :meth:`flush` per block."""
 
-    def __init__(self, plant: Any, traj: Trajectory, ref_table: Any, scenario: Any):
+    def __init__(self, plant: Any, traj: Trajectory, ref_table: Any, scenario: Any, belief: Any):
         self.plant, self.traj, self.ref = plant, traj, ref_table
         traj.qpos = np.full((traj.capacity, plant.model.nq), np.nan)
         stages = scenario.stages
@@ -44,6 +45,7 @@ class Recording:
         self._sensed = {n: traj.buffer("sensed." + n) for n in _SENSED}
         self.sensed_given = False  # sensed.* recorded per step (a sensor model), else equal to the true values
         self._state = StateLog(traj, BLOCK_STEPS)  # the controller.<key> channels
+        self.compliance = CompliantReference(traj, scenario, belief, scenario.control_dt_s)
         self.rows = 0  # raw rows recorded
         self.flushed = 0  # rows whose channels are derived
 
@@ -90,6 +92,7 @@ class Recording:
             for n in _SENSED:
                 self._sensed[n][rows] = T.buffer("true." + n)[rows]
         self._virtual_force(rows, self._axes[stage])
+        self.compliance.flush(k0, k1)  # the testbed's X_c (core/compliance.py)
         T.length = k1
         self.flushed = k1
         return k0, k1

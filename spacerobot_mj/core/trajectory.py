@@ -40,6 +40,12 @@ CHANNELS: dict[str, tuple[int, str, str]] = {
     "X_dot": (4, "rad/s, m/s, m/s, rad/s", "its rate, from MuJoCo's frame velocity sensors"),
     "X_ddot": (4, "rad/s², m/s², m/s², rad/s²", "its acceleration, from MuJoCo's frame acceleration sensors"),
     "X_d": (4, "rad, m, m, rad", "desired pose (the scenario)"),
+    "X_c": (
+        4,
+        "rad, m, m, rad",
+        "the testbed's compliant reference (Liu & Chen 2023, eq. 6-7 with the gains the "
+        "controller declares and the sensed force; X_d where it declares none): what the spec is judged on",
+    ),
     "X_d_dot": (4, "rad/s, m/s, m/s, rad/s", "desired rate"),
     "X_d_ddot": (4, "rad/s², m/s², m/s², rad/s²", "desired acceleration"),
     "F_yd": (1, "N", "desired output force along the task axis n"),
@@ -63,6 +69,11 @@ CHANNELS: dict[str, tuple[int, str, str]] = {
     "sensed.wrist_force": (2, "N", "what the controller was given"),
     "sensed.wrist_torque": (1, "N·m", "what the controller was given"),
     "F_meas_sensed": (1, "N", "the sensed wrist force, rotated like F_meas, along n"),
+    "plug_lateral": (1, "m", "the tip's lateral offset from the hole axis (the mouth frame's x)"),
+    "plug_tilt": (1, "rad", "the plug axis's tilt from the hole axis, clockwise"),
+    "in_hole": (1, "-", "1 while the tip is in the hole: below the mouth, between the walls, within the tilt limit"),
+    "F_lock": (1, "N", "the hole lock's force on the plug along n (its static holds; 0 unlocked)"),
+    "F_resist": (1, "N", "the hole's whole resistance on the plug along n: contact (pads, walls) and the lock"),
 }
 
 

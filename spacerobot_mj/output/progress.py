@@ -67,8 +67,10 @@ def _dur(s: float) -> str:
 class StudyProgress:
     """A study's progress: finished rows of this execution (rows stored earlier count as done, not in the rate)."""
 
-    def __init__(self, total: int, already: int, failed_already: int = 0, stream: Any = None, enabled: bool = True):
+    def __init__(self, total: int, already: int, failed_already: int = 0, stream: Any = None, enabled: bool = True,
+                 spec_missed_already: int = 0):  # fmt: skip
         self.total, self.done, self.failed = total, already, failed_already
+        self.spec_missed = spec_missed_already
         self.new = 0
         self.t0 = time.perf_counter()
         self._line = _Line(stream, enabled)
@@ -81,12 +83,13 @@ class StudyProgress:
         eta = _dur(left / rate * 60) if rate > 0 else "?"
         fill = WIDTH * self.done // max(1, self.total)
         return (f"[{'#' * fill:<{WIDTH}}] {self.done}/{self.total} runs, {self.failed} failed, "
-                f"{rate:.0f} runs/min, elapsed {_dur(el)}, ETA {eta}")  # fmt: skip
+                f"{self.spec_missed} missed the spec, {rate:.0f} runs/min, elapsed {_dur(el)}, ETA {eta}")  # fmt: skip
 
-    def update(self, success: bool) -> None:
+    def update(self, success: bool, spec_met: bool = True) -> None:
         self.done += 1
         self.new += 1
         self.failed += 0 if success else 1
+        self.spec_missed += 0 if spec_met else 1
         if self._line.tty or self.new % self.every == 0 or self.done == self.total:
             self._line.draw(self.line())
 

@@ -28,9 +28,10 @@ ERRORS = (
     "the virtual force of Liu & Chen 2023, eq. 6."
 )
 LEGEND = (
-    "spec = max |X_c − X| < 1e-3 rad, 1e-3 m outside settle windows (the paper's accuracy); "
-    "success = the task done (target depth / plug out) within the force limit, no divergence, and the force "
-    "behaviour of the scenario's [success] table (sliding force on its floor, stick-slip, breakaways)."
+    "spec = max |X_c − X| < 1e-3 rad, 1e-3 m outside settle windows (the paper's accuracy), X_c the testbed's "
+    "compliant reference (eq. 6-7 with the gains the controller declares); success = the task done (the tip in "
+    "the hole at the target depth / the plug out through the mouth) within the force limit, no divergence, and "
+    "the force behaviour of the scenario's [success] table (sliding force on its floor, stick-slip, breakaways)."
 )
 
 

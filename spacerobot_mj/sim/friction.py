@@ -56,6 +56,7 @@ __all__ = [
 ]
 
 LOCK_TENDON = "hole_lock"  # the MJCF tendon of the hole lock
+_TENDON_FRICTION = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON)
 
 BREAKAWAY_SPEED_M_S = 1e-3
 """Slip speed [m/s] above which a stuck plug counts as broken away (and the hole lock lets go). Far above
@@ -85,6 +86,8 @@ class FrictionState(NamedTuple):
     locked: bool = False
     """The hole lock holds the plug (stuck under a static limit): the static friction is the lock's,
     the pads press but are frictionless until the plug breaks away (docs/contact.md)."""
+    lock_n: float = 0.0
+    """The force the hole lock exerts on the plug along the hole's outward axis, in this state [N] (0 unlocked)."""
 
 
 @dataclass(frozen=True)
@@ -378,9 +381,18 @@ class FrictionFixture:
         self._set_target(self._target(depth), self._clamp_target(depth), depth, data)
         static = self._static_limit()
         lock = static is not None and stuck
+        lock_n = self._lock_force(data) if self.locked else 0.0  # the lock of this state's constraint solve
         if self._set_lock(static if static is not None and lock else 0.0):
             # The constraint rows (and noslip's arrays) are built in mj_forward's position stage, which a
             # caller skipping to the acceleration stage (the plant's split step) would reuse: rebuild them for this
             # state now. A few times per run.
             mujoco.mj_forward(self.model, data)
-        return FrictionState(self.target_n, depth, engaged, stuck, speed, events, sat, lock)
+        return FrictionState(self.target_n, depth, engaged, stuck, speed, events, sat, lock, lock_n)
+
+    def _lock_force(self, data: mujoco.MjData) -> float:
+        """The hole lock's frictional force on the plug along the hole's outward axis [N], from its constraint row.
+        The tendon runs from an anchor on the hole axis below the floor to the tip, so its length grows as the plug
+        goes out and a positive row force pushes the tip out (measured: it opposes the wrist's push in 5.2's hold
+        and its pull in 5.3's, equal and opposite to the wrist force at rest; tests/test_verdicts.py)."""
+        rows = np.flatnonzero((data.efc_type == _TENDON_FRICTION) & (data.efc_id == self._lock))
+        return float(data.efc_force[rows[0]]) if rows.size else 0.0

@@ -1,6 +1,26 @@
-"""Constants of the hole fixture's geometry that the metrics need without MuJoCo (docs/contact.md)."""
+"""The hole's geometry as the metrics need it, without MuJoCo (docs/contact.md, docs/metrics.md).
 
-__all__ = ["CONTACT_STATES", "FULL_ENGAGEMENT_DEPTH_M", "PLUG_OUT_DEPTH_M"]
+Where the plug is "in the hole": its tip below the mouth, between the walls (laterally within the gap the walls
+leave the plug, wider by the chamfer near the mouth), and, once its cylinder is in, tilted less than the geometric
+limit arccos(d/D) at which a peg of width d fits a hole of width D at all (Whitney 1982). A tip below the mouth
+plane anywhere else is beside the hole: depth does not count there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "CONTACT_STATES",
+    "FULL_ENGAGEMENT_DEPTH_M",
+    "IN_HOLE_TILT_TOL_RAD",
+    "IN_HOLE_TOL_M",
+    "PLUG_OUT_DEPTH_M",
+    "HoleOpening",
+]
 
 #: The recorded ``contact_state`` of the clearance hole (sim/recorder.py): no wall touched, one wall, both walls
 #: (two-point contact), two-point contact while pushed along the axis yet not moving (jammed or wedged).
@@ -11,3 +31,40 @@ CONTACT_STATES = ("free", "one-point", "two-point", "jammed")
 FULL_ENGAGEMENT_DEPTH_M = 0.016
 #: Tip depth above which a lost pad contact means the plug is out [m] (the nose clears at ~12 mm).
 PLUG_OUT_DEPTH_M = 0.02
+#: Slack of the lateral bound of "in the hole" [m]: contact penetration is micrometres; a tip beside the hole is
+#: at least a wall thickness (10 mm) out.
+IN_HOLE_TOL_M = 1e-3
+#: Slack of the tilt bound [rad].
+IN_HOLE_TILT_TOL_RAD = 1e-3
+
+
+@dataclass(frozen=True)
+class HoleOpening:
+    """The room the hole leaves the plug.
+
+    Attributes:
+        half_width_m: the walls' inner faces from the hole axis, below the chamfer [m] (D/2).
+        chamfer_m: the 45 deg chamfer's leg at the mouth [m] (0: none).
+        depth_m: the hole's depth, mouth to floor [m].
+        plug_radius_m: the plug's half width [m] (d/2).
+    """
+
+    half_width_m: float
+    chamfer_m: float
+    depth_m: float
+    plug_radius_m: float
+
+    @property
+    def tilt_limit_rad(self) -> float:
+        """arccos(d/D): the largest tilt at which the plug fits between the walls at all [rad]."""
+        return math.acos(min(1.0, self.plug_radius_m / self.half_width_m))
+
+    def inside(self, depth: np.ndarray, lateral: np.ndarray, tilt: np.ndarray) -> np.ndarray:
+        """Rows where the tip is in the hole: 0 < ``depth`` <= the hole's depth [m], |``lateral``| [m] within the gap
+        (plus the chamfer near the mouth, plus :data:`IN_HOLE_TOL_M`) and, deeper than the nose and the chamfer,
+        |``tilt``| [rad] within :attr:`tilt_limit_rad`."""
+        depth, lateral, tilt = np.asarray(depth), np.asarray(lateral), np.asarray(tilt)
+        gap = self.half_width_m - self.plug_radius_m + np.maximum(self.chamfer_m - depth, 0.0) + IN_HOLE_TOL_M
+        shallow = depth <= self.plug_radius_m + self.chamfer_m
+        tilted = np.abs(tilt) > self.tilt_limit_rad + IN_HOLE_TILT_TOL_RAD
+        return (depth > 0.0) & (depth <= self.depth_m + IN_HOLE_TOL_M) & (np.abs(lateral) <= gap) & (shallow | ~tilted)

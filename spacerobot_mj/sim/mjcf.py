@@ -22,6 +22,7 @@ import numpy as np
 
 from ..model.params import BodyParams, RobotParams
 from .clearance import apply_clearance_hole
+from .hole import HoleOpening
 from .spec import VARIANTS, ClearanceHole, PlantSpec
 
 __all__ = [
@@ -29,6 +30,7 @@ __all__ = [
     "ModelIndex",
     "ModelNameError",
     "load_model",
+    "hole_opening",
     "load_plant_model",
     "plant_mjspec",
     "truth_params",
@@ -203,6 +205,22 @@ def plant_mjspec(plant: PlantSpec) -> mujoco.MjSpec:
 
     spec = build_spec("clearance", hole=plant.hole)
     return misalign_plug(spec, plant.lateral_offset_m, plant.tilt_rad)
+
+
+def hole_opening(model: mujoco.MjModel, plant: PlantSpec) -> HoleOpening:
+    """The room the hole leaves the plug (:class:`~.hole.HoleOpening`): the walls' inner faces of the MJCF's pad
+    hole, or the clearance hole's D/2 = r/(1 - c) and chamfer (:mod:`.clearance`)."""
+    G = mujoco.mjtObj.mjOBJ_GEOM
+    r = float(model.geom_size[_id(model, G, "plug", "geom", model.ngeom), 0])
+    S = mujoco.mjtObj.mjOBJ_SITE
+    mouth = model.site_pos[_id(model, S, "hole_mouth", "site", model.nsite)]
+    bottom = model.site_pos[_id(model, S, "hole_bottom", "site", model.nsite)]
+    depth = float(np.linalg.norm(bottom - mouth))
+    if plant.variant == "clearance" and plant.hole is not None:
+        return HoleOpening(r / (1.0 - plant.hole.clearance), plant.hole.chamfer_m, depth, r)
+    wall = _id(model, G, "hole_wall_left", "geom", model.ngeom)
+    half = abs(float(model.geom_pos[wall, 0] - mouth[0])) - float(model.geom_size[wall, 0])
+    return HoleOpening(half, 0.0, depth, r)
 
 
 def load_plant_model(plant: PlantSpec) -> tuple[mujoco.MjModel, ModelIndex]:

@@ -28,7 +28,7 @@ from ..controllers.base import wrist_force_along_rows
 from .angles import clockwise_angle, near
 from .clearance import WALL_SENSORS
 from .hole import CONTACT_STATES  # noqa: F401  (the values of contact_state)
-from .mjcf import _id
+from .mjcf import _id, hole_opening
 
 STUCK_SPEED_M_S = 1e-3  # |plug speed along n| below this counts as not moving [m/s]
 PUSHED_N = 1.0  # |F_meas| above this counts as pushed [N]
@@ -38,7 +38,8 @@ __all__ = ["CONTACT_STATES", "FIXTURE_CHANNELS", "TRUTH_CHANNELS", "TruthRecorde
 #: the channels :meth:`TruthRecorder.derive` writes per block (``contact_state`` only in the clearance hole)
 TRUTH_CHANNELS = (
     "X", "X_dot", "X_ddot", "F_meas", "F_contact", "contact_norm", "plug_speed", "F_meas_sensed", "momentum",
-    "true.q_theta", "true.q_theta_dot", "true.wrist_force", "true.wrist_torque",
+    "true.q_theta", "true.q_theta_dot", "true.wrist_force", "true.wrist_torque", "plug_lateral", "plug_tilt",
+    "in_hole", "F_lock", "F_resist",
 )  # fmt: skip
 #: the channels :meth:`TruthRecorder.fixture` writes per step: the hole fixture's state
 FIXTURE_CHANNELS = ("F_friction_target", "plug_depth", "engaged")
@@ -48,7 +49,7 @@ _SENSORS = (
     "gripper_quat_in_carrier", "carrier_quat", "plug_tip_linvel", "gripper_linvel", "o1_linvel", "plug_angvel",
     "gripper_angvel", "carrier_angvel", "plug_tip_linacc", "gripper_linacc", "o1_linacc", "plug_angacc",
     "gripper_angacc", "carrier_angacc", "wrist_force", "wrist_torque", "plug_contact", "hole_out_axis",
-    "system_com_vel",
+    "system_com_vel", "plug_tip_in_mouth",
 )  # fmt: skip
 
 
@@ -89,6 +90,10 @@ class TruthRecorder:
         R0 = d.xmat[ix.body_carrier].reshape(3, 3)
         # The hole is fixed on the carrier: its outward axis in the carrier frame is a constant.
         self._hole_out_carrier = (R0.T @ d.site_xmat[ix.site_mouth].reshape(3, 3)[:, 1])[:2]
+        inward = -self._hole_out_carrier
+        self._hole_angle = float(np.arctan2(inward[0], inward[1]))  # clockwise from the carrier's y, as theta_t
+        self.opening = hole_opening(m, plant.spec)
+        self._lock = np.zeros(len(qpos))  # the hole lock's force on the plug along the outward axis, per step [N]
         self.P0 = plant.momentum().copy()
         self.derived = 0  # rows whose channels are derived
 
@@ -112,6 +117,7 @@ class TruthRecorder:
         self._target[k] = fr.target_n if fr.engaged else 0.0
         self._depth[k] = fr.depth_m
         self._engaged[k] = fr.engaged
+        self._lock[k] = fr.lock_n
 
     # -- per block -----------------------------------------------------------------------------
     def derive(self, k0: int, k1: int, stage: np.ndarray, sensed_wrist_force: np.ndarray | None = None) -> None:
@@ -126,6 +132,7 @@ class TruthRecorder:
         theta_plug = out.pop("theta_plug")
         out.update(self._forces(sd, theta_plug, axes, sensed_wrist_force))
         out["plug_speed"] = np.einsum("ij,ij->i", out["X_dot"], axes)
+        out.update(self._in_hole(sd, k0, k1, theta_plug, axes, out["F_contact"]))
         out["momentum"] = self._mass * self._s(sd, "system_com_vel", 2) - self.P0
         if self._walls is not None:
             n_walls = (sd[:, self._walls[0]] > 0).astype(int) + (sd[:, self._walls[1]] > 0).astype(int)
@@ -135,6 +142,25 @@ class TruthRecorder:
         for key, v in out.items():
             self.out[key][rows] = v
         self.derived = k1
+
+    def _in_hole(self, sd: np.ndarray, k0: int, k1: int, theta_plug: np.ndarray, axes: np.ndarray,
+                 F_contact: np.ndarray) -> dict[str, np.ndarray]:  # fmt: skip
+        """Where the plug is against the hole: the tip's lateral offset from the axis (the mouth frame's x), the plug
+        axis's tilt from the hole axis (clockwise, as theta_t), whether the tip is in the hole
+        (:class:`~.hole.HoleOpening`), and the hole's resistance along n: the lock's force and, with the contact
+        force, the whole of it."""
+        tip = self._a["plug_tip_in_mouth"]
+        lateral, depth = sd[:, tip], -sd[:, tip + 1]
+        tilt = np.angle(np.exp(1j * (theta_plug - self._hole_angle)))  # wrapped to (-pi, pi]
+        along_n = axes[:, 1:3] @ self._hole_out_carrier  # the outward axis's component along n (-1 inserting)
+        F_lock = self._lock[k0:k1] * along_n
+        return {
+            "plug_lateral": lateral,
+            "plug_tilt": tilt,
+            "in_hole": self.opening.inside(depth, lateral, tilt).astype(float),
+            "F_lock": F_lock,
+            "F_resist": F_contact + F_lock,
+        }
 
     def _s(self, sd: np.ndarray, name: str, width: int) -> np.ndarray:
         a = self._a[name]

@@ -126,8 +126,10 @@ def run_study(
     store.clean_partial()
     done = store.done()
     pending = [s for s in design(study) if s.run_id not in done]
-    failed_before = sum(1 for r in store.rows() if r["success"] is not True) if done else 0
-    bar = StudyProgress(study.n_total, len(done), failed_before, enabled=progress)
+    before = store.rows() if done else []
+    failed_before = sum(1 for r in before if r["success"] is not True)
+    missed_before = sum(1 for r in before if r.get("spec.met") is not True)
+    bar = StudyProgress(study.n_total, len(done), failed_before, enabled=progress, spec_missed_already=missed_before)
     src = str(out / "scenario.toml")
     if pending:
         own = client is None
@@ -144,7 +146,7 @@ def run_study(
             def on_row(spec: RunSpec, result: dict) -> None:
                 row = _row(spec, result)
                 store.put(row)
-                bar.update(row["success"] is True)
+                bar.update(row["success"] is True, row.get("spec.met") is True)
 
             prefix = f"spacerobot-mj-{study.name}-{uuid.uuid4().hex[:8]}"
             execute(client, pending, study.scenario_text, src, study.controllers, prefix, on_row, cluster is not None)

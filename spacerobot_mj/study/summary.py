@@ -110,8 +110,9 @@ def _controller_summary(rows: list[dict], keys: tuple[str, ...]) -> dict:
 
     ranked = sorted(rows, key=badness)
     out["worst"] = [
-        {"run_id": r["run_id"], "status": r["status"], "success": r["success"], "spec_margin": margin[r["run_id"]],
-         **{k: r.get(k) for k in keys}}
+        {"run_id": r["run_id"], "status": r["status"], "success": r["success"],
+         "criteria_failed": r.get("criteria_failed") or "", "spec_met": r.get("spec.met"),
+         "spec_margin": margin[r["run_id"]], **{k: r.get(k) for k in keys}}
         for r in ranked[:N_WORST]
     ]  # fmt: skip
     failures = [r for r in rows if r["success"] is not True]
@@ -163,19 +164,28 @@ def summary_markdown(summary: dict) -> str:
                  f"{100 * sm['rate']:.1f} % | {100 * slo:.1f}–{100 * shi:.1f} % | {st} |")  # fmt: skip
     for c, s in summary["controllers"].items():
         L += ["", f"## {c}", ""]
+        sm = s["spec_met"]
         if "failure_rate_upper95" in s:
-            L.append(f"No failure in {s['runs']} runs: the failure rate is below "
+            L.append(f"Every run of {s['runs']} succeeded: the failure rate is below "
                      f"{100 * s['failure_rate_upper95']:.2g} % (one-sided 95 %, rule of three).")  # fmt: skip
-            L.append("")
+        else:
+            L.append(f"{s['success']} of {s['runs']} runs succeeded.")
+        L.append(f"The spec was met in {sm['count']} of {s['runs']} runs (success and spec are different verdicts: "
+                 "a run can succeed without meeting the spec, and meet it until it stops).")  # fmt: skip
+        L.append("")
         L += ["| error | p50 | p95 | max |", "|---|---|---|---|"]
         for col, p in s["percentiles"].items():
             L.append(f"| `{col}` | {_f(p['p50'])} | {_f(p['p95'])} | {_f(p['max'])} |")
         L += ["", "Worst runs (failures first, then by spec margin):", ""]
+        fixed = ("run_id", "status", "success", "criteria_failed", "spec_met", "spec_margin")
         for w in s["worst"]:
-            shown = {k: v for k, v in w.items() if k not in ("run_id", "status", "success", "spec_margin")}
+            shown = {k: v for k, v in w.items() if k not in fixed}
             params = ", ".join(f"{k} = {_f(v, '.4g') if isinstance(v, float) else v}" for k, v in shown.items())
-            L.append(f"- run {w['run_id']}: {w['status']}, success {w['success']}, spec margin "
-                     f"{_f(w['spec_margin'])}" + (f"; {params}" if params else ""))  # fmt: skip
+            missed = f" (missed: {w['criteria_failed']})" if w.get("criteria_failed") else ""
+            L.append(
+                f"- run {w['run_id']}: {w['status']}, success {w['success']}{missed}, spec met "
+                f"{w.get('spec_met')}, spec margin {_f(w['spec_margin'])}" + (f"; {params}" if params else "")
+            )
         common = "; ".join(s["in_common"]) if s["in_common"] else "nothing stands out"
         L += ["", f"In common ({s['in_common_of']}): {common}."]
     return "\n".join(L) + "\n"

@@ -94,6 +94,7 @@ def run_one(scenario_text: str, src: str, overrides: dict, controller: str, seed
             metrics = result.metrics
             row.update(status=result.status, message=result.message, success=bool(metrics["success"]))
             row.update(flatten_metrics(metrics))
+            row["criteria_failed"] = ", ".join(metrics["criteria_failed"])  # which verdicts were missed, as text
             row.update(_trajectory_summary(result))
         except Exception as exc:  # noqa: BLE001 - a run that raises is a row, the study goes on
             msg = " ".join(f"{type(exc).__name__}: {exc}".split())
@@ -119,7 +120,8 @@ def rerun_to_dir(
     result = run_to_dir(scenario, controller, seed, out, mcap=mcap, video=video, progress=False)
     metrics = result.metrics
     return {"status": result.status, "message": result.message, "success": bool(metrics["success"]),
-            **flatten_metrics(metrics), **_trajectory_summary(result)}  # fmt: skip
+            **flatten_metrics(metrics), "criteria_failed": ", ".join(metrics["criteria_failed"]),
+            **_trajectory_summary(result)}  # fmt: skip
 
 
 def warm_up(scenario_text: str, src: str, controllers: tuple[str, ...]) -> str:
