@@ -80,18 +80,21 @@ def _cmd_run(args) -> int:
 
     scenario = with_impedance(load_scenario(args.scenario), args.impedance)
     options = parse_sets(args.set)
-    loaded = build_controller(scenario, args.controller, options)
+    loaded = build_controller(scenario, args.controller, options, allow_code=args.allow_code)
     if args.camera is not None and not args.video:
         raise _BadInput(f"--camera {args.camera} picks the video's camera: add --video (or drop --camera)")
     camera = args.camera or "tracking"
     if args.video:
         _check_camera(camera, scenario.variant)
+    if args.out and args.no_output:
+        raise _BadInput(f"--no-output writes nothing: drop --out {args.out} (or --no-output)")
     out = None
-    if args.out or not args.no_output:
+    if not args.no_output:
         out = prepare_run_dir(Path(args.out or default_run_dir(scenario.name, loaded.name, args)), args.force)
     _say_if_compiling()
     try:
-        result = run_to_dir(scenario, loaded, args.seed, out, mcap=not args.no_mcap, video=args.video, camera=camera)
+        result = run_to_dir(scenario, loaded, args.seed, out, mcap=not args.no_mcap, video=args.video, camera=camera,
+                        debug=args.debug)  # fmt: skip
     except RunInterrupted as exc:
         print(_summary(exc.result.metrics))
         print(f"interrupted: {exc.result.message}; partial results kept", file=sys.stderr)
@@ -281,7 +284,13 @@ def _cmd_study(args) -> int:
             if len(args.rerun) != 2 or not args.rerun[1].isdigit():
                 raise _BadInput("usage: spacerobot-mj study rerun DIR RUN_ID [--out RUNDIR] [--video] [--no-mcap]")
             out, _, differ = rerun(
-                args.rerun[0], int(args.rerun[1]), args.out, not args.no_mcap, args.video, args.force
+                args.rerun[0],
+                int(args.rerun[1]),
+                args.out,
+                not args.no_mcap,
+                args.video,
+                args.force,
+                allow_code=args.allow_code,
             )
             print(f"wrote {out}/metrics.json" + ("" if args.no_mcap else f", {out}/run.mcap") + f", {out}/plots/")
             if differ:
@@ -291,7 +300,8 @@ def _cmd_study(args) -> int:
             return 0
         if args.rerun:
             raise _BadInput(f"unexpected arguments after the study file: {' '.join(args.rerun)}")
-        res = run_study(args.study, args.out, args.workers, args.scheduler, args.resume, args.force)
+        res = run_study(args.study, args.out, args.workers, args.scheduler, args.resume, args.force,
+                        allow_code=args.allow_code)  # fmt: skip
     except StudyError as exc:
         raise _BadInput(str(exc)) from None
     for c, s in res.summary["controllers"].items():
@@ -406,6 +416,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
     p.add_argument("--camera", help="MJCF camera for --video (default tracking, or hole_closeup); needs --video")
     p.add_argument("--no-output", action="store_true", help="write nothing, print the summary only")
+    p.add_argument(
+        "--allow-code",
+        action="store_true",
+        help="let the scenario file name a controller file or module (importing it runs its code)",
+    )
+    p.add_argument(
+        "--debug",
+        action="store_true",
+        help="let a controller's exception propagate (for a debugger), after the files are closed",
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.add_argument(
         "--impedance", choices=IMPEDANCE_MODES[1:],
@@ -465,6 +485,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite an existing output directory")
     p.add_argument("--video", action="store_true", help="rerun: render video.mp4 too")
     p.add_argument("--no-mcap", action="store_true", help="rerun: do not write run.mcap")
+    p.add_argument(
+        "--allow-code",
+        action="store_true",
+        help="let the study file name controller files or modules (importing them runs their code)",
+    )
     p.set_defaults(func=_cmd_study)
 
     p = sub.add_parser("smoke", help="step the ground-truth model with zero torques")

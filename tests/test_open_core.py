@@ -180,10 +180,12 @@ def test_the_scenario_names_a_controller_file_and_its_options(tmp_path):
     raw["control"]["options"] = {"kp": [100.0, 100.0, 100.0, 100.0]}
     (tmp_path / "my_controller.py").write_text(EXAMPLE.read_text())
     (tmp_path / "s.toml").write_text(to_toml(raw))
-    r = sr.run(sr.load_scenario(tmp_path / "s.toml"))  # the file is found beside the scenario
+    with pytest.raises(ControllerError, match="would import and run the code of"):
+        sr.run(sr.load_scenario(tmp_path / "s.toml"))  # a scenario file is data: no code without consent
+    r = sr.run(sr.load_scenario(tmp_path / "s.toml"), allow_code=True)  # the file is found beside the scenario
     assert r.status == "ok" and r.metrics["spec"]["met"] is not None
     with pytest.raises(ControllerError, match="unknown option 'k'"):
-        sr.run(sr.load_scenario(tmp_path / "s.toml"), options={"k": 1.0})
+        sr.run(sr.load_scenario(tmp_path / "s.toml"), options={"k": 1.0}, allow_code=True)
 
 
 def test_only_the_oracle_is_given_the_truth():

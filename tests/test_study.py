@@ -15,12 +15,12 @@ import psutil
 import pyarrow.parquet as pq
 import pytest
 
+from spacerobot_mj.core.tomlw import dumps
 from spacerobot_mj.study import StudyError, design, load_study, parse_study, rerun, run_spec, run_study
 from spacerobot_mj.study.store import RowStore
 from spacerobot_mj.study.summary import summarize, wilson
 from spacerobot_mj.study.table import VOLATILE
 from spacerobot_mj.study.task import run_one
-from spacerobot_mj.study.tomlw import dumps
 from tests.helpers import ENV
 
 N_RUNS = 6  # per controller in the shared study: 12 rows, a few seconds on 2 workers

@@ -20,12 +20,12 @@ import sys
 import types
 import typing
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 __all__ = ["ControllerError", "ControllerEntry", "LoadedController", "REGISTRY", "load_controller",
-           "register_controller", "check_options", "describe"]  # fmt: skip
+           "register_controller", "check_options", "describe", "source_of"]  # fmt: skip
 
 
 class ControllerError(ValueError):
@@ -44,11 +44,40 @@ class ControllerEntry:
 
 @dataclass
 class LoadedController:
-    """A built controller with its label (the name or spec it was built from) and what reset() is given."""
+    """A built controller with its label (the name or spec it was built from), what reset() is given, and where it
+    came from (:func:`source_of`: what a result records of it)."""
 
     controller: Any
     name: str
     needs_truth: bool
+    provenance: dict = field(default_factory=dict)
+
+
+def source_of(obj: Any, spec: str, options: Mapping[str, Any] | None) -> dict:
+    """What a result records of a controller: its ``spec`` (a name, ``file.py:Name``, ``module:Name``, or the label
+    of an object), the ``options`` it was built with (None for an object), how it was named (``kind``: bundled,
+    registered, file, module, object) and the file of its code with its sha256 (None for a bundled one: the
+    package's version and revision say which)."""
+    package = __name__.split(".", 1)[0]  # spacerobot_mj
+    kind = "object"
+    if isinstance(spec, str) and ":" not in spec and spec in REGISTRY:
+        kind = "registered"
+    elif isinstance(spec, str) and ":" in spec:
+        where = spec.rpartition(":")[0]
+        kind = "file" if where.endswith(".py") or "/" in where or "\\" in where else "module"
+    target = obj if isinstance(obj, type) or callable(obj) and not hasattr(obj, "compute") else type(obj)
+    module = getattr(inspect.getmodule(target), "__name__", "") or ""
+    if kind == "registered" and (module == package or module.startswith(package + ".")):
+        kind = "bundled"
+    path: str | None = None
+    if kind != "bundled":
+        try:
+            path = inspect.getsourcefile(target)
+        except (TypeError, OSError):
+            path = None
+    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest() if path and Path(path).is_file() else None
+    return {"spec": spec, "kind": kind, "options": None if options is None else dict(options),
+            "source": path, "source_sha256": digest}  # fmt: skip
 
 
 #: name -> entry; the bundled controllers are registered by :mod:`spacerobot_mj.controllers`.
@@ -241,7 +270,8 @@ def load_controller(spec: str, options: Mapping[str, Any] | None = None) -> Load
     except Exception as exc:
         raise ControllerError(f"controller {label}: building it failed: {_one_line(exc)}") from None
     check_instance(ctrl, label)
-    return LoadedController(ctrl, label, needs_truth or bool(getattr(ctrl, "needs_truth", False)))
+    truth = needs_truth or bool(getattr(ctrl, "needs_truth", False))
+    return LoadedController(ctrl, label, truth, source_of(factory, label, opts))
 
 
 def check_instance(ctrl: Any, label: str) -> None:

@@ -18,6 +18,7 @@ stops.
 from __future__ import annotations
 
 import time
+import traceback
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from ..controllers.interface import Observation, Reference
-from ..controllers.loading import LoadedController, check_instance, load_controller
+from ..controllers.loading import ControllerError, LoadedController, check_instance, load_controller, source_of
 from ..model.params import RobotParams
 from ..sim.plant import ForceLimitError, PhysicsError, Plant
 from .errors import OutputError
@@ -72,6 +73,8 @@ class RunResult:
     truth: RobotParams
     #: outputs that failed while the run went on (a sink that could not write: disk full, permission, ...)
     output_errors: list[OutputError] = field(default_factory=list)
+    #: the full traceback of what ended the run early (a controller's exception), else None
+    traceback: str | None = None
 
     @property
     def events(self) -> list[tuple[float, str, str]]:
@@ -100,21 +103,32 @@ class RunInterrupted(KeyboardInterrupt):
         self.result = result
 
 
-def build_controller(scenario: Scenario, controller: Any = None, options: Mapping[str, Any] | None = None
-                     ) -> LoadedController:  # fmt: skip
+def build_controller(scenario: Scenario, controller: Any = None, options: Mapping[str, Any] | None = None,
+                     allow_code: bool = False) -> LoadedController:  # fmt: skip
     """The run's controller: ``controller`` (an object, or a name/spec; default the scenario's), built with the
-    scenario's ``[control] options`` when it is the scenario's controller, then ``options`` over them."""
+    scenario's ``[control] options`` when it is the scenario's controller, then ``options`` over them.
+
+    A scenario file is data, not code: a ``file.py:Name`` or ``module:Name`` that the scenario names (not the
+    caller) is imported, and so runs, only with ``allow_code`` (``--allow-code``); else a ControllerError says
+    which file or module would run. A controller the caller names or passes is the caller's consent; bundled and
+    registered names run no code of the scenario's."""
     if isinstance(controller, LoadedController):
         return controller
     if controller is not None and not isinstance(controller, str):
         if options:
-            from ..controllers.loading import ControllerError
-
             raise ControllerError("options apply to a controller given by name, not to a controller object")
-        label = getattr(controller, "name", None) or type(controller).__name__
+        label = str(getattr(controller, "name", None) or type(controller).__name__)
         check_instance(controller, label)
-        return LoadedController(controller, str(label), bool(getattr(controller, "needs_truth", False)))
+        truth = bool(getattr(controller, "needs_truth", False))
+        return LoadedController(controller, label, truth, source_of(controller, label, None))
     spec = controller or scenario.controller
+    if controller is None and ":" in spec and not allow_code:
+        where = scenario.resolve_controller(spec).rpartition(":")[0]
+        what = f"the code of {Path(where).resolve()}" if where.endswith(".py") else f"the module {where!r}"
+        raise ControllerError(
+            f"{scenario.source or 'the scenario'}: [control] controller = {spec!r} would import and run {what}; "
+            "a scenario file is data: allow it with --allow-code (allow_code=True in the API)"
+        )
     base = scenario.controller_options if spec == scenario.controller else {}
     return load_controller(scenario.resolve_controller(spec), {**base, **dict(options or {})})
 
@@ -134,19 +148,23 @@ class Episode:
     """
 
     def __init__(self, scenario: Scenario, controller: Any = None, seed: int | None = None,
-                 sinks: Iterable[Sink] = (), options: Mapping[str, Any] | None = None):  # fmt: skip
+                 sinks: Iterable[Sink] = (), options: Mapping[str, Any] | None = None,
+                 debug: bool = False, allow_code: bool = False):  # fmt: skip
         from .provenance import provenance
 
         self._t_wall = time.perf_counter()
+        self.debug = debug  # a controller's exception propagates (for a debugger), after the files are closed
+        self.traceback: str | None = None
         self.scenario = sc = scenario
-        self.controller = loaded = build_controller(sc, controller, options)
+        self.controller = loaded = build_controller(sc, controller, options, allow_code)
         self.seed = sc.seed if seed is None else int(seed)
         self.plant = Plant(sc.plant)
         self.belief = self.plant.truth if loaded.needs_truth else sc.belief
         self.n = round(sc.duration_s / sc.control_dt_s) + 1
         self._refs, self._table = _reference(sc, self.plant)
-        self.info = RunInfo(sc, loaded.name, self.seed, self.belief, self.plant.truth, self.plant.model,
-                            provenance(sc), self.n)  # fmt: skip
+        prov = {**provenance(sc), "controller": loaded.provenance, "seed": self.seed}
+        self.info = RunInfo(sc, loaded.name, self.seed, self.belief, self.plant.truth, self.plant.model, prov,
+                            self.n)  # fmt: skip
         self.trajectory = Trajectory(self.n, _meta(sc, loaded, self.seed, self.info.provenance))
         self.trajectory.events = self.plant.events  # the same list: a sink's block() sees the events as they happen
         self._rec = Recording(self.plant, self.trajectory, self._table, sc, self.belief)
@@ -187,7 +205,11 @@ class Episode:
             fn(*args)
             return True
         except (_ControllerFault, ControllerStateError) as exc:
-            self._end("controller_error", str(exc))
+            cause = exc.__cause__ if isinstance(exc.__cause__, Exception) else exc
+            self.traceback = "".join(traceback.format_exception(cause))
+            self._end("controller_error", str(exc), final=not self.debug)
+            if self.debug:
+                raise cause from None
         except PhysicsError as exc:
             self._end("force_limit" if isinstance(exc, ForceLimitError) else "diverged", str(exc))
         except (KeyboardInterrupt, SystemExit) as exc:  # SIGTERM as raised by the signal guard
@@ -195,6 +217,7 @@ class Episode:
             assert self.result is not None
             raise RunInterrupted(self.result) from exc
         except BaseException as exc:
+            self.traceback = "".join(traceback.format_exception(exc))
             self._end("error", f"internal error at step {self.k}: {type(exc).__name__}: {exc}", final=False)
             raise
         return False
@@ -321,7 +344,7 @@ class Episode:
         metrics = compute_metrics(traj, sc)
         traj.meta["wall_time_s"] = metrics["wall_time_s"] = time.perf_counter() - self._t_wall
         self.result = RunResult(sc, self.controller.name, self.seed, traj, metrics, status, message, self.belief,
-                                self.plant.truth, self.output_errors)  # fmt: skip
+                                self.plant.truth, self.output_errors, self.traceback)  # fmt: skip
 
 
 def _sensing(scenario: Scenario, plant: Plant, seed: int):
@@ -366,9 +389,14 @@ def _call(fn: Any, what: str, k: int, t: float, *args: Any) -> Any:
 
 
 def _fault(exc: Exception, k: int, t: float, what: str) -> _ControllerFault:
+    """The controller's exception as a fault whose one line names the raising frame's file and line (the whole
+    traceback goes to RunResult.traceback and the run folder's error.txt)."""
     text = " ".join(str(exc).split())
+    frames = traceback.extract_tb(exc.__traceback__)
+    where = f" ({frames[-1].filename}:{frames[-1].lineno} in {frames[-1].name})" if frames else ""
     return _ControllerFault(
-        f"controller {what}() raised {type(exc).__name__}{': ' + text if text else ''} at step {k}, t = {t:.3f} s"
+        f"controller {what}() raised {type(exc).__name__}{': ' + text if text else ''}{where} at step {k}, "
+        f"t = {t:.3f} s"
     )
 
 

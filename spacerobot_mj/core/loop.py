@@ -20,13 +20,17 @@ __all__ = ["Episode", "RunInterrupted", "RunResult", "build_controller", "run"]
 
 
 def run(scenario: Scenario, controller: Any = None, seed: int | None = None, sinks: Iterable[Sink] = (),
-        options: Mapping[str, Any] | None = None) -> RunResult:  # fmt: skip
-    """Run ``scenario`` with ``controller`` to the end (or to a failure); see the module docstring.
+        options: Mapping[str, Any] | None = None, debug: bool = False, allow_code: bool = False
+        ) -> RunResult:  # fmt: skip
+    """Run ``scenario`` with ``controller`` to the end (or to a failure); see the module docstring. A controller's
+    exception ends the run as ``controller_error`` (its traceback on ``RunResult.traceback``); with ``debug`` it
+    propagates instead, once the run's files are closed. ``allow_code``: the scenario may name a controller file
+    or module (its code runs: :func:`~.episode.build_controller`).
 
     Raises :class:`~spacerobot_mj.controllers.ControllerError` (before any step) if the controller cannot be built,
     :class:`~.episode.RunInterrupted` on Ctrl-C (after the run's files are closed).
     """
-    episode = Episode(scenario, controller, seed, sinks, options)
+    episode = Episode(scenario, controller, seed, sinks, options, debug, allow_code)
     while episode.step():
         pass
     assert episode.result is not None

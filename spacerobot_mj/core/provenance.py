@@ -11,14 +11,19 @@ from pathlib import Path
 __all__ = ["provenance"]
 
 
-def _git_sha() -> str | None:
+def _git(*args: str) -> str | None:
+    """``git args`` in the package's folder (a checkout), its output; None outside a checkout or without git."""
     try:
         r = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True, text=True, timeout=5
+            ["git", *args], cwd=Path(__file__).resolve().parent, capture_output=True, text=True, timeout=5
         )
-        return r.stdout.strip() or None if r.returncode == 0 else None
+        return r.stdout.strip() if r.returncode == 0 else None
     except (OSError, subprocess.SubprocessError):
         return None
+
+
+def _git_sha() -> str | None:
+    return _git("rev-parse", "HEAD") or None
 
 
 def _version(package: str) -> str | None:
@@ -37,7 +42,9 @@ def _installed() -> dict:
         "package_version": _version("spacerobot-mj"),
         "mujoco_version": _version("mujoco"),
         "numpy_version": _version("numpy"),
-        "git_sha": _git_sha(),
+        "git_sha": (sha := _git_sha()),
+        # uncommitted changes to the package's code, when it runs from a checkout (the revision is not all of it)
+        "git_dirty": bool(_git("status", "--porcelain", "--", ".")) if sha else None,
     }
 
 

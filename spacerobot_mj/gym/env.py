@@ -48,7 +48,7 @@ class SpaceRobotEnv(gymnasium.Env):
     Args:
         scenario: a bundled scenario name, a path to a scenario file, or a :class:`Scenario`.
         controller: the base controller (a name, ``file.py:Name``, ``package.module:Name`` or an object);
-            default the scenario's.
+            default the scenario's (a file or module the scenario names runs only with ``allow_code``).
         options: the base controller's options (as ``--set``; over the scenario's ``[control] options``).
         action_mode: "residual" (default), "torque" or "impedance" (:mod:`spacerobot_mj.gym.spaces`).
         sensors: a ``[sensors]`` table replacing the scenario's (e.g. ``{"wrist_noise_n": 0.1}`` [N]).
@@ -67,7 +67,7 @@ class SpaceRobotEnv(gymnasium.Env):
                  options: Mapping[str, Any] | None = None, action_mode: str = "residual",
                  sensors: Mapping[str, Any] | None = None, reward: RewardConfig | Mapping[str, float] | None = None,
                  residual_scale: float = 0.1, gain_range: float = 4.0, action_repeat: int = 1,
-                 render_mode: str | None = None, camera: str = "tracking"):  # fmt: skip
+                 render_mode: str | None = None, camera: str = "tracking", allow_code: bool = False):  # fmt: skip
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode {action_mode!r}; valid: {', '.join(ACTION_MODES)}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -82,6 +82,7 @@ class SpaceRobotEnv(gymnasium.Env):
         self.action_mode, self.render_mode, self.camera = action_mode, render_mode, camera
         self.reward_config = RewardConfig.of(dict(reward) if isinstance(reward, Mapping) else reward)
         self._controller, self._options = controller, dict(options or {})
+        self._allow_code = allow_code  # the scenario may name a controller file or module (its code runs)
         self._residual_scale, self._gain_range = float(residual_scale), float(gain_range)
         self._repeat = action_repeat
         sc = self.scenario
@@ -182,7 +183,7 @@ class SpaceRobotEnv(gymnasium.Env):
         return self._episode
 
     def _base(self) -> Any:
-        return build_controller(self.scenario, self._controller, self._options or None)
+        return build_controller(self.scenario, self._controller, self._options or None, self._allow_code)
 
     def _check_base(self) -> None:
         """Impedance mode needs a base controller with an admittance (the bundled ones): say so at make(), and keep

@@ -4,22 +4,26 @@ The CLI's ``run``, ``compare`` and ``report`` and the study's reruns use it."""
 
 from __future__ import annotations
 
+import traceback
 from pathlib import Path
 
 from ..core.errors import OutputError
 from ..core.loop import RunInterrupted, RunResult, build_controller, run
 from .progress import RunProgress
-from .rundir import write_run_files
+from .rundir import write_error_txt, write_run_files
 
 __all__ = ["RunOutputError", "run_to_dir"]
 
 
 def run_to_dir(scenario, controller=None, seed=None, out: Path | None = None, mcap: bool = True, video: bool = False,
-               camera: str = "tracking", progress: bool = True, options=None, label: str = ""
-               ) -> RunResult:  # fmt: skip
+               camera: str = "tracking", progress: bool = True, options=None, label: str = "", debug: bool = False,
+               allow_code: bool = False) -> RunResult:  # fmt: skip
     """Run a scenario with the MCAP and video written live (the sinks) and its files into ``out`` (if given);
-    returns the :class:`~spacerobot_mj.core.loop.RunResult`. ``label`` prefixes the progress line (e.g. "run 3/21")."""
-    loaded = build_controller(scenario, controller, options)  # bad input fails before any file is written
+    returns the :class:`~spacerobot_mj.core.loop.RunResult`. ``label`` prefixes the progress line (e.g. "run 3/21").
+    What ended the run early, with its whole traceback, is ``out/error.txt`` (a controller's exception, a bug of a
+    sink or of the testbed); ``debug`` lets a controller's exception propagate (``--debug``); ``allow_code``: the
+    scenario may name a controller file or module, whose code then runs (``--allow-code``)."""
+    loaded = build_controller(scenario, controller, options, allow_code)  # bad input fails before any file is written
     name = f"{scenario.name}/{loaded.name}"
     sinks: list = [RunProgress(f"{label} {name}" if label else name)] if progress else []
     if out is not None and (mcap or video):
@@ -27,12 +31,18 @@ def run_to_dir(scenario, controller=None, seed=None, out: Path | None = None, mc
 
         sinks.extend(make_sinks(out, scenario, mcap=mcap, video=video, camera=camera))
     try:
-        result = run(scenario, loaded, seed, sinks=sinks)
+        result = run(scenario, loaded, seed, sinks=sinks, debug=debug)
     except RunInterrupted as exc:  # Ctrl-C: the run's files are closed; its numbers and channels are kept too
         if out is not None:
             write_run_files(exc.result, out)
         raise
+    except BaseException as exc:  # a controller's exception under --debug, or a bug: the traceback is kept
+        if out is not None:
+            write_error_txt(out, "".join(traceback.format_exception(exc)))
+        raise
     if out is not None:
+        if result.traceback:
+            write_error_txt(out, result.traceback)
         errors = [*result.output_errors, *write_run_files(result, out)]
         if errors:
             raise RunOutputError(result, errors)

@@ -16,6 +16,7 @@ import os
 import shutil
 import sys
 import time
+import traceback
 from pathlib import Path
 
 from ..core.errors import OutputError
@@ -50,7 +51,9 @@ _CREATED: list[Path] = []  # run directories this process created (removed again
 
 #: What a run writes into its directory; ``--force`` removes these first, so that no artifact of an
 #: earlier run (a video, an MCAP the new run does not write) is left beside the new one.
-RUN_ARTIFACTS = ("metrics.json", "run.mcap", "run.mcap.part", "video.mp4", "scenario.toml", "trajectory.npz", "plots")
+RUN_ARTIFACTS = (
+    "metrics.json", "run.mcap", "run.mcap.part", "video.mp4", "scenario.toml", "trajectory.npz", "plots", "error.txt",
+)  # fmt: skip
 
 
 def prepare_run_dir(path: Path, force: bool) -> Path:
@@ -176,7 +179,7 @@ def write_run_files(result, out: Path, plots: bool = True) -> list[OutputError]:
     be written (:class:`~spacerobot_mj.core.errors.OutputError`); every other file is written. If the plots fail for
     another reason (or Ctrl-C), metrics.json is rewritten with ``complete: false`` and a message saying so, and the
     error propagates."""
-    sc, traj = result.scenario, result.trajectory
+    traj = result.trajectory
     errors: list[OutputError] = []
 
     def attempt(fn, *args) -> None:
@@ -186,7 +189,7 @@ def write_run_files(result, out: Path, plots: bool = True) -> list[OutputError]:
             errors.append(exc)
 
     attempt(write_json_atomic, out / "metrics.json", result.metrics)
-    attempt(write_atomic, out / "scenario.toml", lambda p: p.write_text(sc.text(), encoding="utf-8"))
+    attempt(write_atomic, out / "scenario.toml", lambda p: p.write_text(scenario_as_run(result), encoding="utf-8"))
     attempt(write_atomic, out / "trajectory.npz", traj.save)
     if plots and traj.length > 1:
         try:
@@ -194,11 +197,53 @@ def write_run_files(result, out: Path, plots: bool = True) -> list[OutputError]:
         except OutputError as exc:
             errors.append(exc)
         except BaseException as exc:
-            why = "interrupted" if isinstance(exc, KeyboardInterrupt | SystemExit) else type(exc).__name__
+            interrupted = isinstance(exc, KeyboardInterrupt | SystemExit)
+            why = "interrupted" if interrupted else f"{type(exc).__name__}: {exc}; error.txt has the traceback"
             partial = {**result.metrics, "complete": False, "message": f"plots not written ({why})"}
             attempt(write_json_atomic, out / "metrics.json", partial)
+            if not interrupted:
+                write_error_txt(out, "".join(traceback.format_exception(exc)))
             raise
     return errors
+
+
+def write_error_txt(out: Path, text: str) -> None:
+    """``out/error.txt``: the whole traceback of what ended a run early or failed its plots (best effort: an
+    output that cannot be written here must not hide the error being reported)."""
+    try:
+        write_atomic(out / "error.txt", lambda p: p.write_text(text, encoding="utf-8"))
+    except OutputError:
+        pass
+
+
+def scenario_as_run(result) -> str:
+    """The run's scenario.toml: its scenario file as it ran, the controller, its options and the seed written in
+    (``spacerobot-mj run RUN_DIR`` reruns it; a controller given as an object is named by its label only)."""
+    from ..core.scenario import apply_overrides
+    from ..core.tomlw import dumps
+
+    sc, prov = result.scenario, result.trajectory.meta.get("provenance", {}).get("controller", {})
+    raw = apply_overrides(sc.raw, {"seed": result.seed})
+    control = dict(raw.get("control", {}))
+    control["controller"] = spec = prov.get("spec", result.controller)
+    if prov.get("kind") == "file" and prov.get("source"):  # found from the run folder too
+        control["controller"] = f"{prov['source']}:{spec.rpartition(':')[2]}"
+    options = prov.get("options")
+    control.pop("options", None)
+    if options:
+        control["options"] = options
+    raw["control"] = control
+    kind = prov.get("kind", "object")
+    head = [
+        f"# The scenario as this run ran it ({sc.source or 'built in code'}), with its controller ({kind}),",
+        "# the controller's options and the seed written in: 'spacerobot-mj run THIS_FOLDER' runs it again.",
+    ]
+    if kind == "object":
+        head.append("# The controller was an object: its label is not a name that loads it.")
+    elif kind in ("file", "module"):
+        head.append(f"# The controller is code ({kind}): it runs again only with --allow-code; its sha256 as run: "
+                    f"{prov.get('source_sha256')}.")  # fmt: skip
+    return "\n".join(head) + "\n" + dumps(raw)
 
 
 def _plots(result, folder: Path) -> None:

@@ -17,13 +17,13 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..core.tomlw import dumps
 from ..output.progress import StudyProgress
 from ..output.rundir import OutputExistsError, write_json_atomic
 from .design import RunSpec, design, run_spec
 from .spec import Study, StudyError, load_study, resolved_study
 from .store import RowStore
 from .table import VOLATILE, write_parquet
-from .tomlw import dumps
 
 __all__ = ["StudyOutcome", "run_study", "rerun", "finish", "STUDY_ARTIFACTS"]
 
@@ -108,13 +108,15 @@ def run_study(
     force: bool = False,
     progress: bool = True,
     client=None,
+    allow_code: bool = False,
 ) -> StudyOutcome:
     """Run a study file into ``out`` (default runs/study-<name>); see the module docstring. ``client``: an
-    existing ``distributed.Client`` to use (left open) instead of ``workers``/``scheduler``."""
+    existing ``distributed.Client`` to use (left open) instead of ``workers``/``scheduler``. ``allow_code``: the
+    study may name controller files or modules (their code runs)."""
     from .engine import ClusterError, execute, make_client
 
     t0 = time.perf_counter()
-    study = load_study(path)
+    study = load_study(path, allow_code)
     if workers is not None and workers < 1:
         raise StudyError(f"--workers: expected a positive number, got {workers}")
     if workers is not None and scheduler:
@@ -171,7 +173,8 @@ def run_study(
 
 
 def rerun(study_dir: str | Path, run_id: int, out: str | Path | None = None, mcap: bool = True,
-          video: bool = False, force: bool = False) -> tuple[Path, dict, list[str]]:  # fmt: skip
+          video: bool = False, force: bool = False, allow_code: bool = False
+          ) -> tuple[Path, dict, list[str]]:  # fmt: skip
     """Run ``run_id`` of the study in ``study_dir`` again with full artifacts into ``out`` (default
     DIR/reruns/<run_id>). Returns (out, its metric columns, the columns that differ from the stored row)."""
     from ..output.rundir import prepare_run_dir
@@ -180,7 +183,7 @@ def rerun(study_dir: str | Path, run_id: int, out: str | Path | None = None, mca
     study_dir = Path(study_dir)
     if not (study_dir / "study.toml").exists():
         raise StudyError(f"{study_dir}: no study.toml; is this a study directory?")
-    study = load_study(study_dir / "study.toml")
+    study = load_study(study_dir / "study.toml", allow_code)
     try:
         spec = run_spec(study, run_id)
     except IndexError as exc:

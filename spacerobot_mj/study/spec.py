@@ -185,7 +185,7 @@ def check_controller(name: str) -> None:
         raise ValueError(str(exc)) from None
 
 
-def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None) -> Study:
+def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, allow_code: bool = False) -> Study:
     """Validate a parsed study table; scenario paths are relative to ``base_dir`` (the study file's folder)."""
     base_dir = Path(".") if base_dir is None else base_dir
     if not isinstance(raw, dict):
@@ -224,6 +224,9 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None) -
     if len(set(ctrls)) != len(ctrls):
         raise _err(src, "controllers", f"names must be unique, got {ctrls!r}")
     for i, c in enumerate(ctrls):
+        if ":" in c and not allow_code:  # a study file is data: importing a controller file runs its code
+            raise _err(src, f"controllers[{i}]", f"{c!r} would import and run the code of "
+                       f"{c.rpartition(':')[0]}; allow it with --allow-code (allow_code=True in the API)")  # fmt: skip
         try:
             check_controller(c)
         except ValueError as exc:
@@ -263,7 +266,7 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None) -
     )
 
 
-def load_study(path: str | Path) -> Study:
+def load_study(path: str | Path, allow_code: bool = False) -> Study:
     """Load and validate a study file; raises :class:`StudyError` (one line) on any problem."""
     from ..resources import bundled, study_path
 
@@ -280,7 +283,7 @@ def load_study(path: str | Path) -> Study:
         raise StudyError(f"{src}: cannot read: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise StudyError(f"{src}: TOML syntax error: {exc}") from None
-    return parse_study(raw, src, path.parent)
+    return parse_study(raw, src, path.parent, allow_code)
 
 
 def resolved_study(study: Study, scenario_file: str = "scenario.toml") -> dict:

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.tomlw import dumps
 from .table import flatten_metrics
-from .tomlw import dumps
 
 __all__ = ["run_scenario", "run_one", "rerun_to_dir", "warm_up", "worker_name"]
 
