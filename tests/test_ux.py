@@ -220,18 +220,22 @@ def test_default_run_dir_names_every_result_changing_option():
 
 
 def synthetic_channels(n: int = 6000) -> dict:
-    """A run's plotted channels: a 1 m move with millimetre errors, a virtual force spike of 40 N."""
+    """A run's plotted channels: a move 20 mm down the hole's axis into the hole with millimetre errors, a virtual
+    force spike of 40 N and a net contact spike of 70 N."""
     import numpy as np
 
     t = np.arange(n) * 1e-3
-    X_d = np.stack([0 * t, 1.0 + 0 * t, 0.5 - 0.01 * t, 3.0 + 0 * t], axis=1)
+    X_d = np.stack([0 * t, 1.0 + 0 * t, 0.02 - 0.01 * t, 3.0 + 0 * t], axis=1)
     X_c = X_d + 2e-4
     X = X_c + 1e-5 * np.sin(t)[:, None]
     F_virtual = np.where((t > 3.0) & (t < 3.01), 40.0, 1.0)
     engaged = (t > 2.0).astype(float)
+    depth = -X[:, 2]  # the mouth at y = 0, the hole along -y
+    contact = 9.5 * engaged + np.where(t > 5.5, 60.0, 0.0)
     return {"t": t, "X": X, "X_d": X_d, "controller.X_c": X_c, "F_yd": 10 + 0 * t, "F_meas": 9.5 * engaged,
             "F_virtual": F_virtual, "F_friction_target": 9.5 * engaged, "engaged": engaged,
-            "tau": np.stack([np.sin(t)] * 4, axis=1)}  # fmt: skip
+            "tau": np.stack([np.sin(t)] * 4, axis=1), "plug_depth": depth, "contact_norm": contact,
+            "in_hole": (depth > 0).astype(float)}  # fmt: skip
 
 
 def test_decimate_keeps_every_extreme():
@@ -263,7 +267,8 @@ def test_plots_show_errors_with_the_spec_legends_stage_names_and_no_clipping(tmp
 
     monkeypatch.setattr(plots, "_save", keep)
     T = synthetic_channels()
-    paths = plots.plot_run(T, tmp_path, "synthetic", [0.0, 2.0], ["approach", "insert"])
+    context = plots.RunContext(settle=((0.0, 1.0),), force_limit_n=50.0, stopped_at=5.9, status="force_limit")
+    paths = plots.plot_run(T, tmp_path, "synthetic", [0.0, 2.0], ["approach", "insert"], context=context)
     assert {p.name for p in paths} == {"pose.png", "errors.png", "force.png", "torques.png"}
     for name, fig in figs.items():
         assert fig.get_size_inches()[0] * fig.dpi >= 1000, name
@@ -275,9 +280,35 @@ def test_plots_show_errors_with_the_spec_legends_stage_names_and_no_clipping(tmp
     assert all(ax.get_yscale() == "log" for ax in errors)
     labels = {t.get_text() for t in errors[1].get_legend().get_texts()}
     assert {"|X − X_d|", "|X − X_c|", "spec 0.001"} <= labels
-    (force,) = figs["force.png"].axes
+    force, depth = figs["force.png"].axes
     lo, hi = force.get_ylim()
-    assert lo <= np.nanmin(T["F_virtual"]) and hi >= np.nanmax(T["F_virtual"]), "the force plot clips a series"
+    assert lo <= np.nanmin(T["F_virtual"]) and hi >= np.nanmax(T["contact_norm"]), "the force plot clips a series"
+    for name, fig in figs.items():  # what decided the run, on every figure: the settle window and the stop
+        for ax in fig.axes:
+            labels = {t.get_text() for t in ax.get_legend().get_texts()}
+            assert {"settle window (not in the spec)", "stopped: force_limit"} <= labels, (name, labels)
+    labels = {t.get_text() for t in force.get_legend().get_texts()}
+    assert {"force limit 50 N", "net contact force on the plug |F| (ground truth)"} <= labels
+    lo, hi = depth.get_ylim()
+    assert lo <= np.min(T["plug_depth"]) and hi >= np.max(T["plug_depth"]), "the depth plot clips the tip"
+    (inside,) = [line for line in depth.lines if line.get_label() == "tip in the hole"]
+    y = np.asarray(inside.get_ydata(), dtype=float)
+    assert np.isnan(y).any() and np.nanmin(y) > 0, "the in-hole band is drawn outside the hole"
+
+
+def test_the_depth_plot_cuts_a_long_approach_and_says_where_it_started():
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from spacerobot_mj.output import plots
+
+    fig, ax = plt.subplots()
+    depth = np.linspace(-0.52, 0.05, 500)  # half a metre above the mouth, then 50 mm in
+    plots._zoom_depth(ax, depth, depth)
+    lo, hi = ax.get_ylim()
+    plt.close(fig)
+    assert -0.05 <= lo < 0.0 and hi >= 0.05, "the hole is not what the panel shows"
+    assert any("0.52 m above the mouth" in t.get_text() for t in ax.texts), "the cut is not said"
 
 
 def test_the_friction_plot_says_mu_and_starts_its_target_where_contact_starts(tmp_path, monkeypatch):

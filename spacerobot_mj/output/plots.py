@@ -1,5 +1,7 @@
-"""Figures in the style of Liu & Chen 2023, Figures 3-11 (pose, output force, torques), and the errors the spec
-is about: |X − X_d| and |X − X_c| on a log scale with the spec line.
+"""Figures in the style of Liu & Chen 2023, Figures 3-11 (pose, output force, torques), the errors the spec is
+about (|X − X_d| and |X − X_c| on a log scale with the spec line), and what decided the run: the settle windows the
+spec leaves out shaded, the tip's depth against its target (with the rows the tip was in the hole), the net contact
+force beside the axial one with the force limit, and where a run that stopped early stopped.
 
 At metre scale X_d, X_c and X overlap, so millimetre errors only show in ``errors.png``. Every panel has a
 legend and the stage switches are marked with the stages' names. Series are decimated to at most
@@ -10,6 +12,7 @@ the time, and the figures look the same. Figures are :data:`WIDTH_PX` wide.
 from __future__ import annotations
 
 from collections.abc import Collection, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -22,7 +25,10 @@ from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullLocato
 from ..core.metrics import SPEC_ANGLE_RAD, SPEC_POSITION_M  # noqa: E402
 from .files import write_atomic  # noqa: E402
 
-__all__ = ["FIGURES", "MAX_POINTS", "WIDTH_PX", "RunFigures", "decimate", "plot_comparison", "plot_run"]
+__all__ = [
+    "FIGURES", "MAX_POINTS", "WIDTH_PX", "RunContext", "RunFigures", "decimate", "plot_comparison", "plot_run",
+    "run_context",
+]  # fmt: skip
 
 MAX_POINTS = 2400  # per series: 1200 buckets of (min, max), about one per pixel column of a panel
 WIDTH_PX = 1100  # figure width [px] (the bar: >= 1000)
@@ -128,6 +134,18 @@ def _x_c(T: Mapping[str, np.ndarray]) -> np.ndarray | None:
 FIGURES = ("pose", "errors", "force", "torques")  # what plot_run draws, <name>.png each
 
 
+@dataclass(frozen=True)
+class RunContext:
+    """What the figures mark besides the data: the settle windows [(t0, t1)] [s] the spec leaves out, the force
+    limit [N], and where and why the run stopped early (``stopped_at`` [s] and ``status``; None: it reached its
+    end)."""
+
+    settle: tuple[tuple[float, float], ...] = ()
+    force_limit_n: float | None = None
+    stopped_at: float | None = None
+    status: str = "ok"
+
+
 class RunFigures:
     """The figures of :func:`plot_run`: axes, titles, labels, stage markers, empty lines and legends, built first;
     :meth:`save` puts the data in and writes the PNGs.
@@ -137,11 +155,13 @@ class RunFigures:
         stage_times: the stages' start times [s]; ``stage_names`` their names.
         t_end: the run's end [s] (the x range).
         only: a subset of :data:`FIGURES` (default all).
+        context: the settle windows, the force limit and the stop (:class:`RunContext`).
     """
 
     def __init__(self, title: str, stage_times: Sequence[float], stage_names: Sequence[str] = (), t_end: float = 1.0,
-                 only: Collection[str] | None = None):  # fmt: skip
+                 only: Collection[str] | None = None, context: RunContext | None = None):  # fmt: skip
         self.title, self.stage_times, self.stage_names = title, list(stage_times), list(stage_names)
+        self.context = context or RunContext()
         build = {"pose": self._pose, "errors": self._errors, "force": self._force, "torques": self._torques}
         self._figures = {name: build[name]() for name in FIGURES if only is None or name in only}
         for fig, _ in self._figures.values():
@@ -167,10 +187,15 @@ class RunFigures:
         self._figures = {}
         return paths
 
-    def _axes(self, rows: int, cols: int, height_px: int, xlabel_row: bool = True):
-        fig, axes = _figure(rows, cols, height_px)
+    def _axes(self, rows: int, cols: int, height_px: int, xlabel_row: bool = True, sharex: bool = True):
+        fig, axes = _figure(rows, cols, height_px, sharex=sharex)
+        ctx = self.context
         for ax in axes.flat:
             _stage_lines(ax, self.stage_times, self.stage_names)
+            for i, (t0, t1) in enumerate(ctx.settle):  # the rows the spec leaves out
+                ax.axvspan(t0, t1, color="0.92", zorder=0, label="settle window (not in the spec)" if i == 0 else None)
+            if ctx.stopped_at is not None:
+                ax.axvline(ctx.stopped_at, color="tab:red", lw=1.2, ls=":", zorder=4, label=f"stopped: {ctx.status}")
         for ax in axes[-1] if xlabel_row else ():
             ax.set_xlabel("t [s]")
         return fig, axes
@@ -233,16 +258,28 @@ class RunFigures:
         return fig, fill
 
     def _force(self):
-        fig, axes = self._axes(1, 1, 500)
+        fig, axes = self._axes(2, 1, 760)
         fig.suptitle(self.title, fontsize=11)
-        ax = axes[0, 0]
+        ax, dax = axes[0, 0], axes[1, 0]
         desired = _empty(ax, "k--", label="desired F_yd")
-        measured = _empty(ax, color="tab:red", lw=1.0, zorder=3, label="measured (wrist sensor)")
+        measured = _empty(ax, color="tab:red", lw=1.0, zorder=3, label="measured (wrist sensor) along n")
         virtual = _empty(ax, color="tab:blue", lw=0.8, alpha=0.8, label="virtual, Liu & Chen 2023 eq. 6")
         target = _empty(ax, color="tab:gray", lw=1.0, label="friction target while engaged (ground truth)")
-        ax.set_ylabel("output force along the hole axis [N]")
+        net = _empty(ax, color="tab:orange", lw=0.9, label="net contact force on the plug |F| (ground truth)")
+        if self.context.force_limit_n is not None:
+            ax.axhline(self.context.force_limit_n, color="tab:orange", ls="--", lw=1.0,
+                       label=f"force limit {self.context.force_limit_n:g} N")  # fmt: skip
+        ax.set_ylabel("force [N]")
+        _title(ax, "(a) force along the hole axis, and the net contact force")
         ax.margins(y=0.05)  # every series inside the axes: the limits follow the data, nothing is clamped
-        ax.legend(fontsize=8, loc="center left")
+        ax.legend(fontsize=7, loc="upper left")
+        depth = _empty(dax, color="tab:green", lw=1.0, label="tip depth below the mouth")
+        goal = _empty(dax, "k--", lw=1.0, label="the reference's depth (of the tracked point)")
+        inside = _empty(dax, color="tab:green", lw=4.0, alpha=0.25, label="tip in the hole")
+        dax.axhline(0.0, color="0.5", lw=0.8)
+        dax.set_ylabel("depth [m]")
+        _title(dax, "(b) tip depth against its target (depth counts only in the hole)")
+        dax.legend(fontsize=7, loc="upper left")
 
         def fill(T):
             t = T["t"]
@@ -252,9 +289,17 @@ class RunFigures:
                 _set(virtual, t, T["F_virtual"])
             else:  # no gains reported: no virtual force
                 virtual.remove()
-                ax.legend(fontsize=8, loc="center left")
+                ax.legend(fontsize=7, loc="upper left")
             engaged = np.asarray(T["engaged"]) > 0.5  # the target line starts where contact starts
             _set(target, t, np.where(engaged, T["F_friction_target"], np.nan))
+            _set(net, t, T["contact_norm"])
+            d = np.asarray(T["plug_depth"], dtype=float)
+            _set(depth, t, d)
+            X_d = np.asarray(T["X_d"], dtype=float)
+            _set(goal, t, -X_d[:, 2])  # the mouth is at y = 0 of the task frame, the hole axis along -y
+            if "in_hole" in T:
+                _set(inside, t, np.where(np.asarray(T["in_hole"]) > 0.5, d, np.nan))
+            _zoom_depth(dax, d, -X_d[:, 2])
 
         return fig, fill
 
@@ -281,16 +326,42 @@ def _empty(ax, *args, **kw):
     return ax.plot([], [], *args, **kw)[0]
 
 
+def _zoom_depth(ax, depth: np.ndarray, goal: np.ndarray) -> None:
+    """Depth limits that show the hole: from a little above the mouth to below the deepest point; the approach
+    from far above (off the hole's axis, where depth means nothing) is cut and its start written instead."""
+    if not len(depth):
+        return
+    deepest = float(np.nanmax(np.concatenate([depth, goal, [0.0]])))
+    floor = -max(0.5 * deepest, 0.02)  # [m] above the mouth
+    top = deepest + max(0.1 * deepest, 0.002)
+    start = float(np.nanmin(depth))
+    if start >= 2.0 * floor:  # close enough: all of it
+        ax.set_ylim(start - 0.05 * (top - start), top)
+        return
+    ax.set_ylim(floor, top)
+    ax.text(0.99, 0.03, f"cut: the tip starts {-start:.2f} m above the mouth", transform=ax.transAxes,
+            ha="right", va="bottom", fontsize=7, color="0.35")  # fmt: skip
+
+
 def _set(line, t, y) -> None:
     line.set_data(*decimate(t, np.asarray(y, dtype=float)))
 
 
 def plot_run(T: Mapping[str, np.ndarray], out_dir: Path, title: str, stage_times: Sequence[float],
-             stage_names: Sequence[str] = (), only: Collection[str] | None = None) -> list[Path]:  # fmt: skip
-    """pose.png (Fig. 3/6/9), errors.png (|X − X_d|, |X − X_c|, spec), force.png (Fig. 4/7/10), torques.png
-    (Fig. 5/8/11) in ``out_dir``; ``only`` a subset of :data:`FIGURES`."""
+             stage_names: Sequence[str] = (), only: Collection[str] | None = None,
+             context: RunContext | None = None) -> list[Path]:  # fmt: skip
+    """pose.png (Fig. 3/6/9), errors.png (|X − X_d|, |X − X_c|, spec), force.png (Fig. 4/7/10: the forces, the
+    depth against its target), torques.png (Fig. 5/8/11) in ``out_dir``; ``only`` a subset of :data:`FIGURES`;
+    ``context`` what they mark (:class:`RunContext`)."""
     t_end = float(T["t"][-1]) if len(T["t"]) else 1.0
-    return RunFigures(title, stage_times, stage_names, t_end, only).save(T, out_dir)
+    return RunFigures(title, stage_times, stage_names, t_end, only, context).save(T, out_dir)
+
+
+def run_context(scenario, status: str, t_end: float) -> RunContext:
+    """The :class:`RunContext` of a run of ``scenario`` that ended with ``status`` at ``t_end`` [s]."""
+    settle = tuple((s.t_start, s.t_start + s.settle_s) for s in scenario.stages if s.settle_s > 0)
+    stopped = t_end if status != "ok" else None
+    return RunContext(settle, float(scenario.force_limit_n), stopped, status)
 
 
 def plot_comparison(runs: Mapping[str, Mapping[str, np.ndarray]], out_dir: Path, title: str,

@@ -247,12 +247,14 @@ def scenario_as_run(result) -> str:
 
 
 def _plots(result, folder: Path) -> None:
-    from .plots import plot_run
+    from .plots import plot_run, run_context
 
     sc = result.scenario
+    T = result.trajectory
+    context = run_context(sc, result.status, float(T["t"][-1]) if T.length else 0.0)
     try:
         folder.mkdir(exist_ok=True)
     except OSError as exc:
         raise OutputError.of(exc, folder) from None
-    plot_run(result.trajectory, folder, f"{sc.name} — {result.controller}", [s.t_start for s in sc.stages],
-             [s.name for s in sc.stages])  # fmt: skip
+    plot_run(T, folder, f"{sc.name} — {result.controller}", [s.t_start for s in sc.stages],
+             [s.name for s in sc.stages], context=context)  # fmt: skip
