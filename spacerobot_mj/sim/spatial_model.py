@@ -8,8 +8,9 @@ Variants of the one robot file (``spatial_robot.xml``, written from the paramete
   slides and a ball joint: no Euler-angle singularity), its zero pose in the hole with the tip
   ``EXTRACTION_DEPTH_M`` deep; a weld equality ``grasp`` gripper-plug is off until :func:`close_grasp` locks
   the relative pose of that instant. The plug's coordinates are then relative to the slowly turning carrier:
-  as a child of the gripper on the same joints (tried first), its coordinates follow the arm's motion before
-  the grasp and RK4 lost linear momentum at 1e-5 kg m/s in 0.1 s. The wrist force/torque sensor sits on the
+  as a child of the gripper on the same joints (tried first), they follow the arm while the plug waits in the
+  hole, and 5 s of arm motion lost 3.9e-7 kg m/s of linear momentum under RK4 and let the plug slide 7 mm
+  (here: 6.7e-10, 0.3 um; tests/test_spatial_contact.py). The wrist force/torque sensor sits on the
   (massless) gripper body, so it reads the force the hand exerts on the plug in both variants: through the
   gripper-plug attachment (insertion) or the weld (extraction; MuJoCo's ``cfrc_ext`` holds weld forces);
 - ``rigid_pads=True`` removes the pads' slide joints and clamps (the rigid-body dynamics tests: the pads are
