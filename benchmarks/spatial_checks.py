@@ -7,7 +7,7 @@ numbers instead of asserted against their bars: M and the bias against ``mj_full
 states (relative to the largest entry), the tip pose and Jacobian against the site and ``mj_jacSite``, the Jacobian
 rate against central differences of MuJoCo's Jacobian, the reduced dynamics against MuJoCo's free-floating
 accelerations, the generalized Jacobian against MuJoCo's response, the linear momentum drift in contact and in
-free motion, and the hole's four resistances (sim/spatial_calibrate.py).
+free motion, and the hole's four resistances (rigs/spatial_calibrate.py).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from spacerobot_mj.model.spatial import SpatialModel, state_from_mujoco, to_mujoco_coordinates, velocity_map
-from spacerobot_mj.sim import spatial_calibrate
+from spacerobot_mj.rigs import spatial_calibrate
 from spacerobot_mj.sim.spatial_friction import SpatialFrictionFixture
 from spacerobot_mj.sim.spatial_model import (
     close_grasp,

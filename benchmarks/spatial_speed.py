@@ -17,10 +17,10 @@ import time
 
 import mujoco
 
-from spacerobot_mj.sim.calibrate import aligned_arm_angles, arm_dims
+from spacerobot_mj.rigs.calibrate import aligned_arm_angles, arm_dims
+from spacerobot_mj.rigs.spatial_calibrate import aligned_pitch_angles
 from spacerobot_mj.sim.friction import FrictionFixture, FrictionProfile
 from spacerobot_mj.sim.mjcf import ModelIndex, build_spec
-from spacerobot_mj.sim.spatial_calibrate import aligned_pitch_angles
 from spacerobot_mj.sim.spatial_friction import SpatialFrictionFixture
 from spacerobot_mj.sim.spatial_model import load_spatial_model
 

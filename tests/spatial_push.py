@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from spacerobot_mj.rigs.spatial_calibrate import aligned_pitch_angles
 from spacerobot_mj.sim.friction import FrictionProfile
-from spacerobot_mj.sim.spatial_calibrate import aligned_pitch_angles
 from spacerobot_mj.sim.spatial_friction import SpatialFrictionFixture
 from spacerobot_mj.sim.spatial_model import close_grasp, load_spatial_model, momentum, place_plug_in_hole
 

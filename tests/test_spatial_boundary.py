@@ -6,10 +6,9 @@ import sys
 import pytest
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("module", ["spacerobot_mj.model.spatial_params", "spacerobot_mj.model.spatial"])
 def test_spatial_model_modules_do_not_import_mujoco(module):
-    if module.endswith(".spatial"):
-        pytest.importorskip("pinocchio", reason="the spatial controllers' model needs the `pin` package")
     code = (
         f"import sys, {module}, spacerobot_mj.controllers; "
         "bad = [m for m in sys.modules if m == 'mujoco' or m.startswith('mujoco.')]; "
@@ -19,6 +18,7 @@ def test_spatial_model_modules_do_not_import_mujoco(module):
     assert r.returncode == 0, r.stdout + r.stderr
 
 
+@pytest.mark.slow
 def test_the_generator_of_the_mjcf_needs_no_mujoco():
     """The MJCF writer is pure string building from the parameter set (it can run where MuJoCo is not installed)."""
     code = (

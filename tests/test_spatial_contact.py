@@ -41,11 +41,13 @@ def pulled():
     return spatial_push.extraction()
 
 
+@pytest.mark.slow
 def test_momentum_conserved_while_the_plug_slides_in(pushed):
     assert pushed.depth[-1] - pushed.depth[0] > 0.015  # it slid ~19 mm through the pads
     assert pushed.drift() <= MOMENTUM_MAX, pushed.drift()
 
 
+@pytest.mark.slow
 def test_grasp_breakaway_and_extraction_conserve_momentum(pulled):
     """The weld closes on the free plug, the pull breaks the 18.5 N static hold, the plug slides out of the pads."""
     names = [e for _, e in pulled.events]
@@ -55,6 +57,7 @@ def test_grasp_breakaway_and_extraction_conserve_momentum(pulled):
     assert pulled.drift() <= MOMENTUM_MAX, pulled.drift()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["pushed", "pulled"])
 def test_wrist_sensor_reads_the_force_on_the_plug(case, request):
     """The force/torque sensor on the (massless) gripper reads the force the hand exerts on the plug, m a - F_contact,
@@ -68,6 +71,7 @@ def test_wrist_sensor_reads_the_force_on_the_plug(case, request):
     assert np.abs(wrist - expected).max() <= WRIST_TOL_N
 
 
+@pytest.mark.slow
 def test_momentum_while_the_arm_moves_and_the_plug_waits_in_the_hole():
     """5.3 before the grasp: the plug clamped in the hole by the 18.5 N static hold, the arm and the carrier moving
     under 5 s of random torques. The plug's coordinates are the carrier's: it stays put (as the gripper's child,
@@ -92,6 +96,7 @@ def test_momentum_while_the_arm_moves_and_the_plug_waits_in_the_hole():
     assert worst <= MOMENTUM_MAX, worst
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", ["insertion", "extraction"])
 def test_momentum_conserved_under_random_torques_without_contact(variant):
     """10 s of random torques (rates up to ~1.5 rad/s) from the initial pose, no contact: the plug rigid in the

@@ -8,11 +8,10 @@ the controllers' model lumps them into the carrier.
 
 import mujoco
 import numpy as np
+import pinocchio as pin  # a dependency (pyproject): a broken install fails here, it is not skipped
 import pytest
 
-pin = pytest.importorskip("pinocchio", reason="the spatial controllers' model needs the `pin` package (Pinocchio)")
-
-from spacerobot_mj.model.spatial import (  # noqa: E402
+from spacerobot_mj.model.spatial import (
     SpatialModel,
     state_from_mujoco,
     state_to_mujoco,
@@ -256,6 +255,7 @@ def test_generalized_jacobian_matches_mujoco_response(rigid):
     assert worst <= GEN_JAC_REL_TOL, worst
 
 
+@pytest.mark.slow
 def test_the_planar_plane_is_the_planar_robot(rigid):
     """Yaw and wrist rolls at 0: the tip relative to O1 is the planar model's X (Liu & Chen 2023, eq. 4)."""
     from spacerobot_mj.model import TABLE1, plug_pose

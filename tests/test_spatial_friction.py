@@ -1,10 +1,10 @@
-"""The spatial hole's friction by contact, measured with the ideal test servo (sim/spatial_calibrate.py)."""
+"""The spatial hole's friction by contact, measured with the ideal test servo (rigs/spatial_calibrate.py)."""
 
 import math
 
 import pytest
 
-from spacerobot_mj.sim import spatial_calibrate as C
+from spacerobot_mj.rigs import spatial_calibrate as C
 
 KINETIC_REL_TOL = 0.02  # the issue's bar: each resistance within 2 %
 STATIC_REL_TOL = 0.02  # the bar: breakaway within 2 % of the static limit
@@ -22,13 +22,14 @@ def cal():
     return C.calibrate_spatial(C.CASES, tuple(float(d) for d in DTS))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dt", DTS)
 def test_the_four_resistances_within_two_percent(cal, dt):
-    """9.5 N kinetic (5.1, 5.2 before the jam), 19.5 N after the jam (kinetic and static), 18.5 N static breakaway
-    then 9.5 + 100 s N (5.3), the plug out at 0 N."""
+    """9.5 N kinetic (5.1, 5.2 before the friction jump), 19.5 N after it (kinetic and static), 18.5 N static
+    breakaway then 9.5 + 100 s N (5.3), the plug out at 0 N."""
     r = cal["per_dt"][dt]
     names = [s["name"] for s in r["segments"]]
-    assert names == ["5.1 kinetic", "5.2 kinetic", "5.2 jammed kinetic", "5.3 kinetic 9.5+100s", "5.3 out"]
+    assert names == ["5.1 kinetic", "5.2 kinetic", "5.2 jump kinetic", "5.3 kinetic 9.5+100s", "5.3 out"]
     for s in r["segments"]:
         if s["target_n"] == 0.0:
             assert abs(s["measured_n"]) <= OUT_ABS_TOL_N, s
@@ -36,7 +37,7 @@ def test_the_four_resistances_within_two_percent(cal, dt):
             assert abs(s["measured_n"] / s["target_n"] - 1) <= KINETIC_REL_TOL, s
         assert s["ripple_std_n"] <= RIPPLE_MAX_N, s
     targets = {s["name"]: s["target_n"] for s in r["segments"]}
-    assert targets["5.1 kinetic"] == targets["5.2 kinetic"] == 9.5 and targets["5.2 jammed kinetic"] == 19.5
+    assert targets["5.1 kinetic"] == targets["5.2 kinetic"] == 9.5 and targets["5.2 jump kinetic"] == 19.5
     assert 11.0 < targets["5.3 kinetic 9.5+100s"] < 11.7  # 9.5 + 100 s over s = 3..34 mm
     assert sorted(s["target_n"] for s in r["static"]) == [18.5, 19.5]
     for s in r["static"]:
@@ -46,6 +47,7 @@ def test_the_four_resistances_within_two_percent(cal, dt):
     assert not C.bar_failures(r)
 
 
+@pytest.mark.slow
 def test_dt_agreement(cal):
     a, b = cal["per_dt"]["0.0005"], cal["per_dt"]["0.001"]
     assert math.isclose(a["entry_peak_n"], b["entry_peak_n"], rel_tol=DT_REL_TOL)

@@ -87,10 +87,10 @@ class CompliantReference:
         speed = np.empty(n)
         L = np.ascontiguousarray(self._L[stage])
         fw = np.ascontiguousarray(T.buffer("sensed.wrist_force")[rows])
-        sensed, true = ([np.ascontiguousarray(T.buffer(f"{src}.{c}")[rows]) for c in ("q_theta", "q_theta_dot")]
-                        for src in ("sensed", "true"))  # fmt: skip
-        sensed_inputs_rows(L, *sensed, fw, axes, F, speed)  # the force as the controller was given it
-        sensed_inputs_rows(L, *true, fw, axes, np.empty(n), speed)  # the speed as it was: is the plug stuck?
+        q, qd, q_true, qd_true = (np.ascontiguousarray(T.buffer(name)[rows]) for name in (
+            "sensed.q_theta", "sensed.q_theta_dot", "true.q_theta", "true.q_theta_dot"))  # fmt: skip
+        sensed_inputs_rows(L, q, qd, fw, axes, F, speed)  # the force as the controller was given it
+        sensed_inputs_rows(L, q_true, qd_true, fw, axes, np.empty(n), speed)  # the speed it had: is the plug stuck?
         stuck = (np.abs(F) > STUCK_FORCE_N) & (np.abs(speed) < STUCK_SPEED_M_S)
         e_F = T.buffer("F_yd")[rows] - np.where(mode == 2, F, 0.0)
         prev = np.concatenate([[self._prev_mode], mode[:-1]])

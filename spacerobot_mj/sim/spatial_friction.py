@@ -8,14 +8,14 @@ exactly N, the radial forces cancel, and the Coulomb friction on the plug is
     F_f = sum_i mu N_i = n mu N        (elliptic cones, the pads' mu wins the mixing by priority)
 
 so this module writes N = F / (n mu) at run time, from the scenario's :class:`FrictionProfile` (Liu & Chen
-2023, section 5: 9.5 N; 19.5 N after the jam at 41 mm; 18.5 N static, then 9.5 + 100 s N).
+2023, section 5: 9.5 N; 19.5 N after the friction jump at 41 mm; 18.5 N static, then 9.5 + 100 s N).
 
 **Static holds are contact too** (the planar hole needs a tendon lock for them): in 3-D every contact tangent
 of a pad has a degree of freedom (the plug's twist about its axis is the wrist's last joint, or the rig's roll
 joint), so MuJoCo's noslip solver removes the soft contact's creep. Measured in the rig
-(sim/spatial_calibrate.py): creep under a 90 % hold 0.031 / 0.029 mm/s (5.2 jam / 5.3) without noslip,
+(rigs/spatial_calibrate.py): creep under a 90 % hold 0.031 / 0.029 mm/s (5.2 after the jump / 5.3) without noslip,
 0.000 mm/s with it; without the twist DOF noslip did nothing (the planar pitfall of docs/contact.md).
-Wherever the profile has a static limit (5.2 from the jam on, 5.3 until the first breakaway) the pads press
+Wherever the profile has a static limit (5.2 from the friction jump on, 5.3 until the first breakaway) the pads press
 for that limit and noslip runs (the scene's ``noslip_iterations``); otherwise noslip is off. At the 5.3
 breakaway the clamps drop to the sliding level 9.5 N in the same step: one coefficient mu in MuJoCo, two
 levels of N. Noslip's forces are contact forces between the plug and the pads: internal, momentum is kept.
@@ -141,7 +141,7 @@ class SpatialFrictionFixture:
     # -- state -------------------------------------------------------------------------------
     def reset_flags(self) -> None:
         """Forget the events (a new scenario)."""
-        self._touched = self._jammed = self._broken = self._out = self._was_stuck = False
+        self._touched = self._jumped = self._broken = self._out = self._was_stuck = False
         self._depth0 = 0.0
         self._prev: tuple[float, float] | None = None
         self.target_n = 0.0
@@ -171,8 +171,8 @@ class SpatialFrictionFixture:
             return 0.0
         if p.kind == "constant":
             return p.kinetic_n
-        if p.kind == "jam":
-            return p.jam_n if self._jammed else p.kinetic_n
+        if p.kind == "jump":
+            return p.jump_n if self._jumped else p.kinetic_n
         if self._out:
             return 0.0
         if not self._broken:
@@ -181,8 +181,8 @@ class SpatialFrictionFixture:
 
     def _static_limit(self) -> float | None:
         p = self.profile
-        if p.kind == "jam" and self._jammed:
-            return p.jam_n
+        if p.kind == "jump" and self._jumped:
+            return p.jump_n
         if p.kind == "extraction" and not self._broken and not self._out:
             return p.static_n
         return None
@@ -220,9 +220,9 @@ class SpatialFrictionFixture:
             self._touched = True
             events.append("first contact")
         kind = self.profile.kind
-        if kind == "jam" and not self._jammed and depth >= self.profile.jam_depth_m:
-            self._jammed = True
-            events.append("jam")
+        if kind == "jump" and not self._jumped and depth >= self.profile.jump_depth_m:
+            self._jumped = True
+            events.append("friction jump")
         if engaged and self._was_stuck and not stuck:
             events.append("breakaway")
             self._broken = True

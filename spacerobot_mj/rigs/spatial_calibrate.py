@@ -1,16 +1,16 @@
-"""Calibrating the spatial hole's friction with an ideal test servo (the planar rig of sim/calibrate.py in 3-D).
+"""Calibrating the spatial hole's friction with an ideal test servo (the planar rig of rigs/calibrate.py in 3-D).
 
 The rig is the spatial scene itself, edited with MjSpec: the carrier is fixed to the world (its free joint
 deleted), the arm frozen in the pose of the planar rig (yaw and wrist rolls 0, the pitch joints from
-:func:`spacerobot_mj.sim.calibrate.aligned_arm_angles`: the plug on the hole axis), and the plug gets a
+:func:`spacerobot_mj.rigs.calibrate.aligned_arm_angles`: the plug on the hole axis), and the plug gets a
 prismatic joint ``drive`` along its own axis (positive into the hole, q = 0 puts the tip at the mouth) and a
 free hinge ``roll`` about that axis: the DOF of the robot's wrist twist, without which noslip cannot act on
 the pads' circumferential tangents (spacerobot_mj/sim/spatial_friction.py). The actuators ``servo`` (a stiff
 integrated-velocity servo) and ``push`` (a force) are the planar rig's; :class:`SpatialRig` is its
-:class:`~spacerobot_mj.sim.calibrate.Rig` with this model and the n-pad fixture, and the measurement
+:class:`~spacerobot_mj.rigs.calibrate.Rig` with this model and the n-pad fixture, and the measurement
 (:func:`run_case`) is the planar one, case for case.
 
-    python -m spacerobot_mj.sim.spatial_calibrate OUT [--dt 0.001 0.0005] [--scenario FILE.toml ...]
+    python -m spacerobot_mj.rigs.spatial_calibrate OUT [--dt 0.001 0.0005] [--scenario FILE.toml ...]
 
 runs the three paper cases (5.1 at 10 mm/s, 5.2 and 5.3 at 20 mm/s), or the friction profile and contact
 speed of each given scenario file, and writes OUT/friction.json as ``spacerobot-mj friction`` does.
@@ -27,6 +27,9 @@ import mujoco
 import numpy as np
 
 from ..model.spatial_params import ARM_JOINTS, SPATIAL_TABLE1, SpatialRobotParams
+from ..sim.friction import FULL_ENGAGEMENT_DEPTH_M, FrictionProfile
+from ..sim.spatial_friction import SpatialFixtureIndex, SpatialFrictionFixture
+from ..sim.spatial_model import ROBOT_ACTUATORS, build_spatial_spec
 from .calibrate import (
     CASES,
     EXTRACTION_START_DEPTH_M,
@@ -43,9 +46,6 @@ from .calibrate import (
     bar_failures,
     summary_lines,
 )
-from .friction import FULL_ENGAGEMENT_DEPTH_M, FrictionProfile
-from .spatial_friction import SpatialFixtureIndex, SpatialFrictionFixture
-from .spatial_model import ROBOT_ACTUATORS, build_spatial_spec
 
 __all__ = ["SpatialRig", "aligned_pitch_angles", "build_spatial_rig", "calibrate_spatial", "run_case"]
 
@@ -123,25 +123,23 @@ class SpatialRig(Rig):
 
 
 def run_case(case: Case, dt: float, spec_edit=None) -> tuple[list[dict], list[dict], float | None, list]:
-    """One case on the spatial rig, measured as ``sim/calibrate.py`` measures the planar hole (the same stages,
+    """One case on the spatial rig, measured as ``rigs/calibrate.py`` measures the planar hole (the same stages,
     windows and static tests): (kinetic segments, static tests, entry peak [N], rows)."""
     p, v = case.profile, case.speed_m_s
     rig = SpatialRig(dt, p, spec_edit)
     segs, stat, entry = [], [], None
     floor = SPATIAL_TABLE1.hole.depth - FLOOR_MARGIN_M
-    if p.kind in ("none", "constant", "jam"):
+    if p.kind in ("none", "constant", "jump"):
         rig.place(START_DEPTH_M)
         rig.run_servo(0.0, "settle", lambda r: r[0] >= SETTLE_S)
         rig.fixture.reset(rig.data)
-        if p.kind == "jam":
-            rig.run_servo(v, "in", lambda r: "jam" in r[7])
+        if p.kind == "jump":
+            rig.run_servo(v, "in", lambda r: "friction jump" in r[7])
             rig.run_servo(0.0, "stop", lambda r: abs(r[5]) < 1e-4 and r[0] > 0)
-            stat.append({"name": f"{case.name} jam static", **rig.static_test(p.jam_n, +1.0, "jam")})
-            rig.run_servo(v, "in jammed", lambda r: r[1] >= floor)
-            segs.append(_segment(rig.rows, f"{case.name} kinetic", "in", 0.02, p.jam_depth_m - 0.003, 1.0))
-            segs.append(
-                _segment(rig.rows, f"{case.name} jammed kinetic", "in jammed", p.jam_depth_m + 0.01, floor, 1.0)
-            )
+            stat.append({"name": f"{case.name} jump static", **rig.static_test(p.jump_n, +1.0, "jump")})
+            rig.run_servo(v, "in jumped", lambda r: r[1] >= floor)
+            segs.append(_segment(rig.rows, f"{case.name} kinetic", "in", 0.02, p.jump_depth_m - 0.003, 1.0))
+            segs.append(_segment(rig.rows, f"{case.name} jump kinetic", "in jumped", p.jump_depth_m + 0.01, floor, 1.0))
         else:
             rig.run_servo(v, "in", lambda r: r[1] >= floor)
             segs.append(_segment(rig.rows, f"{case.name} kinetic", "in", 0.02, floor, 1.0))
@@ -171,7 +169,7 @@ def calibrate_spatial(
     out_dir: str | Path | None = None,
     spec_edit: Callable[[mujoco.MjSpec], None] | None = None,
 ) -> dict:
-    """Every case at every physics dt [s]; the shape of ``sim/calibrate.py``'s friction.json (top level: the
+    """Every case at every physics dt [s]; the shape of ``rigs/calibrate.py``'s friction.json (top level: the
     largest dt). Writes ``out_dir``/friction.json when ``out_dir`` is given."""
     dts = sorted({float(dt) for dt in dt_list})
     bad = [dt for dt in dts if not (math.isfinite(dt) and 0.0 < dt <= MAX_DT_S)]
@@ -198,7 +196,7 @@ def calibrate_spatial(
 def _scenario_case(path: str) -> Case:
     """The friction profile and contact speed of a scenario file (the planar scenarios' 5.1-5.3 are the spatial
     ones' too)."""
-    from ..scenario import load_scenario
+    from ..core.scenario import load_scenario
     from .calibrate import scenario_speed
 
     sc = load_scenario(path)
@@ -210,7 +208,7 @@ if __name__ == "__main__":  # pragma: no cover
     import sys
     import time
 
-    ap = argparse.ArgumentParser(prog="python -m spacerobot_mj.sim.spatial_calibrate")
+    ap = argparse.ArgumentParser(prog="python -m spacerobot_mj.rigs.spatial_calibrate")
     ap.add_argument("out")
     ap.add_argument("--dt", type=float, nargs="+", default=[0.001], help="physics dt [s]")
     ap.add_argument("--scenario", nargs="+", default=[], help="scenario files (default: the three paper cases)")
