@@ -26,6 +26,13 @@ def cli(*args, env=None, cwd=None):
                           text=True, env=env or ENV, cwd=cwd, timeout=600)  # fmt: skip
 
 
+def named_as(cli_metrics: dict, api_metrics: dict) -> dict:
+    """The CLI run's metrics with the controller named as the API run names it (an object there, a file or module
+    here: the label and the provenance's controller block say so); every number is left to compare."""
+    prov = {**cli_metrics["provenance"], "controller": api_metrics["provenance"]["controller"]}
+    return cli_metrics | {"controller": api_metrics["controller"], "provenance": prov}
+
+
 @pytest.fixture(scope="module")
 def example():
     sys.path.insert(0, str(EXAMPLE.parent))
@@ -49,7 +56,7 @@ def test_a_user_controller_file_runs_5_1_through_the_cli_and_its_state_is_record
     assert traj["controller.e"].shape == (len(traj["t"]), 4)
     # The Python API gives the same metrics as the CLI for the same run.
     api = sr.run(sr.load_scenario("insertion_constant_friction"), controller=example.TaskPD())
-    same_metrics(api.metrics, m | {"controller": api.metrics["controller"]})
+    same_metrics(api.metrics, named_as(m, api.metrics))
     # ... and metrics are a pure function of the saved trajectory and the scenario.
     again = compute_metrics(Trajectory.load(out / "trajectory.npz"), sr.load_scenario(out / "scenario.toml"))
     same_metrics(again, m)
@@ -68,7 +75,7 @@ def test_module_name_and_set_on_5_2_change_the_result_and_match_the_api(tmp_path
     assert a["success"] and b["success"]
     assert a["errors"]["y_m"]["max"] != b["errors"]["y_m"]["max"]  # --set reached the controller
     api = sr.run(sr.load_scenario("insertion_friction_jump"), controller=example.TaskPD(kp=[900.0] * 4))
-    same_metrics(api.metrics, b | {"controller": api.metrics["controller"]})
+    same_metrics(api.metrics, named_as(b, api.metrics))
 
 
 class _Only:
@@ -142,8 +149,8 @@ def test_a_controller_error_exits_3_with_one_line(tmp_path):
     sc.write_text(to_toml(hold_scenario("pd", duration=2.5)))
     r = cli("run", sc, "--controller", f"{f}:C", "--out", tmp_path / "o", "--no-mcap")
     assert r.returncode == 3, r.stderr
-    assert "controller compute() raised ValueError: boom at step 0" in r.stderr
-    assert "Traceback" not in r.stderr
+    assert f"controller compute() raised ValueError: boom ({f}:4 in compute) at step 0" in r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
 @pytest.mark.slow
