@@ -208,9 +208,11 @@ def _cmd_compare(args) -> int:
     from .rigs.compare import compare
 
     scenario = load_scenario(args.scenario)
-    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    if not names:
+    names = [c.strip() for c in args.controllers.split(",")]
+    if not any(names):
         raise _BadInput("--controllers: give at least one controller")
+    if not all(names):
+        raise _BadInput(f"--controllers {args.controllers!r}: an empty name (a doubled or trailing comma)")
     for c in names:
         ctrl, _, mode = c.partition("@")
         build_controller(scenario, ctrl)

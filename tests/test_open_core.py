@@ -162,6 +162,7 @@ def test_a_controller_error_exits_3_with_one_line(tmp_path):
         ("nominal_rbf", ["omega=fast"], "option 'omega' expects float, got str 'fast'"),
         ("nominal_rbf", ["omgea=30.0"], "unknown option 'omgea' (did you mean 'omega'?)"),
         ("{d}/missing.py:X", [], "not found"),
+        ("{d}/pkg.py:X", [], "pkg.py: a directory, not a Python file"),
         ("{d}/broken.py:X", [], "import failed: SyntaxError"),
         ("no_such_module_xyz:X", [], "not found (is it on PYTHONPATH?)"),
         ("nomnal_rbf", [], "unknown controller 'nomnal_rbf' (did you mean 'nominal_rbf'?)"),
@@ -170,6 +171,7 @@ def test_a_controller_error_exits_3_with_one_line(tmp_path):
 )
 def test_bad_controller_input_is_one_line_exit_2_and_writes_nothing(tmp_path, spec, sets, expect):
     (tmp_path / "broken.py").write_text("def f(:\n")
+    (tmp_path / "pkg.py").mkdir()  # a folder named like a file
     sc = tmp_path / "hold.toml"
     sc.write_text(to_toml(hold_scenario("pd", duration=2.5)))
     args = ["run", sc, "--controller", spec.format(f=EXAMPLE, d=tmp_path), "--out", tmp_path / "o"]

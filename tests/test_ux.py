@@ -60,6 +60,9 @@ KNOWN_BAD = [
     ["friction", "free_space_tracking"],  # nothing to calibrate: today it left runs/friction-free_space_tracking/
     ["compare", "free_space_tracking", "--controllers", ""],
     ["compare", "free_space_tracking", "--controllers", "pd@sideways"],
+    ["compare", "free_space_tracking", "--controllers", "pd,,nominal_rbf"],  # today: the empty name dropped
+    ["run", "free_space_tracking", "--controller", "RUN:Name"],  # a folder is not a controller file
+    ["run", "free_space_tracking", "--no-output", "--out", "o"],
     ["run", "free_space_tracking", "--set", "omgea=30.0"],
     ["run", "free_space_tracking", "--set", "omega=fast"],
     ["run", "free_space_tracking", "--set", "=3"],

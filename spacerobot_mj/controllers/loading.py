@@ -104,6 +104,8 @@ def _first_line(obj: Any) -> str:
 
 def _load_file(path_text: str) -> types.ModuleType:
     path = Path(path_text).expanduser()
+    if path.is_dir():
+        raise ControllerError(f"controller file {path_text}: a directory, not a Python file (file.py:Name)")
     if not path.is_file():
         raise ControllerError(f"controller file {path_text}: not found")
     path = path.resolve()
