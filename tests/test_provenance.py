@@ -161,3 +161,19 @@ def test_a_run_of_a_file_controller_reruns_from_its_folder_anywhere_with_consent
 def test_no_output_and_an_output_folder_contradict(tmp_path):
     r = cli("run", short(tmp_path).source, "--no-output", "--out", tmp_path / "o")
     assert r.returncode == cli_mod.EXIT_BAD_INPUT and "--no-output" in r.stderr and not (tmp_path / "o").exists()
+
+
+def test_save_never_mixes_two_runs_in_one_folder(tmp_path):
+    out = tmp_path / "saved"
+    first = sr.run(short(tmp_path), seed=1)
+    first.save(out, mcap=False, plots=False)
+    (out / "video.mp4").write_bytes(b"the earlier run's video")  # as if saved with video=True
+    (out / "notes.txt").write_text("mine")
+    second = sr.run(short(tmp_path), options={"omega": 30.0})
+    with pytest.raises(FileExistsError, match="holds a run already"):
+        second.save(out, mcap=False, plots=False)
+    assert json.loads((out / "metrics.json").read_text())["provenance"]["seed"] == 1  # untouched
+    second.save(out, mcap=False, plots=False, overwrite=True)
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["provenance"]["controller"]["options"] == {"omega": 30.0}
+    assert not (out / "video.mp4").exists() and (out / "notes.txt").read_text() == "mine"

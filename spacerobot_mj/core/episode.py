@@ -85,13 +85,14 @@ class RunResult:
         return float(self.trajectory.meta.get("wall_time_s", 0.0))
 
     def save(self, out: Path, mcap: bool = True, video: bool = False, plots: bool = True,
-             camera: str = "tracking") -> Path:  # fmt: skip
+             camera: str = "tracking", overwrite: bool = False) -> Path:  # fmt: skip
         """Write the files the CLI writes into ``out`` (created): metrics.json, scenario.toml, trajectory.npz, plots/
-        and (``mcap``) run.mcap replayed from the trajectory, (``video``) video.mp4 rendered from it. The one call
-        of the core into :mod:`spacerobot_mj.output`, imported when it is made."""
+        and (``mcap``) run.mcap replayed from the trajectory, (``video``) video.mp4 rendered from it. A folder that
+        holds a run already raises ``OutputExistsError`` (a FileExistsError) unless ``overwrite``, which removes
+        that run's files first. The one call of the core into :mod:`spacerobot_mj.output`, imported when made."""
         from ..output.rundir import save_result
 
-        return save_result(self, Path(out), mcap=mcap, video=video, plots=plots, camera=camera)
+        return save_result(self, Path(out), mcap=mcap, video=video, plots=plots, camera=camera, overwrite=overwrite)
 
 
 class RunInterrupted(KeyboardInterrupt):

@@ -76,14 +76,19 @@ def prepare_run_dir(path: Path, force: bool) -> Path:
     if any(p.name != LOCK_NAME for p in path.iterdir()) and not force:
         _unlock(path)
         raise OutputExistsError(f"{path}: output directory is not empty; use --force to overwrite it")
-    earlier_run = (path / "metrics.json").exists()
-    for name in RUN_ARTIFACTS if earlier_run else ():
+    if (path / "metrics.json").exists():  # an earlier run: its files go, others stay
+        _remove_run(path)
+    return path
+
+
+def _remove_run(path: Path) -> None:
+    """Remove the files of the run in ``path`` (:data:`RUN_ARTIFACTS`)."""
+    for name in RUN_ARTIFACTS:
         p = path / name
         if p.is_dir():
             shutil.rmtree(p)
         elif p.exists():
             p.unlink()
-    return path
 
 
 def _lock(path: Path) -> None:
@@ -149,12 +154,21 @@ def remove_created_run_dirs() -> None:
 
 
 def save_result(result, out: Path, mcap: bool = True, video: bool = False, plots: bool = True,
-                camera: str = "tracking") -> Path:  # fmt: skip
+                camera: str = "tracking", overwrite: bool = False) -> Path:  # fmt: skip
     """Write a finished run's artifacts into ``out``: metrics.json, scenario.toml, trajectory.npz, plots/ and,
     replayed from the trajectory through the same sink the CLI uses, run.mcap (``mcap``) and video.mp4 (``video``,
-    rendered from the recorded qpos). Raises :class:`~spacerobot_mj.core.errors.OutputError` for the first file that
-    could not be written, once every other file is written."""
+    rendered from the recorded qpos). A folder that holds a run already (its metrics.json) raises
+    :class:`OutputExistsError` unless ``overwrite``, which first removes that run's files (:data:`RUN_ARTIFACTS`:
+    no file of the earlier run is left beside the new one); other files are left alone. Raises
+    :class:`~spacerobot_mj.core.errors.OutputError` for the first file that could not be written, once every other
+    file is written."""
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputExistsError(f"{out}: exists and is not a directory")
+    if (out / "metrics.json").exists():
+        if not overwrite:
+            raise OutputExistsError(f"{out}: holds a run already; save(..., overwrite=True) replaces it")
+        _remove_run(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
