@@ -4,6 +4,7 @@ their TOML text, the environment of the CLI child processes, and the comparison 
 import json
 import math
 import os
+import signal
 from pathlib import Path
 
 from spacerobot_mj.core.trajectory import to_jsonable
@@ -14,6 +15,13 @@ ROOT = Path(__file__).resolve().parents[1]
 #: in os.environ: importing spacerobot_mj sets it).
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 VOLATILE = ("wall_time_s",)  # the only metrics.json key that differs between two executions of one run
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` of a child process a test interrupts: SIGINT back to its default, so that the child's Python
+    turns it into KeyboardInterrupt even when the suite itself runs with SIGINT ignored (a background job of a shell
+    without job control inherits SIG_IGN, and Python leaves an ignored SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def same_metrics(a: dict, b: dict) -> None:

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from spacerobot_mj.core.scenario import ScenarioError, parse_scenario, resolve_path
-from tests.helpers import ENV, hold_scenario, to_toml
+from tests.helpers import ENV, default_sigint, hold_scenario, to_toml
 
 BASE = tomllib.loads(resolve_path("insertion_constant_friction").read_text())
 
@@ -154,7 +154,7 @@ def test_interrupt_exit_130_partial_results(tmp_path, sig):
     out = tmp_path / "out"
     p = subprocess.Popen(
         [sys.executable, "-m", "spacerobot_mj.cli", "run", str(long), "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, preexec_fn=default_sigint,
     )  # fmt: skip
     deadline = time.time() + 120
     part = out / "run.mcap.part"

@@ -29,6 +29,7 @@ from spacerobot_mj.output.scene import BodyFrames, body_transforms, scene_entiti
 from spacerobot_mj.output.state_message import POSE4_FIELDS, STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
 from spacerobot_mj.output.video import VideoRecorder, annexb_nal_types
 from spacerobot_mj.sim.mjcf import load_model, scene_xml
+from tests.helpers import default_sigint
 
 HERE = Path(__file__).resolve().parent
 # check_mcap.mjs + node_modules and layout.json: beside tests/ (scratch) or in <repo>/foxglove/ (package).
@@ -272,6 +273,7 @@ def _child(tmp_path: Path, mode: str, n: int = 500) -> tuple[subprocess.Popen, P
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=default_sigint,
     )
     return proc, out
 

@@ -21,7 +21,7 @@ from spacerobot_mj.study.store import RowStore
 from spacerobot_mj.study.summary import summarize, wilson
 from spacerobot_mj.study.table import VOLATILE
 from spacerobot_mj.study.task import run_one
-from tests.helpers import ENV
+from tests.helpers import ENV, default_sigint
 
 N_RUNS = 6  # per controller in the shared study: 12 rows, a few seconds on 2 workers
 WILSON_TOL = 5e-4  # reference interval quoted to 3 decimals
@@ -74,7 +74,8 @@ def comparable(rows):
 
 
 def _start(cmd):
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=ENV)
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=ENV,
+                            preexec_fn=default_sigint)  # fmt: skip
 
 
 def _wait_rows(store: RowStore, n: int, proc=None, timeout=START_TIMEOUT_S) -> None:
@@ -109,7 +110,7 @@ def study(tmp_path_factory):
     out_a, out_b = d / "a", d / "b"
     a = subprocess.Popen([sys.executable, "-m", "spacerobot_mj.cli", "study", path, "--out", out_a],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
-                         start_new_session=True)  # fmt: skip
+                         start_new_session=True, preexec_fn=default_sigint)  # fmt: skip
     sched = _start(["dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                     "--dashboard-address", "127.0.0.1:0"])  # fmt: skip
     procs = [a, sched]
