@@ -99,6 +99,7 @@ def test_the_run_folders_scenario_toml_reruns_the_run_with_its_controller_option
                                                                                traj["F_meas"])  # fmt: skip
 
 
+@pytest.mark.slow
 def test_a_controller_exception_names_its_file_and_line_and_keeps_the_traceback(tmp_path):
     ctrl = tmp_path / "breaks.py"
     ctrl.write_text(BROKEN)
@@ -123,6 +124,7 @@ def test_debug_lets_the_controllers_exception_through_after_the_files_are_closed
     assert r.status == "controller_error" and "ZeroDivisionError" in r.traceback
 
 
+@pytest.mark.slow
 def test_a_scenario_naming_a_controller_file_runs_it_only_with_consent(tmp_path):
     ctrl = tmp_path / "mine.py"
     ctrl.write_text(EXAMPLE.read_text() + "\nopen(__file__ + '.ran', 'w').close()\n")  # leaves a mark if imported
@@ -141,6 +143,7 @@ def test_a_scenario_naming_a_controller_file_runs_it_only_with_consent(tmp_path)
     assert sr.run(sc, controller="mine.py:TaskPD").status == "ok"  # named by the caller: the caller's consent
 
 
+@pytest.mark.slow
 def test_a_run_of_a_file_controller_reruns_from_its_folder_anywhere_with_consent(tmp_path):
     (tmp_path / "src").mkdir()
     ctrl = tmp_path / "src" / "mine.py"
