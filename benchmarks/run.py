@@ -17,7 +17,7 @@ import time
 import tomllib
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # as spacerobot_mj does on import: this script imports mujoco first
+os.environ.setdefault("MUJOCO_GL", "egl")  # for the video row; the package itself sets it only when it renders
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
