@@ -188,3 +188,18 @@ def test_a_full_disk_keeps_the_finished_mcap_and_the_metrics(tmp_path):
         with open(out / "run.mcap", "rb") as f:
             assert make_reader(f).get_summary() is not None
         assert not (out / "trajectory.npz").exists() and not list(out.glob(".*.tmp"))
+
+
+@pytest.mark.slow
+def test_a_disk_too_full_for_the_mcap_still_keeps_the_metrics(tmp_path):
+    """A 1 MB tmpfs: the MCAP written as the run goes fills it, so it cannot be finished; its incomplete
+    run.mcap.part gives its room to metrics.json (the result), and the line names the MCAP and the full disk."""
+    with _tmpfs(tmp_path / "disk", 1) as disk:
+        out = disk / "run"
+        cmd = [sys.executable, "-m", "spacerobot_mj.cli", "run", "insertion_constant_friction", "--out", str(out)]
+        p = subprocess.run(cmd, capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=600)
+        line = _one_line(p.stderr)
+        assert p.returncode == 4, p.stderr
+        assert line.startswith(f"error: cannot write {out / 'run.mcap'}: [Errno 28] No space left on device"), line
+        assert json.loads((out / "metrics.json").read_text())["success"] is True
+        assert not (out / "run.mcap").exists() and not (out / "run.mcap.part").exists()

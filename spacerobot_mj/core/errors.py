@@ -15,8 +15,8 @@ class OutputError(Exception):
     """A file of a run's output could not be written (disk full, permission, a vanished folder). What was written
     completely stays; ``path`` is the file, ``reason`` the OS error in one line."""
 
-    def __init__(self, path: object, reason: object):
-        self.path, self.reason = str(path), " ".join(str(reason).split())
+    def __init__(self, path: object, reason: object, errno: int | None = None):
+        self.path, self.reason, self.errno = str(path), " ".join(str(reason).split()), errno
         super().__init__(f"cannot write {self.path}: {self.reason}")
 
     @classmethod
@@ -26,4 +26,4 @@ class OutputError(Exception):
             return exc
         name = getattr(exc, "filename", None) or path or "an output file"
         reason = f"[Errno {exc.errno}] {exc.strerror}" if isinstance(exc, OSError) and exc.strerror else str(exc)
-        return cls(name, reason)
+        return cls(name, reason, exc.errno if isinstance(exc, OSError) else None)

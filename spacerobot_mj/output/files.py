@@ -30,7 +30,7 @@ def write_atomic(path: Path, write) -> Path:
         os.replace(tmp, path)
     except OSError as exc:
         Path(tmp).unlink(missing_ok=True)
-        raise OutputError(path, OutputError.of(exc).reason) from None
+        raise OutputError(path, OutputError.of(exc).reason, exc.errno) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

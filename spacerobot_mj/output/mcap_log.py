@@ -115,8 +115,19 @@ def _os_error(exc: BaseException, path: Path) -> OSError:
     if isinstance(exc, OSError):
         return OSError(exc.errno, exc.strerror or str(exc), str(path))
     text = " ".join(str(exc).split())
-    code = next((v for k, v in _ERRNO.items() if k in text), errno.EIO)
+    code = next((v for k, v in _ERRNO.items() if k in text), None)
+    if code is None:  # the SDK's message names no kind ("I/O error from writing"): a full disk is one we can see
+        code = errno.ENOSPC if _no_space_left(path) else errno.EIO
     return OSError(code, f"{os.strerror(code)} ({text})", str(path))
+
+
+def _no_space_left(path: Path) -> bool:
+    """Whether the file system of ``path`` has less room left for this process than one chunk (1 MiB)."""
+    try:
+        st = os.statvfs(Path(path).parent)
+        return st.f_bavail * st.f_frsize < 1024 * 1024
+    except OSError:
+        return False
 
 
 class _Captured(logging.Handler):

@@ -11,6 +11,7 @@ input (no empty folder left behind)."""
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import os
 import shutil
@@ -190,7 +191,9 @@ def save_result(result, out: Path, mcap: bool = True, video: bool = False, plots
 def write_run_files(result, out: Path, plots: bool = True) -> list[OutputError]:
     """metrics.json, scenario.toml, trajectory.npz and plots/ of a finished run, in that order (the numbers first,
     the large files last), each written whole or not at all (:func:`write_atomic`). Returns the files that could not
-    be written (:class:`~spacerobot_mj.core.errors.OutputError`); every other file is written. If the plots fail for
+    be written (:class:`~spacerobot_mj.core.errors.OutputError`); every other file is written. When the disk is too
+    full for metrics.json, the logs it kept from being finished (``run.mcap.part``: incomplete) are removed to make
+    room for it, the result being worth more than a partial log. If the plots fail for
     another reason (or Ctrl-C), metrics.json is rewritten with ``complete: false`` and a message saying so, and the
     error propagates."""
     traj = result.trajectory
@@ -203,6 +206,9 @@ def write_run_files(result, out: Path, plots: bool = True) -> list[OutputError]:
             errors.append(exc)
 
     attempt(write_json_atomic, out / "metrics.json", result.metrics)
+    if errors and errors[-1].errno in (errno.ENOSPC, errno.EDQUOT) and _drop_partial_logs(out):
+        errors.pop()  # the room of the logs that could not be finished, for the result
+        attempt(write_json_atomic, out / "metrics.json", result.metrics)
     attempt(write_atomic, out / "scenario.toml", lambda p: p.write_text(scenario_as_run(result), encoding="utf-8"))
     attempt(write_atomic, out / "trajectory.npz", traj.save)
     if plots and traj.length > 1:
@@ -219,6 +225,19 @@ def write_run_files(result, out: Path, plots: bool = True) -> list[OutputError]:
                 write_error_txt(out, "".join(traceback.format_exception(exc)))
             raise
     return errors
+
+
+def _drop_partial_logs(out: Path) -> list[str]:
+    """Remove the ``*.part`` files in ``out`` (logs a full disk kept from being finished: incomplete, never
+    renamed to their names) so that a run's metrics.json has room; the names removed."""
+    removed = []
+    for part in sorted(out.glob("*.part")):
+        try:
+            part.unlink()
+            removed.append(part.name)
+        except OSError:
+            pass
+    return removed
 
 
 def write_error_txt(out: Path, text: str) -> None:
