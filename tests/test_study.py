@@ -353,3 +353,55 @@ def test_summary_figures():
     assert any(t.startswith("high p") for t in s["in_common"])  # the failures all have high p
     s = summarize([{**r, "success": True} for r in rows], S)["controllers"]["c"]
     assert abs(s["failure_rate_upper95"] - (1 - 0.05 ** (1 / 20))) < 1e-12
+
+
+@pytest.mark.slow
+def test_the_embedded_cluster_takes_no_fixed_port_and_warns_of_none():
+    """With 127.0.0.1:8787 (distributed's default HTTP port) taken, the study's own cluster starts without the
+    "Port 8787 is already in use" warning, and every port it listens on is on the loopback address."""
+    import socket
+    import warnings
+
+    from spacerobot_mj.study.engine import make_client
+
+    taken = socket.socket()
+    try:
+        taken.bind(("127.0.0.1", 8787))
+        taken.listen()
+    except OSError:
+        pass  # held by something else already: the same situation
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            client, cluster = make_client(1, None)
+        try:
+            assert not [w for w in caught if "already in use" in str(w.message)], [str(w.message) for w in caught]
+            here = psutil.Process()
+            procs = [here, *here.children(recursive=True)]
+            ports = [c.laddr for p in procs for c in p.net_connections("inet") if c.status == psutil.CONN_LISTEN]
+            assert ports and all(a.ip == "127.0.0.1" for a in ports), ports
+        finally:
+            client.close()
+            cluster.close()
+    finally:
+        taken.close()
+
+
+@pytest.mark.slow
+def test_sigterm_keeps_the_finished_rows_and_says_how_to_continue(tmp_path):
+    """SIGTERM to a running study (a batch scheduler's stop): exit 130 as for Ctrl-C, the finished rows kept, and
+    the message says how many and gives the command that resumes it."""
+    path = write_study(tmp_path, duration=0.8)
+    out = tmp_path / "out"
+    p = _start([sys.executable, "-m", "spacerobot_mj.cli", "study", str(path), "--out", str(out), "--workers", "1"])
+    try:
+        _wait_rows(RowStore(out), 1, p)
+        p.send_signal(signal.SIGTERM)
+        text, _ = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    kept = len(RowStore(out).done())
+    assert p.returncode == 130 and "Traceback" not in text, text
+    assert f"{kept} of {2 * N_RUNS} rows kept in {out}" in text, text
+    assert f"to continue: spacerobot-mj study {path} --out {out} --resume" in text, text

@@ -84,7 +84,9 @@ def make_client(workers: int | None, scheduler: str | None):
                 threads_per_worker=1,
                 processes=True,
                 host="127.0.0.1",  # scheduler, workers and nannies listen on the loopback address only
-                dashboard_address=None,  # no dashboard; its HTTP routes (health) bind 127.0.0.1 too
+                dashboard_address=None,  # no dashboard; its HTTP routes (health) still listen, on a free port of
+                # 127.0.0.1: at the default 8787 a second study (or anything there) got "Port 8787 is already in use"
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                 silence_logs=logging.ERROR,
             )
     finally:

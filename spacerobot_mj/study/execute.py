@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+import shlex
 import shutil
 import sys
 import time
@@ -17,6 +18,7 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..core.interrupts import Terminated
 from ..core.tomlw import dumps
 from ..output.progress import StudyProgress
 from ..output.rundir import OutputExistsError, write_json_atomic
@@ -154,10 +156,12 @@ def run_study(
             execute(client, pending, study.scenario_text, src, study.controllers, prefix, on_row, cluster is not None)
         except ClusterError as exc:
             raise StudyError(str(exc)) from None
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, Terminated):  # Ctrl-C or SIGTERM: the finished rows are in the store
             bar.close()
-            kept = len(store.done())
-            print(f"stopping: {kept} of {study.n_total} rows kept in {out}; --resume continues", file=sys.stderr)
+            again = ["spacerobot-mj", "study", str(path), "--out", str(out), "--resume"]
+            again += ["--allow-code"] if allow_code else []
+            print(f"stopping: {len(store.done())} of {study.n_total} rows kept in {out}; to continue: "
+                  f"{shlex.join(again)}", file=sys.stderr)  # fmt: skip
             raise
         finally:
             bar.close()
