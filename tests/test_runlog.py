@@ -477,7 +477,10 @@ def test_video_frames_decode_back(tmp_path):
 HAVE_NODE_CHECK = shutil.which("node") is not None and (NODE_DIR / "node_modules").exists()
 
 
-@pytest.mark.skipif(not HAVE_NODE_CHECK, reason="node or check_mcap.mjs's node_modules not installed")
+NO_NODE = "the Foxglove reader check needs node and its libraries: cd foxglove && npm ci"
+
+
+@pytest.mark.skipif(not HAVE_NODE_CHECK, reason=NO_NODE)
 def test_foxglove_libraries_accept_the_file(run, tmp_path):
     path = run[0]
     cmd = ["node", str(NODE_DIR / "check_mcap.mjs"), str(path), "--require", "/log", "--require", "/camera"]
