@@ -659,6 +659,7 @@ def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tm
     msgs = read_run(live / "run.mcap")[0]["messages"]
     states = [m[3] for m in msgs["/state"]]
     assert len(states) == T.length
+    assert [m[2].log_time for m in msgs["/state"]] == [round(t * 1e9) for t in T["t"]]  # log time = simulation time
 
     def pose(rows):
         return np.array([[getattr(p, f) for f in POSE4_FIELDS] for p in rows])

@@ -6,9 +6,10 @@ The run sink (:mod:`.sink`) hands the log the rows of each block as they become 
 the stage names, the controller-reported channels, zeros where a controller did not report them) and the
 ``/tf`` body poses (``mj_kinematics`` of the recorded qpos).
 
-Log times come from the integer control-step counter: t_ns = t0_ns + k * dt_ns. ``/state`` has one message per
-control step, ``/state_100hz`` the same every 10 ms; ``/tf`` one every 10 ms from step 0. This module imports
-neither mcap nor protobuf.
+Log times come from the integer control-step counter: t_ns = t0_ns + k * dt_ns, with t0_ns = 0 by default: the log
+time is the simulation time, so a viewer's timeline reads simulation seconds. ``/state`` has one message per control
+step, ``/state_100hz`` the same every 10 ms; ``/tf`` one every 10 ms from step 0. This module imports neither mcap
+nor protobuf.
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ import numpy as np
 
 __all__ = ["BlockLayout", "BlockWriter", "block_rows", "DEFAULT_T0_NS", "STATE_100HZ_PERIOD_S", "TF_RATE_HZ"]
 
-#: log time of step 0 [ns] (2023-11-14T22:13:20Z: a fixed epoch makes files reproducible)
-DEFAULT_T0_NS = 1_700_000_000_000_000_000
+#: log time of step 0 [ns]: 0, so that log time = simulation time (a fixed value makes files reproducible)
+DEFAULT_T0_NS = 0
 TF_RATE_HZ = 100  # /tf rate [Hz]; /scene is republished from it about once a second
 STATE_100HZ_PERIOD_S = 0.01  # /state_100hz: every 10 ms [s] (the viewer warns about topics above 60 Hz)
 #: /state fields that are trajectory channels of the same name

@@ -16,10 +16,10 @@ topic      schema                      content
 ========== =========================== =====================================================
 
 Time: the caller passes ``t_ns = t0_ns + step * dt_ns`` from its integer step counter; it is the log time,
-the publish time and every message's ``timestamp``. With the fixed default ``t0_ns`` the same run gives
-the same bytes. Per-topic log times must not decrease (checked). Messages are held until :meth:`RunLogger.flush`
-(the run sink flushes once per block) and written sorted by log time, so the file is in log-time order across
-topics too: a streaming reader never sees time run backwards.
+the publish time and every message's ``timestamp``. The default ``t0_ns`` is 0: log time is simulation time, and
+the same run gives the same bytes. Per-topic log times must not decrease (checked). Messages are held until
+:meth:`RunLogger.flush` (the run sink flushes once per block) and written sorted by log time, so the file is in
+log-time order across topics too: a streaming reader never sees time run backwards.
 
 The writer is foxglove-sdk's (its Rust MCAP writer, one :class:`foxglove.Context` per log: the channels a live
 view could subscribe to are the file's), zstd chunks compressed on one native thread (pinned: the bytes depend on
@@ -64,7 +64,7 @@ from .state_message import STATE_FIELDS, StateBlockEncoder, StateEncoder, StateF
 
 __all__ = ["COMPANION_TOPICS", "DEFAULT_T0_NS", "LOG_LEVELS", "TOPICS", "RunLogger", "Terminated"]
 
-# DEFAULT_T0_NS (from .blocks) = 2023-11-14T22:13:20Z: a fixed epoch makes files reproducible
+# DEFAULT_T0_NS (from .blocks) = 0: log time = simulation time (a fixed value makes files reproducible)
 SCENE_PERIOD_NS = 1_000_000_000  # /scene republished every 1 s of log time (late joiners, paused viewers)
 METADATA_NAME = "run"
 CAMERA_FRAME = "camera"
