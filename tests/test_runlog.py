@@ -213,18 +213,42 @@ def test_state_values_round_trip_exactly(run):
                 assert got == want, f.name
 
 
-def test_tf_is_the_body_poses(run):
+#: the MJCF's body tree: what /tf's frame tree follows (a viewer draws the kinematic chain)
+BODY_TREE = {"carrier": "world", "link1": "carrier", "link2": "link1", "link3": "link2", "plug": "link3",
+             "hole": "carrier", "pad_left": "hole", "pad_right": "hole"}  # fmt: skip
+TF_COMPOSE_TOL = 1e-12  # [m], [-]: the chain of parent -> child transforms composed back to MuJoCo's world poses
+
+
+def _compose(transforms) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """World poses (position, quaternion w x y z) of the frames of a FrameTransforms message, composed from the root
+    with MuJoCo's own pose algebra (mju_mulPose)."""
+    world = {"world": (np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))}
+    pending = list(transforms)
+    while pending:
+        tr = pending.pop(0)
+        if tr.parent_frame_id not in world:
+            pending.append(tr)
+            continue
+        p0, q0 = world[tr.parent_frame_id]
+        pos, quat = np.zeros(3), np.zeros(4)
+        local_p = np.array([tr.translation.x, tr.translation.y, tr.translation.z])
+        local_q = np.array([tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z])
+        mujoco.mju_mulPose(pos, quat, p0, q0, local_p, local_q)
+        world[tr.child_frame_id] = (pos, quat)
+    return world
+
+
+def test_tf_follows_the_body_tree_and_composes_to_the_body_poses(run):
     _, written, read, _ = run
+    assert set(written["frames"]) == set(BODY_TREE)
     for (t_ns, pos, quat), (_, _, m, decoded) in zip(written["tf"], read["messages"]["/tf"], strict=True):
         assert m.log_time == t_ns
         assert [tr.child_frame_id for tr in decoded.transforms] == list(written["frames"])
-        assert {tr.parent_frame_id for tr in decoded.transforms} == {"world"}
-        got_p = np.array([[tr.translation.x, tr.translation.y, tr.translation.z] for tr in decoded.transforms])
-        got_q = np.array([[tr.rotation.w, tr.rotation.x, tr.rotation.y, tr.rotation.z] for tr in decoded.transforms])
-        np.testing.assert_array_equal(got_p, pos)
-        np.testing.assert_array_equal(got_q, quat)  # copied, not recomputed: exact
-    for name in ("carrier", "link1", "link2", "link3", "plug", "hole", "pad_left", "pad_right"):
-        assert name in written["frames"]
+        assert {tr.child_frame_id: tr.parent_frame_id for tr in decoded.transforms} == BODY_TREE
+        world = _compose(decoded.transforms)
+        for name, p, q in zip(written["frames"], pos, quat, strict=True):
+            np.testing.assert_allclose(world[name][0], p, atol=TF_COMPOSE_TOL)
+            np.testing.assert_allclose(world[name][1], q, atol=TF_COMPOSE_TOL)
 
 
 def test_scene_frames_are_tf_frames(run):
@@ -401,16 +425,24 @@ def test_scene_entities_follow_the_mjcf():
     assert link1.cylinders[1].size.z == pytest.approx(1.0) and link1.cylinders[1].size.x == pytest.approx(0.05)
 
 
-def test_body_transforms_match_mujoco():
+def test_body_transforms_are_mujocos_parent_to_child_poses():
+    """Each transform is the body's pose in its parent's frame: MuJoCo's own algebra (mju_negPose, mju_mulPose) on
+    the world poses gives the same, at a random configuration."""
     model, _ = load_model()
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
+    data.qpos[:] += np.random.default_rng(2).normal(scale=0.3, size=model.nq)
     mujoco.mj_forward(model, data)
     trs = {tr.child_frame_id: tr for tr in body_transforms(model, data)}
-    plug = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "plug")
-    t = trs["plug"]
-    np.testing.assert_array_equal([t.translation.x, t.translation.y, t.translation.z], data.xpos[plug])
-    np.testing.assert_array_equal([t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z], data.xquat[plug])
+    for name, parent in BODY_TREE.items():
+        b, pb = model.body(name).id, model.body(parent).id
+        inv_p, inv_q, pos, quat = np.zeros(3), np.zeros(4), np.zeros(3), np.zeros(4)
+        mujoco.mju_negPose(inv_p, inv_q, data.xpos[pb], data.xquat[pb])
+        mujoco.mju_mulPose(pos, quat, inv_p, inv_q, data.xpos[b], data.xquat[b])
+        t = trs[name]
+        assert t.parent_frame_id == parent
+        np.testing.assert_allclose([t.translation.x, t.translation.y, t.translation.z], pos, atol=TF_COMPOSE_TOL)
+        np.testing.assert_allclose([t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z], quat, atol=TF_COMPOSE_TOL)
 
 
 def test_layout_paths_exist_in_the_schema():
@@ -592,7 +624,7 @@ def _logger_calls(log, model) -> None:
         log.write_states([DEFAULT_T0_NS + k * DT_NS for k in ks], _block_columns(rng, 50))
         for k in ks[::10]:
             mujoco.mj_step(model, data, 10)
-            log.write_tf_poses(DEFAULT_T0_NS + k * DT_NS, *frames.poses(data))
+            log.write_tf_poses(DEFAULT_T0_NS + k * DT_NS, *frames.local_poses(data))
         log.flush()
     log.log(DEFAULT_T0_NS + 200 * DT_NS, "warning", "first contact")
     log.attach("status.json", "application/json", b"{}")
@@ -679,15 +711,16 @@ def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tm
     slow = [m[3].t for m in msgs["/state_100hz"]]
     assert slow == T["t"][::10].tolist()
     tf = msgs["/tf"]
-    assert len(tf) == len(range(0, T.length, 10))
+    assert len(tf) == len(range(0, T.length, 20))  # 50 Hz
     model = plant_mjspec(sc.plant).compile()
     data = mujoco.MjData(model)
     frames = BodyFrames(model)
-    k = 10 * (len(tf) - 1)
+    k = 20 * (len(tf) - 1)
     data.qpos[:] = T.qpos[k]
     mujoco.mj_kinematics(model, data)
     last = tf[-1][3].transforms
-    np.testing.assert_array_equal([[p.translation.x, p.translation.y] for p in last], data.xpos[frames.ids, :2])
+    pos, _ = frames.local_poses(data)
+    np.testing.assert_array_equal([[p.translation.x, p.translation.y] for p in last], pos[:, :2])
 
 
 class _RaisingSink:

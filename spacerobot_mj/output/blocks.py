@@ -8,8 +8,8 @@ the stage names, the controller-reported channels, zeros where a controller did 
 
 Log times come from the integer control-step counter: t_ns = t0_ns + k * dt_ns, with t0_ns = 0 by default: the log
 time is the simulation time, so a viewer's timeline reads simulation seconds. ``/state`` has one message per control
-step, ``/state_100hz`` the same every 10 ms; ``/tf`` one every 10 ms from step 0. This module imports neither mcap
-nor protobuf.
+step, ``/state_100hz`` the same every 10 ms; ``/tf`` one every 20 ms (50 Hz, under the 60 Hz above which viewers
+warn) from step 0. This module imports neither mcap nor protobuf.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ __all__ = ["BlockLayout", "BlockWriter", "block_rows", "DEFAULT_T0_NS", "STATE_1
 
 #: log time of step 0 [ns]: 0, so that log time = simulation time (a fixed value makes files reproducible)
 DEFAULT_T0_NS = 0
-TF_RATE_HZ = 100  # /tf rate [Hz]; /scene is republished from it about once a second
+TF_RATE_HZ = 50  # /tf rate [Hz], under the viewers' 60 Hz; /scene is republished from it about once a second
 STATE_100HZ_PERIOD_S = 0.01  # /state_100hz: every 10 ms [s] (the viewer warns about topics above 60 Hz)
 #: /state fields that are trajectory channels of the same name
 SAME = ("t", "X", "X_d", "tau", "F_yd", "F_meas", "F_virtual", "F_friction_target", "F_contact", "plug_depth",

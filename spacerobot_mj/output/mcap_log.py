@@ -7,8 +7,8 @@ Channels (protobuf, zstd chunks):
 ========== =========================== =====================================================
 topic      schema                      content
 ========== =========================== =====================================================
-/tf        foxglove.FrameTransforms    flat ``world -> body`` poses of every body
-/scene     foxglove.SceneUpdate        the MJCF geoms, one frame-locked entity per body
+/tf        foxglove.FrameTransforms    every body's pose in its parent body's frame (the MJCF body tree), 50 Hz
+/scene     foxglove.SceneUpdate        the MJCF geoms, one frame-locked entity per body, about once a second
 /state     spacerobot.State            the time series of :data:`state.STATE_FIELDS`, every control step
 /state_100hz spacerobot.State          the same, every 10 ms (for viewers that warn above 60 Hz)
 /log       foxglove.Log                run events (stage change, contact, jam, ...)
@@ -59,7 +59,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from ..core.interrupts import GUARD, SignalGuard, Terminated
 from .blocks import DEFAULT_T0_NS, BlockLayout, BlockWriter
-from .scene import WORLD_FRAME, BodyFrames, scene_entities
+from .scene import BodyFrames, scene_entities
 from .state_message import STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
 
 __all__ = ["COMPANION_TOPICS", "DEFAULT_T0_NS", "LOG_LEVELS", "TOPICS", "RunLogger", "Terminated"]
@@ -376,13 +376,14 @@ class RunLogger:
         if self._frames is None:
             return None, []
         msg = FrameTransforms()
-        for name in self._frames.names:
-            msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=name)
+        for name, parent in zip(self._frames.names, self._frames.parents, strict=True):
+            msg.transforms.add(parent_frame_id=parent, child_frame_id=name)
         # Sub-message handles resolved once: the per-step update only writes numbers.
         return msg, [(tr.timestamp, tr.translation, tr.rotation) for tr in msg.transforms]
 
     def write_tf(self, t_ns: int, data: mujoco.MjData) -> None:
-        """Log the body poses on ``/tf`` (kinematics of ``data`` must be current); republish ``/scene`` ~1 Hz.
+        """Log the body poses on ``/tf``, each in its parent body's frame (kinematics of ``data`` must be current);
+        republish ``/scene`` ~1 Hz.
 
         Args:
             t_ns: log time [ns].
@@ -390,11 +391,11 @@ class RunLogger:
         """
         if self._frames is None or self._tf is None:
             raise ValueError("RunLogger needs model= to write /tf")
-        self.write_tf_poses(t_ns, *self._frames.poses(data))
+        self.write_tf_poses(t_ns, *self._frames.local_poses(data))
 
     def write_tf_poses(self, t_ns: int, pos: Any, quat: Any) -> None:
-        """:meth:`write_tf` from the bodies' world positions ``(n, 3)`` [m] and orientations ``(n, 4)`` (w, x, y,
-        z), in :class:`~.scene.BodyFrames` order (what ``BodyFrames.poses`` returns)."""
+        """:meth:`write_tf` from the bodies' positions ``(n, 3)`` [m] and orientations ``(n, 4)`` (w, x, y, z) in
+        their parents' frames, in :class:`~.scene.BodyFrames` order (what ``BodyFrames.local_poses`` returns)."""
         if self._frames is None or self._tf is None:
             raise ValueError("RunLogger needs model= to write /tf")
         if self.scene_period_ns > 0 and (self._next_scene_ns is None or t_ns >= self._next_scene_ns):

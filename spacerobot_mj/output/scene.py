@@ -2,7 +2,9 @@
 
 One frame-locked entity per body (``id`` = ``frame_id`` = body name, the world body is ``"world"``), its
 primitives in body coordinates, so the entities only need to be published about once a second while
-``/tf`` (``foxglove.FrameTransforms``, flat ``world -> body``) moves them. Geoms of the drawn groups (visual 2,
+``/tf`` (``foxglove.FrameTransforms``) moves them. The frame tree is the MJCF's body tree (``world -> carrier ->
+link1 -> link2 -> link3 -> plug``, ``carrier -> hole -> pad_left, pad_right``): each transform is a body's pose in its
+parent body's frame, so a viewer draws the kinematic chain. Geoms of the drawn groups (visual 2,
 collision 3: :data:`spacerobot_mj.output.camera.DRAWN_GROUPS`, as on the video) are drawn; MuJoCo geom -> Foxglove
 primitive:
 
@@ -148,11 +150,27 @@ def scene_entities(model: mujoco.MjModel, groups: Iterable[int] = DRAWN_GROUPS) 
     return [entities[b] for b in sorted(entities)]
 
 
+def _conj_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rows of conj(a) * b (Hamilton product) for unit quaternions (w, x, y, z), ``(n, 4)`` each: the rotation b in
+    the frame of a."""
+    aw, ax, ay, az = a.T
+    bw, bx, by, bz = b.T
+    return np.stack(
+        [
+            aw * bw + ax * bx + ay * by + az * bz,
+            aw * bx - ax * bw - ay * bz + az * by,
+            aw * by + ax * bz - ay * bw - az * bx,
+            aw * bz - ax * by + ay * bx - az * bw,
+        ],
+        axis=1,
+    )
+
+
 class BodyFrames:
-    """Body ids and frame names resolved once; gives the flat ``world -> body`` transforms for ``/tf``.
+    """Body ids, frame names and parents resolved once; gives the ``parent -> body`` transforms for ``/tf``.
 
     Args:
-        model: the compiled model; every body except the world body gets a frame.
+        model: the compiled model; every body except the world body gets a frame, its parent the MJCF parent body.
     """
 
     def __init__(self, model: mujoco.MjModel) -> None:
@@ -160,6 +178,8 @@ class BodyFrames:
         self.names = tuple(body_frame_name(model, int(b)) for b in self.ids)
         if len(set(self.names)) != len(self.names):
             raise ValueError(f"body frame names are not unique: {self.names}")
+        self.parent_ids = np.asarray(model.body_parentid[self.ids], dtype=int)
+        self.parents = tuple(body_frame_name(model, int(p)) for p in self.parent_ids)
 
     def poses(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """World positions ``(n, 3)`` [m] and orientations ``(n, 4)`` (w, x, y, z) of the bodies, copied.
@@ -168,24 +188,32 @@ class BodyFrames:
         """
         return data.xpos[self.ids], data.xquat[self.ids]
 
+    def local_poses(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """Positions ``(n, 3)`` [m] and orientations ``(n, 4)`` (w, x, y, z) of the bodies in their parents' frames
+        (what ``/tf`` carries), from the world poses of :meth:`poses`; kinematics must be current."""
+        parent, child = self.parent_ids, self.ids
+        R = data.xmat[parent].reshape(-1, 3, 3)  # the parents' orientations (the world body's: the identity)
+        pos = np.einsum("nji,nj->ni", R, data.xpos[child] - data.xpos[parent])  # R_parent^T (p - p_parent)
+        return pos, _conj_mul(data.xquat[parent], data.xquat[child])
+
     def transforms(self, data: mujoco.MjData) -> list[FrameTransform]:
-        """``foxglove.FrameTransform`` messages (no timestamp) from ``world`` to every body."""
+        """``foxglove.FrameTransform`` messages (no timestamp) from each body's parent to the body."""
         from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
         from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
         from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 
-        pos, quat = self.poses(data)
+        pos, quat = self.local_poses(data)
         return [
             FrameTransform(
-                parent_frame_id=WORLD_FRAME,
+                parent_frame_id=parent,
                 child_frame_id=name,
                 translation=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
                 rotation=Quaternion(x=float(q[1]), y=float(q[2]), z=float(q[3]), w=float(q[0])),
             )
-            for name, p, q in zip(self.names, pos, quat, strict=True)
+            for name, parent, p, q in zip(self.names, self.parents, pos, quat, strict=True)
         ]
 
 
 def body_transforms(model: mujoco.MjModel, data: mujoco.MjData) -> list[FrameTransform]:
-    """Flat ``world -> body`` transforms of every body (one-off use; loops should keep a :class:`BodyFrames`)."""
+    """``parent -> body`` transforms of every body (one-off use; loops should keep a :class:`BodyFrames`)."""
     return BodyFrames(model).transforms(data)
