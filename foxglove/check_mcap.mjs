@@ -11,7 +11,7 @@
 // Checks: indexed open; every required topic present with messages; protobuf schemas decode; foxglove.*
 // schema names official and their fields match @foxglove/schemas; every message decodes; log time =
 // publish time = message timestamp; log times non-decreasing per topic; /tf frames cover /scene frames;
-// /scene primitives have positive sizes and colours in [0, 1]; /camera is h264 Annex B with SPS+PPS+IDR
+// /scene primitives have positive sizes and colours in [0, 1] (triangle lists: whole triangles); /camera is h264 Annex B with SPS+PPS+IDR
 // on its first frame and on every IDR; /state values finite; metadata and attachments readable.
 
 import { open } from "node:fs/promises";
@@ -97,7 +97,16 @@ const checkers = {
       if (!e.frame_locked) problem(`/scene: entity ${e.id} not frame-locked`);
       ctx.sceneFrames.add(e.frame_id);
       const prims = [...(e.cubes ?? []), ...(e.spheres ?? []), ...(e.cylinders ?? [])];
-      if (!prims.length) problem(`/scene: entity ${e.id} has no primitives`);
+      const triangles = e.triangles ?? [];
+      if (!prims.length && !triangles.length) problem(`/scene: entity ${e.id} has no primitives`);
+      for (const t of triangles) {
+        const n = t.points?.length ?? 0;
+        if (!n || n % 3) problem(`/scene: ${e.id} triangle list of ${n} points`);
+        for (const c of ["r", "g", "b", "a"]) {
+          const v = t.color?.[c] ?? 0;
+          if (!(v >= 0 && v <= 1)) problem(`/scene: ${e.id} triangle colour ${c} = ${v}`);
+        }
+      }
       for (const p of prims) {
         const s = p.size ?? {};
         if (!((s.x ?? 0) > 0 && (s.y ?? 0) > 0 && (s.z ?? 0) > 0)) problem(`/scene: ${e.id} primitive size ${JSON.stringify(s)}`);

@@ -11,12 +11,13 @@ primitive:
 - box -> cube (size = full extents [m]);
 - sphere, ellipsoid -> sphere (size = diameters [m]);
 - cylinder -> cylinder (Foxglove's cylinders run along local z, like MuJoCo's);
-- capsule -> cylinder + two end spheres.
+- capsule -> cylinder + two end spheres;
+- mesh -> triangle list (its faces, in the geom's frame: the clearance hole's chamfered walls).
 
 Colour: the geom's ``rgba`` if it differs from MuJoCo's default, otherwise its material's (the MJCF rule); a
 near-white colour (the arm's links) is drawn as :data:`ON_LIGHT` instead, so that the links stand out on the
 viewer's light background as they do on the video's dark one.
-Other geom types (plane, mesh, heightfield, SDF) are skipped with a warning.
+Other geom types (plane, heightfield, SDF) are skipped with a warning.
 """
 
 from __future__ import annotations
@@ -81,6 +82,7 @@ def _add_geom(entity: SceneEntity, model: mujoco.MjModel, geom: int) -> bool:
     from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
     from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
     from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
+    from foxglove_schemas_protobuf.TriangleListPrimitive_pb2 import TriangleListPrimitive
     from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 
     gtype = int(model.geom_type[geom])
@@ -112,9 +114,26 @@ def _add_geom(entity: SceneEntity, model: mujoco.MjModel, geom: int) -> bool:
                         pose=_pose(_offset_along_z(pos, quat, end), quat), size=Vector3(x=d, y=d, z=d), color=color
                     )
                 )
+    elif gtype == T.mjGEOM_MESH:
+        entity.triangles.append(
+            TriangleListPrimitive(
+                pose=_pose(pos, quat), points=_mesh_points(model, int(model.geom_dataid[geom])), color=color
+            )  # fmt: skip
+        )
     else:
         return False
     return True
+
+
+def _mesh_points(model: mujoco.MjModel, mesh: int) -> list:
+    """The corners of a mesh's triangles, three per face, in the geom's frame [m] (MuJoCo keeps mesh vertices in
+    the frame its geom pose refers to)."""
+    from foxglove_schemas_protobuf.Point3_pb2 import Point3
+
+    v0, f0 = int(model.mesh_vertadr[mesh]), int(model.mesh_faceadr[mesh])
+    verts = model.mesh_vert[v0 : v0 + int(model.mesh_vertnum[mesh])]
+    faces = model.mesh_face[f0 : f0 + int(model.mesh_facenum[mesh])]
+    return [Point3(x=float(x), y=float(y), z=float(z)) for x, y, z in verts[faces.reshape(-1)].tolist()]
 
 
 def scene_entities(model: mujoco.MjModel, groups: Iterable[int] = DRAWN_GROUPS) -> list[SceneEntity]:
