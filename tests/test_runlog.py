@@ -89,6 +89,10 @@ def _fake_state(k: int, data: mujoco.MjData, tau: np.ndarray, idx) -> dict:
         "tau_cmd": tau * 1.01,
         "contact_state": k % 4,
         "e_F": 0.5 + np.cos(t),
+        "contact": ("free", "one-point", "two-point", "jammed")[k % 4],
+        "contact_norm": float(k % 11),
+        "force_limit": 50.0,
+        "wrist_torque": 0.01 * np.sin(t),
     }
 
 
@@ -698,10 +702,11 @@ class _Stateless:
 
 @pytest.mark.parametrize("controller", ["rbf", "stateless"])
 def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tmp_path):
-    """/state, /state_100hz and /tf of a run are built by the writer process from the rows the sink hands it
-    (runlog/blocks.py): each field equals its trajectory channel (or the error derived from them), the
-    controller's own channels or zeros, /tf the kinematics of the recorded qpos; and the file is byte for byte
-    the one replayed in process from the finished trajectory."""
+    """/state, its companions (/state_100hz, /state_50hz: the same payloads every 10 and 20 ms) and /tf of a run are
+    built from the rows the sink hands the log (output/blocks.py): each field equals its trajectory channel (or the
+    error derived from them), the controller's own channels or zeros, the contact fields the truth's, /tf the
+    kinematics of the recorded qpos along the body tree; and the file is byte for byte the one replayed in process
+    from the finished trajectory."""
     from spacerobot_mj.core.loop import run
     from spacerobot_mj.core.scenario import parse_scenario
     from spacerobot_mj.output import RunSink, replay_to_sinks
@@ -736,8 +741,12 @@ def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tm
         want = T.controller(key)
         np.testing.assert_array_equal(got, np.zeros((T.length, 4)) if want is None else want)
     assert (T.controller("W_norm") is None) == (controller == "stateless")
-    slow = [m[3].t for m in msgs["/state_100hz"]]
-    assert slow == T["t"][::10].tolist()
+    np.testing.assert_array_equal([s.contact_norm for s in states], T["contact_norm"])
+    np.testing.assert_array_equal([s.wrist_torque for s in states], T["true.wrist_torque"])
+    assert {s.force_limit for s in states} == {sc.force_limit_n} and {s.contact for s in states} == {"n/a"}
+    for topic, every in (("/state_100hz", 10), ("/state_50hz", 20)):
+        assert [m[3].t for m in msgs[topic]] == T["t"][::every].tolist(), topic
+        assert [m[2].data for m in msgs[topic]] == [m[2].data for m in msgs["/state"][::every]], topic
     tf = msgs["/tf"]
     assert len(tf) == len(range(0, T.length, 20))  # 50 Hz
     model = plant_mjspec(sc.plant).compile()

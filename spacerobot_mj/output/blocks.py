@@ -1,4 +1,5 @@
-"""Blocks of the recorded trajectory as log messages: ``/state``, ``/state_100hz`` and ``/tf``.
+"""Blocks of the recorded trajectory as log messages: ``/state``, its companions ``/state_100hz`` and
+``/state_50hz``, and ``/tf``.
 
 The run sink (:mod:`.sink`) hands the log the rows of each block as they become final, as they are recorded
 (:func:`block_rows`: views of the trajectory's channels, nothing computed); the log turns them into messages
@@ -8,8 +9,9 @@ the stage names, the controller-reported channels, zeros where a controller did 
 
 Log times come from the integer control-step counter: t_ns = t0_ns + k * dt_ns, with t0_ns = 0 by default: the log
 time is the simulation time, so a viewer's timeline reads simulation seconds. ``/state`` has one message per control
-step, ``/state_100hz`` the same every 10 ms; ``/tf`` one every 20 ms (50 Hz, under the 60 Hz above which viewers
-warn) from step 0. This module imports neither mcap nor protobuf.
+step, ``/state_100hz`` the same every 10 ms and ``/state_50hz`` every 20 ms (the viewer's plots: Foxglove-compatible
+viewers warn about topics above 60 Hz); ``/tf`` one every 20 ms (50 Hz) from step 0. This module imports neither
+mcap nor protobuf.
 """
 
 from __future__ import annotations
@@ -21,15 +23,18 @@ from typing import Any
 import mujoco
 import numpy as np
 
-__all__ = ["BlockLayout", "BlockWriter", "block_rows", "DEFAULT_T0_NS", "STATE_100HZ_PERIOD_S", "TF_RATE_HZ"]
+from ..sim.hole import CONTACT_STATES
+
+__all__ = ["COMPANION_PERIODS_S", "BlockLayout", "BlockWriter", "block_rows", "DEFAULT_T0_NS", "TF_RATE_HZ"]
 
 #: log time of step 0 [ns]: 0, so that log time = simulation time (a fixed value makes files reproducible)
 DEFAULT_T0_NS = 0
 TF_RATE_HZ = 50  # /tf rate [Hz], under the viewers' 60 Hz; /scene is republished from it about once a second
-STATE_100HZ_PERIOD_S = 0.01  # /state_100hz: every 10 ms [s] (the viewer warns about topics above 60 Hz)
+#: the companions of /state (the same messages, fewer) -> their period [s]: /state_50hz is what the layout plots
+COMPANION_PERIODS_S = {"state_100hz": 0.01, "state_50hz": 0.02}
 #: /state fields that are trajectory channels of the same name
 SAME = ("t", "X", "X_d", "tau", "F_yd", "F_meas", "F_virtual", "F_friction_target", "F_contact", "plug_depth",
-        "F_meas_sensed")  # fmt: skip
+        "F_meas_sensed", "contact_norm")  # fmt: skip
 #: /state field -> trajectory channel, where the names differ
 RENAMED = {
     "q": "true.q_theta",
@@ -39,11 +44,14 @@ RENAMED = {
     "wrist_force": "true.wrist_force",
     "wrist_force_sensed": "sensed.wrist_force",
     "tau_cmd": "tau_cmd",
+    "wrist_torque": "true.wrist_torque",
 }
 #: channels a block carries when the run has them: the clearance hole's contact state, and what the controller
 #: reported in ``state()`` under the documented names (docs/controllers.md) -> the /state field's shape per row
 OPTIONAL = {"contact_state": (), "controller.X_c": (4,), "controller.V": (), "controller.W_norm": (4,)}
 QPOS_TF = "qpos@tf"  # the rows' key of the recorded qpos at the /tf steps of the block
+#: /state ``contact`` by ``contact_state``: the clearance hole's names, "n/a" for -1 (the pad hole has no such state)
+CONTACT_NAMES = {-1: "n/a", **dict(enumerate(CONTACT_STATES))}
 
 
 @dataclass(frozen=True)
@@ -53,8 +61,9 @@ class BlockLayout:
     t0_ns: int  # log time of step 0 [ns]
     dt_ns: int  # control period [ns]
     tf_every: int  # /tf every this many steps, from step 0
-    state_100hz_every: int  # /state_100hz every this many steps, from step 0
+    companions: tuple[tuple[str, int], ...]  # (/state companion key, every this many steps, from step 0)
     stage_names: tuple[str, ...]  # /state ``stage`` by stage index
+    force_limit_n: float = 0.0  # /state ``force_limit``: the scenario's limit on the net contact force [N]
 
     @classmethod
     def of(cls, scenario: Any, t0_ns: int = DEFAULT_T0_NS) -> BlockLayout:
@@ -63,8 +72,9 @@ class BlockLayout:
             t0_ns=int(t0_ns),
             dt_ns=round(dt * 1e9),
             tf_every=max(1, round(1.0 / (TF_RATE_HZ * dt))),
-            state_100hz_every=max(1, round(STATE_100HZ_PERIOD_S / dt)),
+            companions=tuple((key, max(1, round(period / dt))) for key, period in COMPANION_PERIODS_S.items()),
             stage_names=tuple(s.name for s in scenario.stages),
+            force_limit_n=float(scenario.force_limit_n),
         )
 
     def t_ns(self, k: int) -> int:
@@ -94,16 +104,17 @@ class BlockWriter:
 
     def write(self, log: Any, k0: int, k1: int, rows: Mapping[str, np.ndarray]) -> None:
         lay = self.layout
-        columns = state_columns(rows, k1 - k0, lay.stage_names)
+        columns = state_columns(rows, k1 - k0, lay.stage_names, lay.force_limit_n)
         log.write_states([lay.t_ns(k) for k in range(k0, k1)], columns)
-        keep = np.arange(lay.first(k0, lay.state_100hz_every), k1, lay.state_100hz_every) - k0
-        if keep.size:
-            picked = keep.tolist()
-            log.write_states(
-                [lay.t_ns(k0 + i) for i in picked],
-                {key: [v[i] for i in picked] if isinstance(v, list) else v[keep] for key, v in columns.items()},
-                key="state_100hz",
-            )
+        for key, every in lay.companions:
+            keep = np.arange(lay.first(k0, every), k1, every) - k0
+            if keep.size:
+                picked = keep.tolist()
+                log.write_states(
+                    [lay.t_ns(k0 + i) for i in picked],
+                    {name: [v[i] for i in picked] if isinstance(v, list) else v[keep] for name, v in columns.items()},
+                    key=key,
+                )
         data = self._scratch
         for k, qpos in zip(range(lay.first(k0, lay.tf_every), k1, lay.tf_every), rows[QPOS_TF], strict=True):
             data.qpos[:] = qpos
@@ -111,7 +122,8 @@ class BlockWriter:
             log.write_tf(lay.t_ns(k), data)
 
 
-def state_columns(rows: Mapping[str, np.ndarray], n: int, stage_names: tuple[str, ...]) -> dict[str, Any]:
+def state_columns(rows: Mapping[str, np.ndarray], n: int, stage_names: tuple[str, ...], force_limit_n: float = 0.0
+                  ) -> dict[str, Any]:  # fmt: skip
     """The ``/state`` fields (:data:`.state.STATE_FIELDS`) as columns of ``n`` values, from a block's rows."""
     columns: dict[str, Any] = {key: np.asarray(rows[key]) for key in SAME}
     columns.update({field: np.asarray(rows[channel]) for field, channel in RENAMED.items()})
@@ -119,8 +131,11 @@ def state_columns(rows: Mapping[str, np.ndarray], n: int, stage_names: tuple[str
     stage = np.asarray(rows["stage"]).astype(int)
     cs = rows.get("contact_state")
     X_c = _reported(rows, "X_c", n)
+    contact = np.asarray(cs).astype(int).tolist() if cs is not None else [-1] * n
     columns.update(
-        contact_state=np.asarray(cs).astype(int).tolist() if cs is not None else [-1] * n,
+        contact_state=contact,
+        contact=[CONTACT_NAMES[c] for c in contact],
+        force_limit=np.full(n, force_limit_n),
         stage=[stage_names[i] for i in stage],
         stage_index=stage.tolist(),
         X_c=X_c,

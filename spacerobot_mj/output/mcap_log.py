@@ -10,7 +10,8 @@ topic      schema                      content
 /tf        foxglove.FrameTransforms    every body's pose in its parent body's frame (the MJCF body tree), 50 Hz
 /scene     foxglove.SceneUpdate        the MJCF geoms, one frame-locked entity per body, about once a second
 /state     spacerobot.State            the time series of :data:`state.STATE_FIELDS`, every control step
-/state_100hz spacerobot.State          the same, every 10 ms (for viewers that warn above 60 Hz)
+/state_100hz spacerobot.State          the same, every 10 ms
+/state_50hz spacerobot.State           the same, every 20 ms: what the layout plots (viewers warn above 60 Hz)
 /log       foxglove.Log                run events (stage change, contact, jam, ...)
 /camera    foxglove.CompressedVideo    H.264 Annex B, one frame per message, frame_id ``camera``
 ========== =========================== =====================================================
@@ -69,8 +70,8 @@ SCENE_PERIOD_NS = 1_000_000_000  # /scene republished every 1 s of log time (lat
 METADATA_NAME = "run"
 CAMERA_FRAME = "camera"
 TOPICS = {"tf": "/tf", "scene": "/scene", "state": "/state", "log": "/log", "camera": "/camera"}
-#: optional companions of a topic, same schema: /state every 10 ms for viewers (the run sink writes it)
-COMPANION_TOPICS = {"state_100hz": "/state_100hz"}
+#: optional companions of a topic, same schema: /state every 10 ms and every 20 ms (the run sink writes them)
+COMPANION_TOPICS = {"state_100hz": "/state_100hz", "state_50hz": "/state_50hz"}
 LOG_LEVELS = {
     "debug": Log.DEBUG,
     "info": Log.INFO,
@@ -349,7 +350,7 @@ class RunLogger:
             t_ns: log times [ns], one per message, not decreasing.
             columns: field name -> a column of ``len(t_ns)`` values (repeated fields: (n, length), fixed by the
                 first block).
-            key: ``"state"`` or ``"state_100hz"`` (:data:`TOPICS`), the same schema.
+            key: ``"state"`` or a companion (:data:`COMPANION_TOPICS`), the same schema.
         """
         cid = self._channels.get(key)
         if cid is None:
@@ -365,7 +366,7 @@ class RunLogger:
             self._add(key, cid, int(t), payload)
 
     def write_block(self, k0: int, k1: int, rows: Mapping[str, Any]) -> None:
-        """Log steps [k0, k1) of a run on ``/state``, ``/state_100hz`` and ``/tf`` from the recorded rows
+        """Log steps [k0, k1) of a run on ``/state``, its companions and ``/tf`` from the recorded rows
         (:func:`.blocks.block_rows`); needs ``blocks=`` and ``model=``."""
         if self._blocks is None:
             raise ValueError("RunLogger needs blocks= and model= to write a block")

@@ -86,6 +86,10 @@ STATE_FIELDS: tuple[StateField, ...] = (
     StateField("tau_cmd", "repeated", "commanded joint torques (before the actuators) [N·m]"),
     StateField("contact_state", "int", "clearance hole: 0 free, 1 one-point, 2 two-point, 3 jammed (-1: pad hole)"),
     StateField("e_F", "double", "measured force error F_yd - F_meas along the hole axis [N]"),
+    StateField("contact", "string", "clearance hole: contact_state by name (free, one-point, two-point, jammed; n/a)"),
+    StateField("contact_norm", "double", "magnitude of the net contact force on the plug (the force limit's) [N]"),
+    StateField("force_limit", "double", "the scenario's limit on the net contact force [N]"),
+    StateField("wrist_torque", "double", "true wrist torque on the plug, counter-clockwise [N·m]"),
 )
 
 _SCALAR_TYPES = {
