@@ -13,6 +13,7 @@ _LAZY = {
     "Camera": "camera", "DRAWN_GROUPS": "camera",
     "BodyFrames": "scene", "body_transforms": "scene", "scene_entities": "scene",
     "RunSink": "run_sink", "replay_to_sinks": "run_sink",
+    "Pacer": "pacing",
     "STATE_FIELDS": "state_message", "StateEncoder": "state_message", "StateField": "state_message",
     "state_message_class": "state_message",
     "VideoRecorder": "video",
@@ -25,11 +26,20 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def make_sinks(out, scenario, mcap: bool = True, video: bool = False, camera: str = "tracking") -> list:
-    """The sinks the CLI attaches to a run: one RunSink for the MCAP and/or the video."""
+def make_sinks(out, scenario, mcap: bool = True, video: bool = False, camera: str = "tracking",
+               realtime: float = 0.0) -> list:  # fmt: skip
+    """The sinks the CLI attaches to a run: a :class:`~.pacing.Pacer` if ``realtime`` > 0 (the factor of real
+    time), and one RunSink for the MCAP and/or the video."""
     from .run_sink import RunSink
 
-    return [RunSink(out, scenario, mcap=mcap, video=video, camera=camera)] if (mcap or video) else []
+    sinks: list = []
+    if realtime > 0:
+        from .pacing import Pacer
+
+        sinks.append(Pacer(realtime))
+    if mcap or video:
+        sinks.append(RunSink(out, scenario, mcap=mcap, video=video, camera=camera))
+    return sinks
 
 
 __all__ = [
@@ -39,6 +49,7 @@ __all__ = [
     "TOPICS",
     "BodyFrames",
     "Camera",
+    "Pacer",
     "RunLogger",
     "RunSink",
     "StateEncoder",
