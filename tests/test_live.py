@@ -1,35 +1,236 @@
-"""Watching a run while it runs: pacing (spacerobot_mj.output.pacing)."""
+"""The live view of a run (spacerobot_mj.output.live), watched by a raw WebSocket client.
+
+The client is the `websockets` package speaking foxglove-sdk's subprotocol ``foxglove.sdk.v1`` (as Foxglove and
+Lichtblick do): text frames ``serverInfo`` and ``advertise``, a ``subscribe`` request, binary frames of opcode 1
+(uint32 subscription, uint64 log time, payload) and 2 (uint64 time). What it receives is compared with the run's
+MCAP file, read by mcap's own reader.
+"""
 
 from __future__ import annotations
 
+import json
+import socket
+import struct
+import threading
+import time
+from pathlib import Path
+
+import psutil
 import pytest
+from mcap.reader import make_reader
+from websockets.sync.client import connect
 
 from spacerobot_mj.core.loop import run
 from spacerobot_mj.core.scenario import parse_scenario
+from spacerobot_mj.output.live import LIVE_TOPICS, LOOPBACK, LiveError, LiveView
 from spacerobot_mj.output.pacing import Pacer
 from spacerobot_mj.output.run_sink import RunSink
 
 from .helpers import hold_scenario, same_metrics
 
 HOLD_S = 2.6  # [s] of the hold scenario: ten blocks of 250 steps and a bit
-PACE = 5.0  # the tests' pacing factor
+PACE = 5.0  # the tests' pacing factor: fast, and a client keeps up (a real-time viewer gets the same messages)
+CONNECT_S = 30.0  # a client's patience while the server comes up [s]
+SUBSCRIBED = ("/tf", "/state_100hz", "/scene", "/log")
+
+
+class Client(threading.Thread):
+    """Connects to ``url`` (retrying until the server is up), subscribes to ``topics`` as they are advertised, and
+    records every frame in arrival order until the server closes: ``("msg", topic, log time [ns], payload)`` and
+    ``("time", t [ns])``."""
+
+    def __init__(self, url: str, topics=SUBSCRIBED):
+        super().__init__(daemon=True)
+        self.url, self.topics = url, set(topics)
+        self.frames: list[tuple] = []
+        self.advertised: list[dict] = []
+        self.subscribed = threading.Event()
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        try:
+            deadline = time.monotonic() + CONNECT_S
+            while True:
+                try:
+                    ws = connect(self.url, subprotocols=["foxglove.sdk.v1"], max_size=None, open_timeout=5)
+                    break
+                except OSError:
+                    if time.monotonic() > deadline:
+                        raise
+                    time.sleep(0.05)
+            with ws:
+                assert ws.subprotocol == "foxglove.sdk.v1"
+                subs: dict[int, str] = {}
+                for frame in ws:
+                    if isinstance(frame, str):
+                        msg = json.loads(frame)
+                        if msg["op"] == "advertise":
+                            self.advertised += msg["channels"]
+                            req = []
+                            for c in msg["channels"]:
+                                if c["topic"] in self.topics:
+                                    subs[len(subs) + 1] = c["topic"]
+                                    req.append({"id": len(subs), "channelId": c["id"]})
+                            if req:
+                                ws.send(json.dumps({"op": "subscribe", "subscriptions": req}))
+                                self.subscribed.set()
+                    elif frame[0] == 1:
+                        sub, log_time = struct.unpack_from("<IQ", frame, 1)
+                        self.frames.append(("msg", subs[sub], log_time, bytes(frame[13:])))
+                    elif frame[0] == 2:
+                        self.frames.append(("time", struct.unpack_from("<Q", frame, 1)[0]))
+        except Exception as exc:  # noqa: BLE001 - a closed connection ends the loop; anything else is reported
+            if type(exc).__name__ not in ("ConnectionClosedOK", "ConnectionClosedError"):
+                self.error = exc
+
+    def messages(self, topic: str) -> list[tuple[int, bytes]]:
+        return [(f[2], f[3]) for f in self.frames if f[0] == "msg" and f[1] == topic]
+
+
+def file_messages(path: Path) -> dict[str, list[tuple[int, bytes]]]:
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    with open(path, "rb") as f:
+        for _, channel, m in make_reader(f).iter_messages(log_time_order=False):
+            out.setdefault(channel.topic, []).append((m.log_time, bytes(m.data)))
+    return out
 
 
 def hold(controller: str = "pd", duration: float = HOLD_S):
     return parse_scenario(hold_scenario(controller, duration=duration), "hold.toml")
 
 
+def live_run(out: Path, sc, clients=(), before=None):
+    """``sc`` paced at :data:`PACE` with a live view on a free port; ``clients`` made from its URL start before the
+    run (``before(view)``, if given, is a sink of its own, first in line). Returns (result, clients, view)."""
+    with LiveView(port=0) as view:
+        started = [Client(view.url, **kw) for kw in clients]
+        for c in started:
+            c.start()
+        for c in started:
+            assert c.subscribed.wait(CONNECT_S), "the client never subscribed"
+        pacer = Pacer(PACE)
+        sinks = [*([before(view)] if before else []), pacer, RunSink(out, sc, view=view, pacer=pacer)]
+        result = run(sc, sinks=sinks)
+    for c in started:
+        c.join(CONNECT_S)
+        assert not c.is_alive() and c.error is None, c.error
+    return result, started, view
+
+
+# -- what a client receives --------------------------------------------------------------------------------------
+
+
 @pytest.mark.slow
-def test_a_paced_run_has_the_metrics_and_the_file_of_a_plain_run(tmp_path):
-    """Pacing only sleeps: the metrics are a plain run's (but its wall time), the MCAP file the plain run's, byte for
-    byte."""
+def test_a_client_receives_tf_state_and_time_equal_to_the_file(tmp_path):
+    """Every /tf and /state_100hz message of the run reaches the client, each payload the file's at the same log
+    time; /scene payloads are the file's; the time frames are the streamed messages' log times, from 0 to the end,
+    never going back (the viewer's clock is the simulation's; the SDK sends time frames and messages through
+    different queues, so their order between them is not kept)."""
+    result, (client,), _ = live_run(tmp_path, hold(), clients=[{}])
+    assert result.status == "ok"
+    file = file_messages(tmp_path / "run.mcap")
+    for topic in ("/tf", "/state_100hz", "/log"):
+        assert client.messages(topic) == file[topic], topic  # all of them, in order, byte for byte
+    assert len(file["/tf"]) == len(range(0, result.trajectory.length, 20))  # 50 Hz
+    assert {p for _, p in client.messages("/scene")} <= {p for _, p in file["/scene"]}
+    times = [f[1] for f in client.frames if f[0] == "time"]
+    assert times == sorted(set(times)) and times[0] == 0 and times[-1] == file["/state_100hz"][-1][0]
+    assert set(times) == {t for topic in ("/tf", "/state_100hz", "/log") for t, _ in file[topic]}
+    streamed = {c["topic"] for c in client.advertised}
+    assert streamed == set(LIVE_TOPICS) and "/state" not in streamed  # the 1 kHz topic stays in the file
+
+
+@pytest.mark.slow
+def test_a_late_client_gets_the_scene_when_it_subscribes(tmp_path):
+    """A client that joins mid-run does not wait for the next 1 Hz /scene: the view logs the last one again when
+    the client subscribes."""
+    late: list[Client] = []
+
+    class JoinLate:  # a sink: starts the client once 0.5 s of the run is done
+        def __init__(self, view):
+            self.view = view
+
+        def start(self, info):
+            pass
+
+        def block(self, traj, k0, k1):
+            if k1 == 500:
+                late.append(Client(self.view.url, topics=("/tf", "/scene")))
+                late[0].start()
+                assert late[0].subscribed.wait(CONNECT_S)
+
+        def close(self, traj, status):
+            pass
+
+    live_run(tmp_path, hold(), before=JoinLate)
+    (client,) = late
+    client.join(CONNECT_S)
+    first_tf, first_scene = client.messages("/tf")[0][0], client.messages("/scene")[0][0]
+    periodic = [t for t, _ in file_messages(tmp_path / "run.mcap")["/scene"]]
+    next_periodic = min(t for t in periodic if t >= first_tf)
+    assert first_scene < next_periodic, (first_scene, first_tf, periodic)
+
+
+# -- the run is the same -----------------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_a_live_paced_run_has_the_metrics_and_the_file_of_a_plain_run(tmp_path):
+    """Pacing only sleeps and the view only listens: the metrics are a plain run's (but its wall time), and the
+    MCAP file is the plain run's, byte for byte (same messages, order and chunks; the live-only /scene twin is
+    not in it)."""
     sc = hold()
     (tmp_path / "plain").mkdir()
-    (tmp_path / "paced").mkdir()
+    (tmp_path / "live").mkdir()
     plain = run(sc, sinks=[RunSink(tmp_path / "plain", sc)])
-    paced = run(sc, sinks=[Pacer(PACE), RunSink(tmp_path / "paced", sc)])
-    same_metrics(plain.metrics, paced.metrics)
-    assert (tmp_path / "paced" / "run.mcap").read_bytes() == (tmp_path / "plain" / "run.mcap").read_bytes()
+    live, _, _ = live_run(tmp_path / "live", sc, clients=[{}])
+    same_metrics(plain.metrics, live.metrics)
+    assert (tmp_path / "live" / "run.mcap").read_bytes() == (tmp_path / "plain" / "run.mcap").read_bytes()
+
+
+# -- where it listens, and for how long --------------------------------------------------------------------------
+
+
+def _listening(port: int) -> list[str]:
+    """The addresses this process listens on at ``port``."""
+    conns = psutil.Process().net_connections(kind="inet")
+    return [c.laddr.ip for c in conns if c.status == psutil.CONN_LISTEN and c.laddr.port == port]
+
+
+def test_the_live_view_listens_on_loopback_only_and_not_after_close():
+    view = LiveView(port=0)
+    try:
+        assert view.host == LOOPBACK and _listening(view.port) == [LOOPBACK]
+        assert view.url == f"ws://127.0.0.1:{view.port}"
+    finally:
+        view.close()
+    assert _listening(view.port) == []
+    with pytest.raises(ConnectionRefusedError):
+        socket.create_connection((LOOPBACK, view.port), timeout=2).close()
+
+
+@pytest.mark.slow
+def test_wait_for_client_returns_once_a_client_subscribes():
+    """--live-wait's wait: False after its timeout without a client, True once a client has subscribed."""
+    with LiveView(port=0) as view:
+        assert view.wait_for_client(timeout_s=0.2) is False
+        client = Client(view.url, topics=("/tf",))
+        client.start()
+        assert view.wait_for_client(timeout_s=CONNECT_S) is True
+        assert client.subscribed.is_set()
+    client.join(CONNECT_S)
+
+
+def test_a_taken_port_is_a_live_error():
+    with socket.socket() as s:
+        s.bind((LOOPBACK, 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with pytest.raises(LiveError, match=f"cannot listen on 127.0.0.1:{port}"):
+            LiveView(port=port)
+
+
+# -- pacing ------------------------------------------------------------------------------------------------------
 
 
 def test_the_pacer_sleeps_until_each_step_is_due(monkeypatch):

@@ -13,7 +13,7 @@ _LAZY = {
     "Camera": "camera", "DRAWN_GROUPS": "camera",
     "BodyFrames": "scene", "body_transforms": "scene", "scene_entities": "scene",
     "RunSink": "run_sink", "replay_to_sinks": "run_sink",
-    "Pacer": "pacing",
+    "LiveView": "live", "Pacer": "pacing",
     "STATE_FIELDS": "state_message", "StateEncoder": "state_message", "StateField": "state_message",
     "state_message_class": "state_message",
     "VideoRecorder": "video",
@@ -26,19 +26,23 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def make_sinks(out, scenario, mcap: bool = True, video: bool = False, camera: str = "tracking",
-               realtime: float = 0.0) -> list:  # fmt: skip
+def make_sinks(out, scenario, mcap: bool = True, video: bool = False, camera: str = "tracking", live=None,
+               realtime: float = 0.0, live_wait: bool = False) -> list:  # fmt: skip
     """The sinks the CLI attaches to a run: a :class:`~.pacing.Pacer` if ``realtime`` > 0 (the factor of real
-    time), and one RunSink for the MCAP and/or the video."""
+    time), and one RunSink for the MCAP and/or the video and/or the live view ``live`` (a :class:`~.live.LiveView`;
+    ``live_wait``: wait for its first client before the first step)."""
     from .run_sink import RunSink
 
     sinks: list = []
+    pacer = None
     if realtime > 0:
         from .pacing import Pacer
 
-        sinks.append(Pacer(realtime))
-    if mcap or video:
-        sinks.append(RunSink(out, scenario, mcap=mcap, video=video, camera=camera))
+        pacer = Pacer(realtime)
+        sinks.append(pacer)
+    if mcap or video or live is not None:
+        sinks.append(RunSink(out, scenario, mcap=mcap, video=video, camera=camera, view=live, pacer=pacer,
+                             wait=live_wait))  # fmt: skip
     return sinks
 
 
@@ -49,6 +53,7 @@ __all__ = [
     "TOPICS",
     "BodyFrames",
     "Camera",
+    "LiveView",
     "Pacer",
     "RunLogger",
     "RunSink",

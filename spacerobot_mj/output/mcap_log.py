@@ -20,7 +20,11 @@ Time: the caller passes ``t_ns = t0_ns + step * dt_ns`` from its integer step co
 the publish time and every message's ``timestamp``. The default ``t0_ns`` is 0: log time is simulation time, and
 the same run gives the same bytes. Per-topic log times must not decrease (checked). Messages are held until
 :meth:`RunLogger.flush` (the run sink flushes once per block) and written sorted by log time, so the file is in
-log-time order across topics too: a streaming reader never sees time run backwards.
+log-time order across topics too: a streaming reader never sees time run backwards. A live view
+(:class:`~.live.LiveView`, ``live=``) is fed by the same log calls: its Context is the logger's, so one
+``Channel.log`` reaches the file and the WebSocket clients. A live run :meth:`~RunLogger.seal` ends a block instead of
+flushing it, and :meth:`~RunLogger.release` hands its messages out as the paced run's clock passes their log times
+(the file gets the same messages in the same order and chunks as with :meth:`~RunLogger.flush`).
 
 The writer is foxglove-sdk's (its Rust MCAP writer, one :class:`foxglove.Context` per log: the channels a live
 view could subscribe to are the file's), zstd chunks compressed on one native thread (pinned: the bytes depend on
@@ -28,6 +32,8 @@ whether zstd runs threaded), and every :meth:`RunLogger.flush` ends the chunk, s
 a run killed with SIGKILL leaves a file that mcap's stream reader reads up to its last flush. A write that fails
 (disk full, a vanished folder) raises ``OSError`` at that flush or at ``close``, naming the file: foxglove-sdk
 reports it there, not at each message (its per-message complaints are captured, not printed).
+
+A logger without a file (``path=None``) only feeds its live view (a Gymnasium episode watched live).
 
 Closing: the file is written as ``<path>.part`` and renamed to ``path`` by :meth:`RunLogger.close`, so ``path``
 only ever holds a finished, indexed file (a SIGKILL or power loss leaves only the ``.part``). ``close`` runs on
@@ -41,12 +47,12 @@ from __future__ import annotations
 
 import errno
 import json
-import logging
 import os
 import weakref
-from collections.abc import Iterable, Mapping, Sequence
+from collections import deque
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import foxglove
 import mujoco
@@ -56,12 +62,15 @@ from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-from mcap_protobuf.schema import build_file_descriptor_set
 
 from ..core.interrupts import GUARD, SignalGuard, Terminated
 from .blocks import DEFAULT_T0_NS, BlockLayout, BlockWriter
+from .channels import COMPANION_TOPICS, TOPICS, capture_sdk_log, message_schema, topic_of
 from .scene import BodyFrames, scene_entities
 from .state_message import STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
+
+if TYPE_CHECKING:
+    from .live import LiveView
 
 __all__ = ["COMPANION_TOPICS", "DEFAULT_T0_NS", "LOG_LEVELS", "TOPICS", "RunLogger", "Terminated"]
 
@@ -69,9 +78,6 @@ __all__ = ["COMPANION_TOPICS", "DEFAULT_T0_NS", "LOG_LEVELS", "TOPICS", "RunLogg
 SCENE_PERIOD_NS = 1_000_000_000  # /scene republished every 1 s of log time (late joiners, paused viewers)
 METADATA_NAME = "run"
 CAMERA_FRAME = "camera"
-TOPICS = {"tf": "/tf", "scene": "/scene", "state": "/state", "log": "/log", "camera": "/camera"}
-#: optional companions of a topic, same schema: /state every 10 ms and every 20 ms (the run sink writes them)
-COMPANION_TOPICS = {"state_100hz": "/state_100hz", "state_50hz": "/state_50hz"}
 LOG_LEVELS = {
     "debug": Log.DEBUG,
     "info": Log.INFO,
@@ -98,12 +104,59 @@ def _metadata_strings(metadata: Mapping[str, object]) -> dict[str, str]:
     }
 
 
-def _write_sorted(channels: dict[int, Any], pending: list[tuple[int, int, int, bytes]]) -> None:
-    """Log the held messages in log-time order (ties in call order) and empty the list."""
-    pending.sort(key=lambda m: (m[0], m[1]))
-    for t_ns, _, cid, data in pending:
-        channels[cid].log(data, log_time=t_ns)
-    pending.clear()
+#: a held message: (log time [ns], call order, channel id, payload)
+Held = tuple[int, int, int, bytes]
+
+
+class _Held:
+    """Messages logged but not yet handed to foxglove-sdk: the block being built (``pending``), then the sealed
+    blocks, each sorted by log time (ties in call order), handed out in order; one MCAP chunk per sealed block."""
+
+    def __init__(self) -> None:
+        self.pending: list[Held] = []
+        self.sealed: deque[list[Held]] = deque()
+        self.cursor = 0  # messages of sealed[0] already handed out
+        self.seq = 0
+        self.clock = -1  # the last log time given to ``time`` [ns]
+
+    def add(self, t_ns: int, cid: int, data: bytes) -> None:
+        self.pending.append((t_ns, self.seq, cid, data))
+        self.seq += 1
+
+    def seal(self) -> None:
+        if self.pending:
+            self.pending.sort(key=lambda m: (m[0], m[1]))
+            self.sealed.append(self.pending)
+            self.pending = []
+
+    def release(self, logs: Mapping[int, Callable[..., Any]], until_ns: int | None, end_chunk: Callable[[], None],
+                time: Callable[[int], None] | None = None, streamed: frozenset[int] = frozenset()) -> None:  # fmt: skip
+        """Hand out the sealed messages with log time <= ``until_ns`` (all if None) to ``logs[channel id]``, calling
+        ``end_chunk`` after each block handed out whole; ``time(t)`` before the first message at a new log time on
+        a ``streamed`` channel (a live view's clock)."""
+        while self.sealed:
+            block, i = self.sealed[0], self.cursor
+            n = len(block)
+            if time is None and until_ns is None:  # the file alone: every message, the run's hot path
+                for t_ns, _, cid, data in block[i:] if i else block:
+                    logs[cid](data, log_time=t_ns)
+                i = n
+            else:
+                while i < n:
+                    t_ns, _, cid, data = block[i]
+                    if until_ns is not None and t_ns > until_ns:
+                        break
+                    if time is not None and t_ns > self.clock and cid in streamed:
+                        time(t_ns)
+                        self.clock = t_ns
+                    logs[cid](data, log_time=t_ns)
+                    i += 1
+            if i < n:
+                self.cursor = i
+                return
+            self.sealed.popleft()
+            self.cursor = 0
+            end_chunk()
 
 
 #: foxglove-sdk's error names (its Rust io::ErrorKind) -> errno, for the OSError a failed write raises
@@ -111,7 +164,7 @@ _ERRNO = {"StorageFull": errno.ENOSPC, "NotFound": errno.ENOENT, "PermissionDeni
           "ReadOnlyFilesystem": errno.EROFS, "QuotaExceeded": errno.EDQUOT}  # fmt: skip
 
 
-def _os_error(exc: BaseException, path: Path) -> OSError:
+def _os_error(exc: BaseException, path: Path | None) -> OSError:
     """foxglove-sdk's RuntimeError of a failed write (or its OSError) as an OSError naming ``path``."""
     if isinstance(exc, OSError):
         return OSError(exc.errno, exc.strerror or str(exc), str(path))
@@ -122,8 +175,10 @@ def _os_error(exc: BaseException, path: Path) -> OSError:
     return OSError(code, f"{os.strerror(code)} ({text})", str(path))
 
 
-def _no_space_left(path: Path) -> bool:
+def _no_space_left(path: Path | None) -> bool:
     """Whether the file system of ``path`` has less room left for this process than one chunk (1 MiB)."""
+    if path is None:  # a live view without a file
+        return False
     try:
         st = os.statvfs(Path(path).parent)
         return st.f_bavail * st.f_frsize < 1024 * 1024
@@ -131,35 +186,8 @@ def _no_space_left(path: Path) -> bool:
         return False
 
 
-class _Captured(logging.Handler):
-    """foxglove-sdk's per-message write complaints (logger ``foxglove``): kept, not printed; the error itself is
-    raised at the next flush or close."""
-
-    def __init__(self) -> None:
-        super().__init__(logging.WARNING)
-        self.last = ""
-
-    def emit(self, record: logging.LogRecord) -> None:
-        self.last = record.getMessage()
-
-
-_CAPTURED: list[_Captured] = []
-
-
-def _capture_sdk_log() -> None:
-    """Route foxglove-sdk's log to :class:`_Captured` (once per process, when the first log is opened)."""
-    if _CAPTURED:
-        return
-    handler = _Captured()
-    logger = logging.getLogger("foxglove")
-    logger.addHandler(handler)
-    logger.propagate = False
-    foxglove.set_log_level("WARNING")
-    _CAPTURED.append(handler)
-
-
-def _finish(writer: Any, channels: dict[int, Any], part: Path, final: Path, guard: SignalGuard, guarded: bool,
-            pending: list[tuple[int, int, int, bytes]]) -> None:  # fmt: skip
+def _finish(writer: Any, logs: dict[int, Any], part: Path | None, final: Path | None, guard: SignalGuard,
+            guarded: bool, held: _Held) -> None:  # fmt: skip
     """Log what is held, write the summary and footer, close the file, publish it under its final name.
 
     Ctrl-C/SIGTERM arriving meanwhile are raised once the file is complete. Runs once per logger: from
@@ -168,23 +196,42 @@ def _finish(writer: Any, channels: dict[int, Any], part: Path, final: Path, guar
     try:
         with guard.critical():
             try:
-                _write_sorted(channels, pending)  # what was held since the last flush
+                held.seal()  # what was held since the last flush
+                held.release(logs, None, _nothing)
             finally:
-                try:
-                    writer.close()
-                except RuntimeError as exc:
-                    raise _os_error(exc, part) from None
-            os.replace(part, final)
+                if writer is not None:
+                    try:
+                        writer.close()
+                    except RuntimeError as exc:
+                        raise _os_error(exc, part) from None
+            if part is not None and final is not None:
+                os.replace(part, final)
     finally:
         if guarded:
             guard.release()
 
 
+def _nothing() -> None:
+    pass
+
+
+class _Tee:
+    """A file channel and its live-only twin: one log call, the same payload to both (and the view keeps the last
+    one for clients that subscribe later)."""
+
+    def __init__(self, channel: Any, twin: Any, view: LiveView) -> None:
+        self.channel, self.twin, self.view = channel, twin, view
+
+    def log(self, data: bytes, *, log_time: int) -> None:
+        self.channel.log(data, log_time=log_time)
+        self.view.latch(self.twin, data, log_time)
+
+
 class RunLogger:
-    """Writes one run to an MCAP file; use as a context manager.
+    """Writes one run to an MCAP file (and/or its live view); use as a context manager.
 
     Args:
-        path: output file (``.mcap``); written as ``<path>.part`` until closed.
+        path: output file (``.mcap``); written as ``<path>.part`` until closed. None: no file (``live`` only).
         metadata: run description stored as MCAP metadata ``"run"``; values that are not ``str`` are
             JSON-encoded (sorted keys; numpy values as lists).
         attachments: ``(name, media_type, data)`` files stored in the MCAP (e.g. the MJCF as
@@ -198,11 +245,12 @@ class RunLogger:
             :class:`~.interrupts.Terminated` (main thread, default handlers only; see :mod:`.interrupts`).
         chunk_size: uncompressed bytes per zstd chunk [B].
         blocks: the run's :class:`~.blocks.BlockLayout`; needed by :meth:`write_block` (with ``model``).
+        live: a :class:`~.live.LiveView` to feed from the same log calls (its Context becomes the logger's).
     """
 
     def __init__(
         self,
-        path: str | os.PathLike[str],
+        path: str | os.PathLike[str] | None,
         *,
         metadata: Mapping[str, object] | None = None,
         attachments: Iterable[tuple[str, str, bytes]] = (),
@@ -213,12 +261,14 @@ class RunLogger:
         handle_signals: bool = True,
         chunk_size: int = 1024 * 1024,
         blocks: BlockLayout | None = None,
+        live: LiveView | None = None,
     ) -> None:
-        self.path = Path(path)
+        self.path = Path(path) if path is not None else None
         self.t0_ns = int(t0_ns)
         self.scene_period_ns = int(scene_period_ns)
+        self.live = live
         self._closed = False
-        self._part = self.path.with_name(self.path.name + ".part")
+        self._part = self.path.with_name(self.path.name + ".part") if self.path is not None else None
         self._state = StateEncoder(state_fields)  # schema errors raise before any file is created
         self._state_block: StateBlockEncoder | None = None
         self._frames = BodyFrames(model) if model is not None else None
@@ -226,22 +276,27 @@ class RunLogger:
         self._scene = SceneUpdate(entities=scene_entities(model)) if model is not None else None
         guarded = handle_signals and GUARD.acquire()
         self._guard = GUARD if guarded else SignalGuard()  # an uninstalled guard never defers anything
-        _capture_sdk_log()
-        self._context = foxglove.Context()
-        options = MCAPWriteOptions(compression=MCAPCompression.Zstd, chunk_size=chunk_size, compression_threads=1)
-        try:
-            self._writer = foxglove.open_mcap(str(self._part), allow_overwrite=True, context=self._context,
-                                              writer_options=options)  # fmt: skip
-        except BaseException as exc:
-            if guarded:
-                GUARD.release()
-            if isinstance(exc, OSError | RuntimeError):
-                raise _os_error(exc, self._part) from None
-            raise
-        self._pending: list[tuple[int, int, int, bytes]] = []  # (log time, sequence, channel, data) until flush
-        self._by_id: dict[int, Any] = {}  # our channel id -> the SDK's channel
+        capture_sdk_log()
+        self._context = live.context if live is not None else foxglove.Context()
+        self._writer: Any = None
+        if self._part is not None:
+            options = MCAPWriteOptions(compression=MCAPCompression.Zstd, chunk_size=chunk_size, compression_threads=1)
+            try:
+                self._writer = foxglove.open_mcap(
+                    str(self._part), allow_overwrite=True, context=self._context, writer_options=options,
+                    channel_filter=live.file_filter if live is not None else None,
+                )  # fmt: skip
+            except BaseException as exc:
+                if guarded:
+                    GUARD.release()
+                if isinstance(exc, OSError | RuntimeError):
+                    raise _os_error(exc, self._part) from None
+                raise
+        self._held = _Held()  # logged messages until they are handed to the SDK (flush / release)
+        self._by_id: dict[int, Any] = {}  # our channel id -> the SDK channel's log (a _Tee's for a latched topic)
+        self._streamed: frozenset[int] = frozenset()  # our ids of the channels the live view streams
         self._finalizer = weakref.finalize(
-            self, _finish, self._writer, self._by_id, self._part, self.path, self._guard, guarded, self._pending
+            self, _finish, self._writer, self._by_id, self._part, self.path, self._guard, guarded, self._held
         )
         self._channels: dict[str, int] = {}
         self._last_ns: dict[str, int] = {}
@@ -250,7 +305,7 @@ class RunLogger:
         self._log = Log(name="spacerobot_mj")
         self._next_scene_ns: int | None = None
         try:
-            if metadata:
+            if metadata and self._writer is not None:
                 strings = _metadata_strings(metadata)
                 with self._guard.critical():
                     self._writer.write_metadata(METADATA_NAME, strings)
@@ -277,19 +332,39 @@ class RunLogger:
 
     def flush(self) -> None:
         """Write the messages held since the last flush, sorted by log time (ties in call order), and end the chunk."""
-        if not self._pending:
+        self.seal()
+        self.release()
+
+    def seal(self) -> None:
+        """End the block being logged: its messages, sorted by log time (ties in call order), become one chunk,
+        handed to the file (and the live view) by :meth:`release`."""
+        self._held.seal()
+
+    def release(self, until_ns: int | None = None) -> None:
+        """Hand the sealed messages with log time <= ``until_ns`` (all if None) to the file and the live view, in
+        order, ending the chunk after each sealed block; the live view's clock is set to each new log time before
+        its messages. A failed write raises ``OSError`` here."""
+        held = self._held
+        if not held.sealed:
             return
         guard = self._guard
-        guard.busy = True  # inline guard.critical(): a block is logged whole
+        guard.busy = True  # inline guard.critical(): a message is logged whole
         try:
-            _write_sorted(self._by_id, self._pending)
-            self._writer.flush()  # ends the chunk: on disk now; a failed write raises here
+            live = self.live
+            if live is None:
+                held.release(self._by_id, until_ns, self._end_chunk)
+            else:
+                held.release(self._by_id, until_ns, self._end_chunk, live.time, self._streamed)
         except RuntimeError as exc:
             raise _os_error(exc, self._part) from None
         finally:
             guard.busy = False
         if guard.pending is not None:
             guard.raise_pending()
+
+    def _end_chunk(self) -> None:
+        if self._writer is not None:
+            self._writer.flush()  # ends the chunk: on disk now; a failed write raises here
 
     def close(self) -> None:
         """Finish the file (summary, indexes, footer), close it and rename it to ``path``. Idempotent."""
@@ -300,14 +375,20 @@ class RunLogger:
 
     # -- channels ------------------------------------------------------------------------------------
 
-    def _register(self, key: str, schema_name: str, schema_data: bytes) -> int:
+    def _register(self, key: str, schema: foxglove.Schema) -> int:
         if self._closed:
             raise ValueError(f"write to {TOPICS.get(key, key)} after the logger was closed")
-        topic = TOPICS.get(key) or COMPANION_TOPICS[key]
-        schema = foxglove.Schema(name=schema_name, encoding="protobuf", data=schema_data)
+        topic = topic_of(key)
+        # A Context hands back its channel of the same topic, encoding, schema and metadata: a live view's own
         channel = foxglove.Channel(topic, message_encoding="protobuf", schema=schema, context=self._context)
         cid = len(self._by_id) + 1
-        self._by_id[cid] = channel
+        live = self.live
+        if live is not None and live.latches(topic):
+            self._by_id[cid] = _Tee(channel, live.twin(topic, schema), live).log
+        else:
+            self._by_id[cid] = channel.log
+        if live is not None and live.streams(topic):
+            self._streamed = self._streamed | {cid}
         self._channels[key] = cid
         self._last_ns[key] = -1
         return cid
@@ -315,9 +396,14 @@ class RunLogger:
     def _channel(self, key: str, message_class: Any) -> int:
         cid = self._channels.get(key)
         if cid is None:
-            cid = self._register(
-                key, message_class.DESCRIPTOR.full_name, build_file_descriptor_set(message_class).SerializeToString()
-            )
+            cid = self._register(key, message_schema(message_class))
+        return cid
+
+    def _state_channel(self, key: str) -> int:
+        cid = self._channels.get(key)
+        if cid is None:
+            cid = self._register(key, foxglove.Schema(name=self._state.schema_name, encoding="protobuf",
+                                                      data=self._state.schema_data()))  # fmt: skip
         return cid
 
     def _add(self, key: str, cid: int, t_ns: int, data: bytes) -> None:
@@ -326,7 +412,7 @@ class RunLogger:
         if t_ns < self._last_ns[key]:
             raise ValueError(f"{key}: log time {t_ns} ns is before the previous {self._last_ns[key]} ns")
         self._last_ns[key] = t_ns
-        self._pending.append((t_ns, len(self._pending), cid, data))
+        self._held.add(t_ns, cid, data)
 
     # -- topics --------------------------------------------------------------------------------------
 
@@ -337,9 +423,7 @@ class RunLogger:
             t_ns: log time [ns].
             values: field name -> value, units as documented in :data:`state.STATE_FIELDS`.
         """
-        cid = self._channels.get("state")
-        if cid is None:
-            cid = self._register("state", self._state.schema_name, self._state.schema_data())
+        cid = self._state_channel("state")
         self._add("state", cid, t_ns, self._state.encode(t_ns, values))
 
     def write_states(self, t_ns: Sequence[int], columns: Mapping[str, Any], key: str = "state") -> None:
@@ -352,9 +436,7 @@ class RunLogger:
                 first block).
             key: ``"state"`` or a companion (:data:`COMPANION_TOPICS`), the same schema.
         """
-        cid = self._channels.get(key)
-        if cid is None:
-            cid = self._register(key, self._state.schema_name, self._state.schema_data())
+        cid = self._state_channel(key)
         if self._state_block is None:
             lengths = {
                 f.name: int(np.shape(columns[f.name])[1]) if np.ndim(columns[f.name]) == 2 else 4
@@ -460,9 +542,12 @@ class RunLogger:
         self._add("camera", cid, t_ns, msg.SerializeToString())
 
     def attach(self, name: str, media_type: str, data: bytes) -> None:
-        """Store a file in the MCAP (log and create time = ``t0_ns``, for reproducible files)."""
+        """Store a file in the MCAP (log and create time = ``t0_ns``, for reproducible files); nothing without a
+        file."""
         if self._closed:
             raise ValueError("attach after the logger was closed")
+        if self._writer is None:
+            return
         with self._guard.critical():
             try:
                 self._writer.attach(
