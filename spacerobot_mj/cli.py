@@ -78,6 +78,7 @@ def _cmd_run(args) -> int:
     from .output.run_to_dir import RunOutputError, run_to_dir
     from .output.rundir import prepare_run_dir
 
+    realtime = _live_flags(args)
     scenario = with_impedance(load_scenario(args.scenario), args.impedance)
     options = parse_sets(args.set)
     loaded = build_controller(scenario, args.controller, options, allow_code=args.allow_code)
@@ -92,9 +93,10 @@ def _cmd_run(args) -> int:
     if not args.no_output:
         out = prepare_run_dir(Path(args.out or default_run_dir(scenario.name, loaded.name, args)), args.force)
     _say_if_compiling()
+    view = _live_view(args) if args.live else None
     try:
         result = run_to_dir(scenario, loaded, args.seed, out, mcap=not args.no_mcap, video=args.video, camera=camera,
-                        debug=args.debug)  # fmt: skip
+                            debug=args.debug, live=view, realtime=realtime, live_wait=args.live_wait)  # fmt: skip
     except RunInterrupted as exc:
         print(_summary(exc.result.metrics))
         print(f"interrupted: {exc.result.message}; partial results kept", file=sys.stderr)
@@ -104,6 +106,9 @@ def _cmd_run(args) -> int:
         kept = _wrote(out) if out is not None else ""
         print(f"error: {exc}" + (f" ({kept.replace('wrote', 'kept', 1)})" if kept else ""), file=sys.stderr)
         return EXIT_OUTPUT
+    finally:
+        if view is not None:
+            view.close()  # nothing listens once the run has ended, however it ended
     metrics = result.metrics
     print(_summary(metrics))
     if out is not None:
@@ -117,6 +122,38 @@ def _cmd_run(args) -> int:
               f"missed: {missed}", file=sys.stderr)  # fmt: skip
         return EXIT_FAILED
     return 0
+
+
+def _live_flags(args) -> float:
+    """The pacing factor of ``run`` (``--realtime``; 1 with ``--live``, else 0: unpaced); the live-view flags
+    need ``--live``."""
+    if not args.live:
+        given = [f for f, v in (("--port", args.port), ("--live-host", args.live_host), ("--live-wait", args.live_wait))
+                 if v not in (None, False)]  # fmt: skip
+        if given:
+            raise _BadInput(f"{', '.join(given)} set up the live view: add --live (or drop {given[0]})")
+    if args.realtime is not None:
+        return args.realtime
+    return 1.0 if args.live else 0.0
+
+
+def _live_view(args):
+    """The live view of ``run --live``, listening; its address printed (and a warning for another interface)."""
+    from .output.live import DEFAULT_PORT, LOOPBACK, LiveError, LiveView
+    from .resources import layout_path
+
+    host = args.live_host or LOOPBACK
+    if host != LOOPBACK:
+        print(f"warning: --live-host {host}: the live view listens beyond this machine; anyone who can reach "
+              f"{host} can watch the run (no authentication)", file=sys.stderr)  # fmt: skip
+    try:
+        view = LiveView(host, DEFAULT_PORT if args.port is None else args.port)
+    except LiveError as exc:
+        raise _BadInput(f"{exc} (another live run? --port 0 picks a free port)") from None
+    wait = "; waiting for a viewer before the run starts" if args.live_wait else ""
+    print(f"live view: {view.url} (Foxglove: {view.foxglove_url()} ; Lichtblick: Open connection > Foxglove "
+          f"WebSocket > {view.url}; layout {layout_path()}){wait}", flush=True)  # fmt: skip
+    return view
 
 
 def default_run_dir(scenario: str, controller: str, args) -> str:
@@ -395,6 +432,8 @@ def _number(kind, low: float, high: float, what: str):
 _SEED = _number(int, 0, 2**63 - 1, "a seed, an integer >= 0")
 _FPS = _number(int, 1, 240, "frames per second, an integer in 1..240")
 _SECONDS = _number(float, 0.0, 3600.0, "a time in [0, 3600] s")
+_PORT = _number(int, 0, 65535, "a TCP port in 0..65535 (0: a free one)")
+_FACTOR = _number(float, 0.0, 1e6, "a real-time factor >= 0 (0: as fast as it can)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -433,6 +472,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--impedance", choices=IMPEDANCE_MODES[1:],
         help="switch every impedance stage to this reading (virtual: the paper's F_ref = 0)",
     )  # fmt: skip
+    p.add_argument("--live", action="store_true",
+                   help="watch it while it runs: a Foxglove WebSocket server on 127.0.0.1 (Foxglove, Lichtblick) "
+                   "streaming the MCAP's topics, paced to real time")  # fmt: skip
+    p.add_argument("--port", type=_PORT, help="--live: the TCP port (default 8765; 0: a free one)")
+    p.add_argument(
+        "--live-host", metavar="HOST", help="--live: listen on HOST instead of 127.0.0.1 (warns: anyone can watch)"
+    )
+    p.add_argument("--live-wait", action="store_true", help="--live: wait for the first viewer before the run starts")
+    p.add_argument("--realtime", type=_FACTOR, nargs="?", const=1.0, metavar="FACTOR",
+                   help="pace the run to FACTOR x real time (alone: 1; default 1 with --live, else unpaced; "
+                   "0: as fast as it can); results are the same")  # fmt: skip
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("compare", help="run several controllers; writes comparison.md/json like Tables 3-5")

@@ -230,6 +230,65 @@ def test_a_taken_port_is_a_live_error():
             LiveView(port=port)
 
 
+def test_the_live_flags_need_live_and_bad_values_are_one_line(tmp_path):
+    from .test_ux import hold_file, main_in
+
+    for flags in (["--live-wait"], ["--port", "9"], ["--live-host", "0.0.0.0"], ["--live", "--realtime", "-1"],
+                  ["--live", "--port", "70000"]):  # fmt: skip
+        code, _, err = main_in(tmp_path, ["run", hold_file(tmp_path), "--no-output", *flags])
+        assert code == 2 and err.count("\n") == 1, (flags, err)
+        assert "add --live" in err or "--live" in flags, err
+
+
+@pytest.mark.slow
+def test_a_taken_port_is_bad_input_in_one_line(tmp_path):
+    from .test_ux import hold_file, main_in
+
+    with socket.socket() as s:
+        s.bind((LOOPBACK, 0))
+        s.listen()
+        port = s.getsockname()[1]
+        code, out, err = main_in(tmp_path, ["run", hold_file(tmp_path), "--no-output", "--live", "--port", port])
+    assert code == 2 and err.count("\n") == 1 and f"127.0.0.1:{port}" in err, err
+
+
+BOOM = """
+import numpy as np
+
+
+class Boom:
+    '''Holds still, then raises ``EXC`` at 0.6 s: a run that fails (controller_error) or is interrupted.'''
+
+    def __init__(self, exc="RuntimeError"):
+        self.exc = {"RuntimeError": RuntimeError, "KeyboardInterrupt": KeyboardInterrupt}[exc]
+
+    def compute(self, obs, ref):
+        if obs.t >= 0.6:
+            raise self.exc("boom")
+        return np.zeros(4)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["ok", "fails", "interrupted"])
+def test_the_server_is_gone_when_the_run_ends_fails_or_is_interrupted(how, tmp_path):
+    from spacerobot_mj import cli
+
+    from .test_ux import hold_file, main_in
+
+    (tmp_path / "boom.py").write_text(BOOM)
+    argv = ["run", hold_file(tmp_path), "--no-output", "--live", "--port", "0", "--realtime", "0"]
+    if how != "ok":
+        exc = "RuntimeError" if how == "fails" else "KeyboardInterrupt"
+        argv += ["--controller", f"{tmp_path / 'boom.py'}:Boom", "--set", f"exc='{exc}'"]
+    code, out, err = main_in(tmp_path, argv)
+    expected = {"ok": 0, "fails": cli.EXIT_DIVERGED, "interrupted": cli.EXIT_INTERRUPTED}[how]
+    assert code == expected, (out, err)
+    port = int(out.split("live view: ws://127.0.0.1:")[1].split()[0])
+    assert _listening(port) == []
+    assert "already exists" not in err  # foxglove-sdk's complaint about the /scene twin is not shown
+
+
 # -- pacing ------------------------------------------------------------------------------------------------------
 
 
