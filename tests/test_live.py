@@ -15,6 +15,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import psutil
 import pytest
 from mcap.reader import make_reader
@@ -26,7 +27,7 @@ from spacerobot_mj.output.live import LIVE_TOPICS, LOOPBACK, LiveError, LiveView
 from spacerobot_mj.output.pacing import Pacer
 from spacerobot_mj.output.run_sink import RunSink
 
-from .helpers import hold_scenario, same_metrics
+from .helpers import hold_scenario, same_metrics, to_toml
 
 HOLD_S = 2.6  # [s] of the hold scenario: ten blocks of 250 steps and a bit
 PACE = 5.0  # the tests' pacing factor: fast, and a client keeps up (a real-time viewer gets the same messages)
@@ -312,3 +313,40 @@ def test_the_pacer_sleeps_until_each_step_is_due(monkeypatch):
         due = wall0 + (k + 1) * 0.001 / 2.0
         assert clock[0] >= due - pacing.MIN_SLEEP_S or k in range(700, 800), k
     assert clock[0] == pytest.approx(wall0 + 2000 * 0.001 / 2.0, abs=pacing.MIN_SLEEP_S)  # on time at the end
+
+
+# -- Gymnasium ---------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_a_human_rendered_episode_streams_live(tmp_path):
+    """``render_mode="human"``: the episode goes out to a live view at real time, /tf and /state_50hz of every 20
+    ms, the plotted state that of the episode."""
+    import gymnasium
+
+    import spacerobot_mj.gym  # noqa: F401
+    from spacerobot_mj.output.state_message import StateEncoder
+
+    sc = tmp_path / "short.toml"
+    sc.write_text(to_toml(hold_scenario("pd", duration=2.1)))
+    env = gymnasium.make("spacerobot_mj/Insertion-v0", scenario=str(sc), render_mode="human")
+    view = env.unwrapped.live_view
+    assert _listening(view.port) == [LOOPBACK]
+    client = Client(view.url, topics=("/tf", "/state_50hz"))
+    client.start()
+    assert client.subscribed.wait(CONNECT_S)
+    env.reset(seed=0)
+    assert env.render() is None
+    while True:
+        *_, terminated, truncated, info = env.step(np.zeros(4))
+        if terminated or truncated:
+            break
+    env.close()
+    client.join(CONNECT_S)
+    assert client.error is None and _listening(view.port) == []
+    assert info["status"] == "ok"
+    n = len(range(0, 2101, 20))  # the episode's steps 0..2100, every 20th
+    assert len(client.messages("/tf")) == n
+    states = [StateEncoder().message_class.FromString(p) for _, p in client.messages("/state_50hz")]
+    assert [s.t for s in states] == pytest.approx(np.arange(n) * 0.02, abs=1e-12)
+    assert [t for t, _ in client.messages("/state_50hz")] == [20_000_000 * k for k in range(n)]

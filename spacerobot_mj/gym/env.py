@@ -35,6 +35,22 @@ __all__ = ["SpaceRobotEnv", "with_sensors"]
 _SEED_MAX = 2**31 - 1  # seeds drawn for unseeded resets lie in [0, this)
 
 
+def _live_view() -> Any:
+    """The live view of ``render_mode="human"``: 127.0.0.1:8765, or a free port if that one is taken; its URL on
+    stderr."""
+    import sys
+
+    from ..output.live import DEFAULT_PORT, LiveError, LiveView
+
+    try:
+        view = LiveView(port=DEFAULT_PORT)
+    except LiveError:
+        view = LiveView(port=0)
+    print(f"spacerobot_mj: live view of the episodes at {view.url} (Foxglove or Lichtblick: open a Foxglove "
+          f"WebSocket connection)", file=sys.stderr)  # fmt: skip
+    return view
+
+
 def with_sensors(scenario: Scenario | str | Path, sensors: Mapping[str, Any] | None = None) -> Scenario:
     """A scenario (a name, a path or a :class:`Scenario`) with its ``[sensors]`` table replaced by ``sensors``,
     validated as the file would be (an unknown key is a ScenarioError)."""
@@ -57,11 +73,14 @@ class SpaceRobotEnv(gymnasium.Env):
         gain_range: impedance gain factor at a = ±1 (K_Bt, B_Bt times gain_range**a) [-].
         action_repeat: control steps per env step, the action held and the rewards summed [-] (1: one step is
             one control period; more amortise a vector env's inter-process traffic).
-        render_mode: None or "rgb_array" (640x480 frames of the "tracking" camera, offscreen on the CPU).
+        render_mode: None, "rgb_array" (640x480 frames of the "tracking" camera, offscreen on the CPU) or "human":
+            each episode streamed live, at real time, to a Foxglove WebSocket server on 127.0.0.1 (port 8765, or a
+            free one if that is taken; its URL printed on stderr and in ``live_view.url``) that Foxglove and
+            Lichtblick open (headless machines have no window; docs/live.md).
         camera: the MJCF camera to render.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 1000}  # per instance: one frame per env step
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 1000}  # per instance: one frame per env step
 
     def __init__(self, scenario: Scenario | str | Path = "insertion_constant_friction", controller: Any = None,
                  options: Mapping[str, Any] | None = None, action_mode: str = "residual",
@@ -95,6 +114,7 @@ class SpaceRobotEnv(gymnasium.Env):
         self._renderer: Any = None
         self._first_reset = True
         self._check_base()
+        self.live_view: Any = _live_view() if render_mode == "human" else None
 
     # -- the Gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -109,7 +129,12 @@ class SpaceRobotEnv(gymnasium.Env):
             run_seed = int(self.np_random.integers(_SEED_MAX))
         self._first_reset = False
         self._end_episode()
-        ep = Episode(self.scenario, self._base(), run_seed)
+        sinks: list = []
+        if self.live_view is not None:  # the episode streamed as a paced run's (spacerobot_mj.output.live)
+            from ..output import make_sinks
+
+            sinks = make_sinks(None, self.scenario, mcap=False, live=self.live_view, realtime=1.0)
+        ep = Episode(self.scenario, self._base(), run_seed, sinks)
         self._episode = ep
         if ep.result is not None:  # the controller's reset() failed: a run without a step
             raise RuntimeError(f"the run ended before its first step: {ep.result.message}")
@@ -158,7 +183,8 @@ class SpaceRobotEnv(gymnasium.Env):
         return self._observation(), float(reward), terminated, truncated, self._info(res)
 
     def render(self):
-        """The current frame, ``(480, 640, 3)`` uint8, for ``render_mode="rgb_array"`` (None otherwise)."""
+        """The current frame, ``(480, 640, 3)`` uint8, for ``render_mode="rgb_array"`` (None otherwise: "human"
+        streams the episode as it steps)."""
         if self.render_mode != "rgb_array":
             return None
         ep = self._episode
@@ -175,6 +201,8 @@ class SpaceRobotEnv(gymnasium.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self.live_view is not None:
+            self.live_view.close()
 
     # -- the run behind it ---------------------------------------------------------------------
     @property
