@@ -24,6 +24,7 @@ from av.video.frame import PictureType
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
+from spacerobot_mj.output.layout import LAYOUT_FILES, PLOT_TOPIC, layouts, plot_paths
 from spacerobot_mj.output.mcap_log import DEFAULT_T0_NS, TOPICS, RunLogger
 from spacerobot_mj.output.scene import BodyFrames, body_transforms, scene_entities
 from spacerobot_mj.output.state_message import POSE4_FIELDS, STATE_FIELDS, StateBlockEncoder, StateEncoder, StateField
@@ -449,8 +450,10 @@ def test_body_transforms_are_mujocos_parent_to_child_poses():
         np.testing.assert_allclose([t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z], quat, atol=TF_COMPOSE_TOL)
 
 
-def test_layout_paths_exist_in_the_schema():
-    layout = json.loads(LAYOUT.read_text())
+@pytest.mark.parametrize("name", list(LAYOUT_FILES))
+def test_layout_paths_exist_in_the_schema(name):
+    layout = json.loads((LAYOUT.parent / name).read_text())
+    assert layout == layouts()[name], "run: python -m spacerobot_mj.output.layout foxglove"
     kinds = {f.name: f.kind for f in STATE_FIELDS}
     ids_in_tree = set()
 
@@ -463,16 +466,26 @@ def test_layout_paths_exist_in_the_schema():
 
     walk(layout["layout"])
     assert ids_in_tree == set(layout["configById"])
-    for panel_id, cfg in layout["configById"].items():
-        for p in cfg.get("paths", []):
-            topic, _, rest = p["value"].partition(".")
-            assert topic in ("/state", "/state_100hz"), panel_id  # the same schema, every step / every 10 ms
-            head = rest.split(".")[0].split("[")[0]
-            assert head in kinds, p["value"]
-            if kinds[head] == "pose4":
-                assert rest.split(".")[1] in POSE4_FIELDS, p["value"]
-    assert layout["configById"]["Image!cam"]["imageMode"]["imageTopic"] == TOPICS["camera"]
-    assert layout["configById"]["RosOut!log"]["topicToRender"] == TOPICS["log"]
+    for value in plot_paths(layout):
+        topic, _, rest = value.partition(".")
+        assert topic == PLOT_TOPIC, value  # under the viewers' 60 Hz (/state is 1 kHz, /state_100hz 100 Hz)
+        head = rest.split(".")[0].split("[")[0]
+        assert head in kinds, value
+        if kinds[head] == "pose4":
+            assert rest.split(".")[1] in POSE4_FIELDS, value
+    panels = layout["configById"]
+    for panel_id, cfg in panels.items():
+        if panel_id.startswith("Plot!"):
+            assert cfg["legendDisplay"] != "floating" and cfg["yAxisLabel"], panel_id  # legends beside, units on y
+        if panel_id.startswith(("3D!", "Image!")):
+            assert cfg["scene"]["transforms"]["enablePreloading"] is True, panel_id
+    assert panels["3D!robot"]["followTf"] == "hole"  # framed on the task
+    assert ("Image!cam" in panels) == LAYOUT_FILES[name]
+    if LAYOUT_FILES[name]:
+        assert panels["Image!cam"]["imageMode"]["imageTopic"] == TOPICS["camera"]
+    assert panels["RosOut!log"]["topicToRender"] == TOPICS["log"]
+    contact = {p["value"] for p in panels["Plot!contact_force"]["paths"] + panels["StateTransitions!contact"]["paths"]}
+    assert {f"{PLOT_TOPIC}.{f}" for f in ("contact", "contact_norm", "force_limit")} <= contact
 
 
 VIDEO_FRAMES = 30

@@ -484,16 +484,16 @@ def test_mcap_in_log_time_order_with_a_100hz_state_companion(tmp_path):
     assert counts["/state_100hz"] == -(-counts["/state"] // 10)
 
 
-def test_layout_titles_for_lichtblick_error_plots_preloading_and_the_10ms_topic():
+def test_layout_titles_for_lichtblick_error_plots_preloading_and_the_20ms_topic():
     import json
 
     layout = json.loads((ROOT / "foxglove" / "layout.json").read_text())
     panels = layout["configById"]
     for pid, cfg in panels.items():
         assert cfg.get("lichtblickPanelTitle") == cfg["foxglovePanelTitle"], pid  # Lichtblick ignores the other
-    values = [p["value"] for cfg in panels.values() for p in cfg.get("paths", [])]
-    assert values and all(v.startswith("/state_100hz.") for v in values)  # no high-frequency warning
-    assert any(".e_c." in v for v in values) and "/state_100hz.e_F" in values  # X_c − X and the force error
+    values = [p["value"] for cfg in panels.values() for p in cfg.get("paths", []) if p["value"].startswith("/")]
+    assert values and all(v.startswith("/state_50hz.") for v in values)  # no high-frequency warning (< 60 Hz)
+    assert any(".e_c." in v for v in values) and "/state_50hz.e_F" in values  # X_c − X and the force error
     assert panels["3D!robot"]["scene"]["transforms"]["enablePreloading"] is True
 
 
