@@ -39,6 +39,7 @@ __all__ = ["LIVE_LAG_STEPS", "RunSink", "TF_RATE_HZ", "VIDEO_FPS", "replay_to_si
 
 VIDEO_FPS = 30
 LIVE_LAG_STEPS = BLOCK_STEPS  # a live view shows step k when the run is at step k + this (a block: rows are final)
+RELEASE_PERIOD_S = 0.01  # a live view gets the messages due every this much simulated time [s] (/state_100hz's)
 #: statuses whose last block a paced live view plays out at the pace (the others: at once)
 _PLAYED_OUT = ("ok", "force_limit", "diverged", "controller_error")
 
@@ -53,6 +54,7 @@ class RunSink:
         if out is None and (mcap or video):
             raise ValueError("RunSink: files (mcap, video) need an output folder")
         self.out = Path(out) if out is not None else None
+        self._mcap = Path(self.out or ".") / "run.mcap"  # the file (named in an OutputError)
         self.scenario, self.mcap, self.video, self.camera = scenario, mcap, video, camera
         self.view, self.pacer, self.wait = view, pacer, wait
         self.log: RunLogger | None = None
@@ -60,6 +62,7 @@ class RunSink:
         self.rec: VideoRecorder | None = None
         self.live = video or view is not None  # step(): video frames from the live plant, the view's release
         self._n_events = 0  # events of traj.events (appended as they happen) written to /log
+        self._release_k = 1 << 62  # the next step at which step() releases the live view's messages (none: never)
 
     # -- loop hooks -----------------------------------------------------------------------------
     def start(self, info) -> None:
@@ -68,6 +71,9 @@ class RunSink:
         sc = self.scenario
         self.layout = BlockLayout.of(sc, self.t0_ns)
         self.n_steps = info.n_steps
+        if self.view is not None:
+            self._release_every = max(1, round(RELEASE_PERIOD_S / sc.control_dt_s))
+            self._release_k = LIVE_LAG_STEPS - 1
         model = info.model if info.model is not None else plant_mjspec(sc.plant).compile()
         if self.mcap or self.view is not None:
             from .mcap_log import RunLogger
@@ -103,10 +109,6 @@ class RunSink:
             self._close_files()
             raise
 
-    @property
-    def _mcap(self) -> Path:
-        return Path(self.out or ".") / "run.mcap"
-
     def block(self, traj, k0: int, k1: int) -> None:
         """Rows [k0, k1) of ``traj`` are final: to /state, /tf (built by the log, :mod:`.blocks`) and /log."""
         if self.log is None:
@@ -124,7 +126,8 @@ class RunSink:
         view's messages one block behind."""
         if self.rec is not None:
             self._video_frames(plant, k)
-        if self.view is not None and self.log is not None:
+        if k >= self._release_k and self.log is not None:  # every 10 ms of the view's clock (not every step)
+            self._release_k = k + self._release_every
             with _writing(self._mcap):
                 self.log.release(self.layout.t_ns(k + 1 - LIVE_LAG_STEPS))
 
