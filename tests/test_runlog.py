@@ -865,8 +865,9 @@ def _records(path: Path) -> tuple[list, dict, list]:
 
 
 def test_the_runs_messages_are_those_of_the_reference_file(tmp_path):
-    """tests/data/reference_hold.mcap was written by the mcap-library writer before run.mcap moved to foxglove-sdk:
-    the same run writes the same messages, in the same order, with the same metadata (but the provenance: another
+    """tests/data/reference_hold.mcap was written by foxglove-sdk's writer when the [live] branch changed the
+    messages on purpose (log times from 0, /tf along the body tree at 50 Hz, the contact fields, /state_50hz): the
+    same run writes the same messages, in the same order, with the same metadata (but the provenance: another
     commit) and attachments."""
     from spacerobot_mj.core.loop import run
     from spacerobot_mj.core.scenario import load_scenario
