@@ -58,12 +58,31 @@ def _state_keys() -> str:
     return "".join(f"- `{key}`: {text}\n" for key, text in STATE_KEYS.items())
 
 
+def _mcap_topics() -> str:
+    """The MCAP's topics: schema, rate, whether a live view streams them."""
+    from ..output.blocks import COMPANION_PERIODS_S, TF_RATE_HZ
+    from ..output.channels import channel_schemas, topic_of
+    from ..output.live import LiveView
+    from ..output.mcap_log import SCENE_PERIOD_NS
+    from ..output.run_sink import VIDEO_FPS
+
+    rates = {"tf": f"{TF_RATE_HZ} Hz", "scene": f"every {SCENE_PERIOD_NS / 1e9:g} s (and on a live subscription)",
+             "state": "every control step", "log": "at each event", "camera": f"{VIDEO_FPS} Hz, with `--video`",
+             **{k: f"{1 / p:g} Hz" for k, p in COMPANION_PERIODS_S.items()}}  # fmt: skip
+    rows = ["| topic | schema | rate | live view |", "|---|---|---|---|"]
+    for key, schema in channel_schemas().items():
+        topic = topic_of(key)
+        rows.append(f"| `{topic}` | `{schema.name}` | {rates[key]} | {'yes' if LiveView.streams(topic) else 'no'} |")
+    return "\n".join(rows) + "\n"
+
+
 #: block name -> what writes it
 BLOCKS: dict[str, Callable[[], str]] = {
     "exit_codes": _exit_codes,
     "statuses": _statuses,
     "channels": _channels,
     "state_keys": _state_keys,
+    "mcap_topics": _mcap_topics,
 }
 
 
