@@ -94,6 +94,12 @@ def _fake_state(k: int, data: mujoco.MjData, tau: np.ndarray, idx) -> dict:
         "contact_norm": float(k % 11),
         "force_limit": 50.0,
         "wrist_torque": 0.01 * np.sin(t),
+        "X_c_reported": X_d * 0.25,
+        "plug_lateral": 1e-5 * (k % 13),
+        "plug_tilt": -1e-4 * t,
+        "in_hole": int(k > N_STEPS // 2),
+        "F_lock": 0.0 if k < N_STEPS // 2 else 3.0,
+        "F_resist": float(k % 7) + (0.0 if k < N_STEPS // 2 else 3.0),
     }
 
 
@@ -707,7 +713,8 @@ def test_sinks_get_every_row_once_in_order_and_the_mcap_holds_them(tmp_path):
 
 
 class _Stateless:
-    """A controller with compute() only: the /state fields it does not report (X_c, V, W_norm) are zeros."""
+    """A controller with compute() only: the /state fields it does not report (X_c_reported, V, W_norm) are
+    zeros; /state X_c is the testbed's (X_d: it declares no gains)."""
 
     def compute(self, obs, ref):
         return np.zeros(4)
@@ -717,9 +724,9 @@ class _Stateless:
 def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tmp_path):
     """/state, its companions (/state_100hz, /state_50hz: the same payloads every 10 and 20 ms) and /tf of a run are
     built from the rows the sink hands the log (output/blocks.py): each field equals its trajectory channel (or the
-    error derived from them), the controller's own channels or zeros, the contact fields the truth's, /tf the
-    kinematics of the recorded qpos along the body tree; and the file is byte for byte the one replayed in process
-    from the finished trajectory."""
+    error derived from them), X_c the testbed's, the controller's own channels or zeros, the contact and hole
+    fields the truth's, /tf the kinematics of the recorded qpos along the body tree; and the file is byte for byte
+    the one replayed in process from the finished trajectory."""
     from spacerobot_mj.core.loop import run
     from spacerobot_mj.core.scenario import parse_scenario
     from spacerobot_mj.output import RunSink, replay_to_sinks
@@ -749,13 +756,18 @@ def test_the_runs_mcap_holds_its_trajectory_and_equals_its_replay(controller, tm
     np.testing.assert_array_equal([list(s.qd) for s in states], T["true.q_theta_dot"])
     names = T.meta["stage_names"]
     assert [s.stage for s in states] == [names[int(i)] for i in T["stage"]]
-    reported = {"X_c": pose(s.X_c for s in states), "W_norm": np.array([list(s.W_norm) for s in states])}
+    np.testing.assert_array_equal(pose(s.X_c for s in states), T["X_c"])  # the testbed's, what the spec judges
+    np.testing.assert_array_equal(pose(s.e_c for s in states), T["X_c"] - T["X"])
+    reported = {"X_c": pose(s.X_c_reported for s in states), "W_norm": np.array([list(s.W_norm) for s in states])}
     for key, got in reported.items():
         want = T.controller(key)
         np.testing.assert_array_equal(got, np.zeros((T.length, 4)) if want is None else want)
     assert (T.controller("W_norm") is None) == (controller == "stateless")
     np.testing.assert_array_equal([s.contact_norm for s in states], T["contact_norm"])
     np.testing.assert_array_equal([s.wrist_torque for s in states], T["true.wrist_torque"])
+    for key in ("plug_lateral", "plug_tilt", "F_lock", "F_resist"):
+        np.testing.assert_array_equal([getattr(s, key) for s in states], T[key], err_msg=key)
+    np.testing.assert_array_equal([s.in_hole for s in states], T["in_hole"])
     assert {s.force_limit for s in states} == {sc.force_limit_n} and {s.contact for s in states} == {"n/a"}
     for topic, every in (("/state_100hz", 10), ("/state_50hz", 20)):
         assert [m[3].t for m in msgs[topic]] == T["t"][::every].tolist(), topic
@@ -866,9 +878,9 @@ def _records(path: Path) -> tuple[list, dict, list]:
 
 def test_the_runs_messages_are_those_of_the_reference_file(tmp_path):
     """tests/data/reference_hold.mcap was written by foxglove-sdk's writer when the [live] branch changed the
-    messages on purpose (log times from 0, /tf along the body tree at 50 Hz, the contact fields, /state_50hz): the
-    same run writes the same messages, in the same order, with the same metadata (but the provenance: another
-    commit) and attachments."""
+    messages on purpose (log times from 0, /tf along the body tree at 50 Hz, the contact and hole fields, X_c the
+    testbed's, /state_50hz): the same run writes the same messages, in the same order, with the same metadata (but
+    the provenance: another commit) and attachments."""
     from spacerobot_mj.core.loop import run
     from spacerobot_mj.core.scenario import load_scenario
 

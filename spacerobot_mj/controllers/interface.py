@@ -79,7 +79,7 @@ STATE_KEYS = {
     "you use it: as M_Bt",
     "integral_leak": "its decay while sliding [1/s]: as force_integral",
     "X_c": "your own compliant reference (4) [rad, m, m, rad]: compared with the testbed's (metrics.json reports "
-    "where they disagree), plots, /state",
+    "where they disagree), plots, /state (its ``X_c_reported``; /state ``X_c`` is the testbed's)",
     "V": "a Lyapunov function value [controller-specific]: plots, /state",
     "W_norm": "norms of adaptive weight blocks [-]: plots, /state",
 }

@@ -33,8 +33,8 @@ TF_RATE_HZ = 50  # /tf rate [Hz], under the viewers' 60 Hz; /scene is republishe
 #: the companions of /state (the same messages, fewer) -> their period [s]: /state_50hz is what the layout plots
 COMPANION_PERIODS_S = {"state_100hz": 0.01, "state_50hz": 0.02}
 #: /state fields that are trajectory channels of the same name
-SAME = ("t", "X", "X_d", "tau", "F_yd", "F_meas", "F_virtual", "F_friction_target", "F_contact", "plug_depth",
-        "F_meas_sensed", "contact_norm")  # fmt: skip
+SAME = ("t", "X", "X_d", "X_c", "tau", "F_yd", "F_meas", "F_virtual", "F_friction_target", "F_contact", "plug_depth",
+        "F_meas_sensed", "contact_norm", "plug_lateral", "plug_tilt", "F_lock", "F_resist")  # fmt: skip
 #: /state field -> trajectory channel, where the names differ
 RENAMED = {
     "q": "true.q_theta",
@@ -88,7 +88,7 @@ class BlockLayout:
 def block_rows(traj: Any, k0: int, k1: int, layout: BlockLayout) -> dict[str, np.ndarray]:
     """Rows [k0, k1) of the channels a block's messages are made of (views of ``traj``'s buffers)."""
     rows = slice(k0, k1)
-    out = {key: traj.buffer(key)[rows] for key in (*SAME, "stage", *RENAMED.values())}
+    out = {key: traj.buffer(key)[rows] for key in (*SAME, "stage", "in_hole", *RENAMED.values())}
     out.update({key: traj.buffer(key)[rows] for key in OPTIONAL if key in traj})
     out[QPOS_TF] = traj.qpos[layout.first(k0, layout.tf_every) : k1 : layout.tf_every]
     return out
@@ -130,7 +130,7 @@ def state_columns(rows: Mapping[str, np.ndarray], n: int, stage_names: tuple[str
     X = columns["X"]
     stage = np.asarray(rows["stage"]).astype(int)
     cs = rows.get("contact_state")
-    X_c = _reported(rows, "X_c", n)
+    X_c = columns["X_c"]  # the testbed's compliant reference, what the spec is judged on (core/compliance.py)
     contact = np.asarray(cs).astype(int).tolist() if cs is not None else [-1] * n
     columns.update(
         contact_state=contact,
@@ -138,7 +138,8 @@ def state_columns(rows: Mapping[str, np.ndarray], n: int, stage_names: tuple[str
         force_limit=np.full(n, force_limit_n),
         stage=[stage_names[i] for i in stage],
         stage_index=stage.tolist(),
-        X_c=X_c,
+        X_c_reported=_reported(rows, "X_c", n),
+        in_hole=np.asarray(rows["in_hole"]).astype(int).tolist(),
         e=columns["X_d"] - X,
         e_c=X_c - X,
         V=_reported(rows, "V", n),

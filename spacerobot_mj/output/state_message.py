@@ -63,10 +63,10 @@ STATE_FIELDS: tuple[StateField, ...] = (
     StateField("stage", "string", "scenario stage name"),
     StateField("stage_index", "int", "scenario stage index"),
     StateField("X_d", "pose4", "desired task pose [rad, m, m, rad]"),
-    StateField("X_c", "pose4", "compliant (admittance-modified) reference pose [rad, m, m, rad]"),
+    StateField("X_c", "pose4", "the testbed's compliant reference pose, what the spec is judged on [rad, m, m, rad]"),
     StateField("X", "pose4", "actual task pose [rad, m, m, rad]"),
     StateField("e", "pose4", "tracking error X_d - X [rad, m, m, rad]"),
-    StateField("e_c", "pose4", "compliant tracking error X_c - X [rad, m, m, rad]"),
+    StateField("e_c", "pose4", "compliant tracking error X_c - X, the testbed's X_c [rad, m, m, rad]"),
     StateField("F_yd", "double", "desired insertion force along the hole axis [N]"),
     StateField("F_meas", "double", "measured wrist force along the hole axis [N]"),
     StateField("F_virtual", "double", "virtual (admittance) force [N]"),
@@ -90,6 +90,12 @@ STATE_FIELDS: tuple[StateField, ...] = (
     StateField("contact_norm", "double", "magnitude of the net contact force on the plug (the force limit's) [N]"),
     StateField("force_limit", "double", "the scenario's limit on the net contact force [N]"),
     StateField("wrist_torque", "double", "true wrist torque on the plug, counter-clockwise [N·m]"),
+    StateField("X_c_reported", "pose4", "compliant reference the controller reported (zeros: none) [rad, m, m, rad]"),
+    StateField("plug_lateral", "double", "the tip's lateral offset from the hole axis [m]"),
+    StateField("plug_tilt", "double", "the plug axis's tilt from the hole axis, clockwise [rad]"),
+    StateField("in_hole", "int", "1 while the tip is in the hole (below the mouth, between the walls), else 0"),
+    StateField("F_lock", "double", "the hole lock's force on the plug along the hole axis (0 unlocked) [N]"),
+    StateField("F_resist", "double", "the hole's whole resistance on the plug along its axis: contact and lock [N]"),
 )
 
 _SCALAR_TYPES = {
