@@ -598,30 +598,36 @@ def test_scene_primitives_land_on_mujoco_geoms():
 
 def test_the_clearance_holes_chamfered_walls_are_drawn_where_the_hole_spec_puts_them():
     """Mesh geoms (the chamfered walls are convex prism meshes) become triangle lists: in the hole's frame they span
-    the walls the ClearanceHole describes, inner faces at +-D/2 with D = d / (1 - c), from the mouth to the floor."""
+    the walls the ClearanceHole describes, inner faces at +-D/2 with D = d / (1 - c), from the mouth to the floor;
+    every geom of the bundled clearance scenarios is drawn (no "geoms not drawn" UserWarning)."""
+    import warnings
+
     from spacerobot_mj.core.scenario import load_scenario
     from spacerobot_mj.sim.mjcf import plant_mjspec
 
-    sc = load_scenario("insertion_clearance_misaligned")
-    assert sc.plant.hole.chamfer_m > 0
-    model = plant_mjspec(sc.plant).compile()
-    walls = scene_entities(model)
-    (hole,) = [e for e in walls if e.id == "hole"]
-    assert len(hole.triangles) == 2
-    D = 2 * model.geom("plug").size[0] / (1 - sc.plant.hole.clearance)
-    spans = []
-    for t in hole.triangles:
-        R = np.zeros(9)
-        q = t.pose.orientation
-        mujoco.mju_quat2Mat(R, np.array([q.w, q.x, q.y, q.z]))
-        pts = np.array([[p.x, p.y, p.z] for p in t.points]) @ R.reshape(3, 3).T
-        pts += [t.pose.position.x, t.pose.position.y, t.pose.position.z]
-        assert len(pts) % 3 == 0
-        spans.append((pts.min(axis=0), pts.max(axis=0)))
-    inner = sorted([spans[0][1][0], spans[1][0][0]], key=abs)  # the faces towards the axis
-    np.testing.assert_allclose(np.abs(inner), D / 2, atol=GEOM_POSE_TOL * 1e3)
-    for lo, hi in spans:
-        np.testing.assert_allclose([lo[1], hi[1]], [-0.1, 0.0], atol=1e-8)  # depth of the hole, mouth at 0
+    for name in ("insertion_clearance", "insertion_clearance_misaligned"):
+        sc = load_scenario(name)
+        assert sc.plant.hole.chamfer_m > 0
+        model = plant_mjspec(sc.plant).compile()
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            walls = scene_entities(model)
+        (hole,) = [e for e in walls if e.id == "hole"]
+        assert len(hole.triangles) == 2
+        D = 2 * model.geom("plug").size[0] / (1 - sc.plant.hole.clearance)
+        spans = []
+        for t in hole.triangles:
+            R = np.zeros(9)
+            q = t.pose.orientation
+            mujoco.mju_quat2Mat(R, np.array([q.w, q.x, q.y, q.z]))
+            pts = np.array([[p.x, p.y, p.z] for p in t.points]) @ R.reshape(3, 3).T
+            pts += [t.pose.position.x, t.pose.position.y, t.pose.position.z]
+            assert len(pts) % 3 == 0
+            spans.append((pts.min(axis=0), pts.max(axis=0)))
+        inner = sorted([spans[0][1][0], spans[1][0][0]], key=abs)  # the faces towards the axis
+        np.testing.assert_allclose(np.abs(inner), D / 2, atol=GEOM_POSE_TOL * 1e3)
+        for lo, hi in spans:
+            np.testing.assert_allclose([lo[1], hi[1]], [-0.1, 0.0], atol=1e-8)  # depth of the hole, mouth at 0
 
 
 def _assert_writer_finished(out: Path, n: int) -> None:
