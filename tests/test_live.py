@@ -210,6 +210,19 @@ def test_the_live_view_listens_on_loopback_only_and_not_after_close():
         socket.create_connection((LOOPBACK, view.port), timeout=2).close()
 
 
+def test_close_returns_once_nothing_listens():
+    """foxglove-sdk 0.30.3's stop() returns before its listening socket is closed (up to 0.35 s later on this
+    machine, under load): close() waits until it is. Here the stop is made to take 0.3 s, always."""
+    import weakref
+
+    view = LiveView(port=0)
+    stop = view._server.stop
+    view._stop.detach()
+    view._stop = weakref.finalize(view, lambda: threading.Timer(0.3, stop).start())
+    view.close()
+    assert _listening(view.port) == []
+
+
 @pytest.mark.slow
 def test_wait_for_client_returns_once_a_client_subscribes():
     """--live-wait's wait: False after its timeout without a client, True once a client has subscribed."""

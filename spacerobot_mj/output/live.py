@@ -23,6 +23,7 @@ messages (the SDK's per-client backlog, 1024 messages); the file never does. A p
 
 from __future__ import annotations
 
+import socket
 import threading
 import time
 import weakref
@@ -46,6 +47,9 @@ LIVE_ONLY = "spacerobot_mj.live"  # channel metadata key of a live-only channel:
 POLL_S = 0.05  # how often a wait for a client looks again [s] (Ctrl-C stays immediate)
 SUBSCRIBE_GRACE_S = 0.5  # a viewer subscribes its panels' topics one after another: wait this much more [s]
 DRAIN_S = 0.3  # what a client is given to receive the last messages before the server stops [s]
+#: how long close() waits for the listening socket to close [s] (foxglove-sdk 0.30.3's stop() returns before it is;
+#: up to 0.35 s later on this loaded 2-core machine)
+STOP_WAIT_S = 5.0
 
 
 class LiveError(ValueError):
@@ -180,12 +184,29 @@ class LiveView:
     def close(self) -> None:
         """Stop the server (after :data:`DRAIN_S` for the last messages, if a client subscribed): the clients see the
         connection close, nothing listens any more. Idempotent."""
-        if self._stop.alive and self._first_subscription.is_set():
+        if not self._stop.alive:
+            return
+        if self._first_subscription.is_set():
             time.sleep(DRAIN_S)  # foxglove-sdk's stop() drops what its client queues still hold
         self._stop()
+        deadline = time.monotonic() + STOP_WAIT_S
+        while _listened_on(self.host, self.port) and time.monotonic() < deadline:
+            time.sleep(POLL_S / 5)
 
     def __enter__(self) -> LiveView:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _listened_on(host: str, port: int) -> bool:
+    """Something listens on ``host:port``: a socket of ours (address reuse on, so a closed connection's TIME_WAIT
+    does not count) cannot bind there. Nothing connects to the server."""
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, port))
+        except OSError:
+            return True
+    return False
