@@ -255,6 +255,30 @@ def test_the_live_flags_need_live_and_bad_values_are_one_line(tmp_path):
 
 
 @pytest.mark.slow
+def test_live_host_listens_there_and_warns(tmp_path, monkeypatch):
+    """``--live-host HOST``: the server listens on HOST only (here 127.0.0.2, another loopback address), and the
+    command first warns that anyone who reaches it can watch."""
+    from .test_ux import hold_file, main_in
+
+    seen: list[list[str]] = []
+    set_clock = LiveView.time
+
+    def time_and_look(self, t_ns):  # the first time the run sets the view's clock: where does it listen?
+        if not seen:
+            seen.append(_listening(self.port))
+        set_clock(self, t_ns)
+
+    monkeypatch.setattr(LiveView, "time", time_and_look)
+    argv = ["run", hold_file(tmp_path), "--no-output", "--live", "--live-host", "127.0.0.2", "--port", "0",
+            "--realtime", "0"]  # fmt: skip
+    code, out, err = main_in(tmp_path, argv)
+    assert code == 0, err
+    assert "warning: --live-host 127.0.0.2" in err and "no authentication" in err, err
+    assert "live view: ws://127.0.0.2:" in out, out
+    assert seen == [["127.0.0.2"]]
+
+
+@pytest.mark.slow
 def test_a_taken_port_is_bad_input_in_one_line(tmp_path):
     from .test_ux import hold_file, main_in
 
