@@ -352,6 +352,48 @@ def test_the_pacer_sleeps_until_each_step_is_due(monkeypatch):
     assert clock[0] == pytest.approx(wall0 + 2000 * 0.001 / 2.0, abs=pacing.MIN_SLEEP_S)  # on time at the end
 
 
+def test_a_pacer_with_a_lead_runs_it_unpaced_and_ends_on_time(monkeypatch):
+    """With a live view's lag as its lead (0.25 s), the first 0.25 s of simulated time run without a sleep, and the
+    run with its play-out (the pacer's clock to T + lead) ends T / factor after step 0, not a block later."""
+    from types import SimpleNamespace
+
+    from spacerobot_mj.output import pacing
+
+    clock, slept = [100.0], []
+    monkeypatch.setattr(pacing.time, "perf_counter", lambda: clock[0])
+
+    def sleep(s):
+        slept.append(s)
+        clock[0] += s
+
+    monkeypatch.setattr(pacing.time, "sleep", sleep)
+    dt, lead, T = 0.001, 0.25, 3.0
+    p = Pacer(2.0, lead_s=lead)
+    p.start(SimpleNamespace(scenario=SimpleNamespace(control_dt_s=dt)))
+    start = clock[0]
+    p.step(None, 0)
+    for k in range(1, round(T / dt)):
+        clock[0] += 0.0001  # 0.1 ms of work a step
+        p.step(None, k)
+        if (k + 1) * dt <= lead:
+            assert not slept, k
+    assert slept
+    p.wait(T + lead)  # RunSink's play-out of the last block
+    assert clock[0] == pytest.approx(start + T / 2.0, abs=pacing.MIN_SLEEP_S + dt)
+
+
+def test_a_live_run_is_paced_with_the_views_lag_as_lead():
+    from spacerobot_mj.output import make_sinks
+    from spacerobot_mj.output.run_sink import LIVE_LAG_STEPS
+
+    sc = hold()
+    with LiveView(port=0) as view:
+        pacer, _ = make_sinks(None, sc, mcap=False, live=view, realtime=1.0)
+    assert pacer.lead_s == LIVE_LAG_STEPS * sc.control_dt_s
+    (plain,) = make_sinks(None, sc, mcap=False, realtime=1.0)
+    assert plain.lead_s == 0.0
+
+
 # -- Gymnasium ---------------------------------------------------------------------------------------------------
 
 

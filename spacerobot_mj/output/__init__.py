@@ -29,16 +29,17 @@ def __getattr__(name: str):
 def make_sinks(out, scenario, mcap: bool = True, video: bool = False, camera: str = "tracking", live=None,
                realtime: float = 0.0, live_wait: bool = False) -> list:  # fmt: skip
     """The sinks the CLI attaches to a run: a :class:`~.pacing.Pacer` if ``realtime`` > 0 (the factor of real
-    time), and one RunSink for the MCAP and/or the video and/or the live view ``live`` (a :class:`~.live.LiveView`;
-    ``live_wait``: wait for its first client before the first step)."""
-    from .run_sink import RunSink
+    time; with ``live``, its lead is the view's lag), and one RunSink for the MCAP and/or the video and/or the live
+    view ``live`` (a :class:`~.live.LiveView`; ``live_wait``: wait for its first client before the first step)."""
+    from .run_sink import LIVE_LAG_STEPS, RunSink
 
     sinks: list = []
     pacer = None
     if realtime > 0:
         from .pacing import Pacer
 
-        pacer = Pacer(realtime)
+        lead_s = LIVE_LAG_STEPS * scenario.control_dt_s if live is not None else 0.0  # the view's lag, unpaced
+        pacer = Pacer(realtime, lead_s)
         sinks.append(pacer)
     if mcap or video or live is not None:
         sinks.append(RunSink(out, scenario, mcap=mcap, video=video, camera=camera, view=live, pacer=pacer,

@@ -4,6 +4,11 @@
 it sleeps until ``(k + 1) * dt / factor`` of wall time has passed since step 0. It only sleeps: the run computes
 the same numbers, paced or not. The schedule is absolute, so a late step (a busy machine, a block's messages being
 built) is made up by the next ones sleeping less, and the run ends on time unless it cannot keep up at all.
+
+With a live view the pacer has a *lead*: the view shows the run one block behind (:data:`~.run_sink.LIVE_LAG_STEPS`),
+so the first ``lead_s`` of simulated time run unpaced and step k is due at ``(k + 1) * dt - lead_s``: the viewer's
+clock then follows the wall clock from its first message, and the last block, played out at the pace after the last
+step, ends the run at simulated time / factor after step 0, not a block later.
 """
 
 from __future__ import annotations
@@ -21,14 +26,18 @@ class Pacer:
 
     Args:
         factor: simulated seconds per wall-clock second (> 0; 1.0 is real time).
+        lead_s: simulated time [s] run unpaced at the start (a live view's lag; 0: none).
     """
 
     live = True  # step() after every control step
 
-    def __init__(self, factor: float) -> None:
+    def __init__(self, factor: float, lead_s: float = 0.0) -> None:
         if not factor > 0.0:
             raise ValueError(f"pacing factor must be > 0, got {factor!r}")
+        if not lead_s >= 0.0:
+            raise ValueError(f"pacing lead must be >= 0 s, got {lead_s!r}")
         self.factor = float(factor)
+        self.lead_s = float(lead_s)
         self.dt = 0.0
         self._wall0: float | None = None
 
@@ -41,12 +50,12 @@ class Pacer:
         self.wait((k + 1) * self.dt)
 
     def wait(self, t_s: float) -> None:
-        """Sleep until simulated time ``t_s`` [s] is due on the wall clock."""
+        """Sleep until simulated time ``t_s`` [s] is due on the wall clock (``lead_s`` early)."""
         now = time.perf_counter()
         if self._wall0 is None:
             self._wall0 = now - t_s / self.factor
             return
-        ahead = self._wall0 + t_s / self.factor - now
+        ahead = self._wall0 + (t_s - self.lead_s) / self.factor - now
         if ahead >= MIN_SLEEP_S:
             time.sleep(ahead)
 

@@ -10,9 +10,9 @@ integer control-step counter: t_ns = T0 + k * dt_ns. Each block's messages go ou
 
 Live (``live=``, a :class:`~.live.LiveView`): the log feeds the view too. A block's rows are final only when the
 block ends, so a live sink seals each block and releases its messages one block later, as the run's steps pass
-their log times (``step``): a viewer sees the run smoothly, :data:`LIVE_LAG_S` behind the simulation. At the end
-the last block is released on the pacer's clock (if the run is paced) or at once; the file gets the same messages
-in the same order and chunks as without a live view.
+their log times (``step``): a viewer sees the run smoothly, :data:`LIVE_LAG_STEPS` behind the simulation. At the
+end the last block is released on the pacer's clock (if the run is paced: its lead, the first block run unpaced,
+makes up for it) or at once; the file gets the same messages in the same order and chunks as without a live view.
 """
 
 from __future__ import annotations
