@@ -14,6 +14,8 @@ and its load (2 shared cores here); the configurations are interleaved in each r
   against the same paced run without a view (pacing itself costs CPU: thousands of sleeps and cold caches); the
   paced span (first step to the end of the run, start-up excluded, the server still up) against the 15 s
   simulated; what the client received against the file.
+- **the command** ``spacerobot-mj run 5.1 --no-output --live --port 0 --realtime FACTOR`` for FACTOR 1, 2, 4, each
+  a fresh process: its wall time (process start to exit) and the run's ``wall_time_s`` against 15 s / FACTOR.
 - ``--client URL OUT``: the client itself (raw ``foxglove.sdk.v1`` over `websockets`), run as a subprocess.
 """
 
@@ -85,7 +87,7 @@ def one(sc, live: bool, with_client: bool, factor: float, tmp: Path) -> dict:
     from spacerobot_mj.core.loop import run
     from spacerobot_mj.output.live import LiveView
     from spacerobot_mj.output.pacing import Pacer
-    from spacerobot_mj.output.run_sink import RunSink
+    from spacerobot_mj.output.run_sink import LIVE_LAG_STEPS, RunSink
 
     out = tmp / "run"
     out.mkdir(exist_ok=True)
@@ -107,7 +109,8 @@ def one(sc, live: bool, with_client: bool, factor: float, tmp: Path) -> dict:
                 first_step.append(time.perf_counter())
             super().step(plant, k)
 
-    pacer = Timed(factor) if factor > 0 else None
+    lead = LIVE_LAG_STEPS * sc.control_dt_s if live else 0.0  # as make_sinks paces a live run
+    pacer = Timed(factor, lead) if factor > 0 else None
     c0, t0 = cpu_s(), time.perf_counter()
     sinks = [*([pacer] if pacer else []), RunSink(out, sc, view=view, pacer=pacer)]
     result = run(sc, sinks=sinks)
@@ -149,10 +152,26 @@ def _compare(got: dict, mcap: Path) -> dict:
     return out
 
 
+FACTORS = (1.0, 2.0, 4.0)
+
+
+def command(factor: float) -> dict:
+    """``spacerobot-mj run 5.1 --no-output --live --port 0 --realtime FACTOR`` in a fresh process."""
+    argv = [sys.executable, "-m", "spacerobot_mj.cli", "run", SCENARIO, "--no-output", "--live", "--port", "0",
+            "--realtime", repr(factor)]  # fmt: skip
+    t0 = time.perf_counter()
+    p = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    wall = time.perf_counter() - t0
+    assert p.returncode == 0, p.stderr
+    run_wall = float(p.stdout.split("; wall ")[1].split(" s")[0])
+    return {"factor": factor, "process_s": wall, "wall_time_s": run_wall, "simulated_over_factor_s": 15.0 / factor,
+            "load_average": os.getloadavg()[0]}  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--no-paced", action="store_true", help="skip the 1x real-time runs (15 s each)")
+    ap.add_argument("--no-paced", action="store_true", help="skip the paced runs (15 s / factor each)")
     ap.add_argument("--client", nargs=2, metavar=("URL", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.client:
@@ -176,6 +195,7 @@ def main() -> None:
                 for name in paced:
                     paced[name].append(one(sc, *configs[name], 1.0, Path(tmp)))
                     print(f"repeat {r + 1}, paced 1x, {name}: span {paced[name][-1]['paced_span_s']:.3f} s", flush=True)
+    commands = [] if args.no_paced else [command(f) for f in FACTORS]
 
     def med(rs: list, key: str) -> float:
         return statistics.median(x[key] for x in rs)
@@ -190,8 +210,11 @@ def main() -> None:
 
     same = {json.dumps({k: v for k, v in r["metrics"].items() if k != "wall_time_s"}, sort_keys=True, default=str)
             for rs in (*rows.values(), *paced.values()) for r in rs}  # fmt: skip
-    res: dict = {"scenario": SCENARIO, "repeat": args.repeat, "cpu": os.cpu_count(), "load_average": os.getloadavg(),
-                 "metrics_identical": len(same) == 1, "unpaced": {}, "paced_1x": {}}  # fmt: skip
+    import spacerobot_mj
+
+    res: dict = {"scenario": SCENARIO, "package": str(Path(spacerobot_mj.__file__).parent), "repeat": args.repeat,
+                 "cpu": os.cpu_count(), "load_average": os.getloadavg(), "metrics_identical": len(same) == 1,
+                 "unpaced": {}, "paced_1x": {}}  # fmt: skip
     lines = [f"5.1 with its MCAP, medians of {args.repeat} interleaved runs ({os.cpu_count()} cores, load average "
              f"{os.getloadavg()[0]:.1f} at the end); cost = over the same run without a live view; metrics of every "
              f"run identical but wall_time_s: {len(same) == 1}", "",
@@ -210,6 +233,12 @@ def main() -> None:
             lines.append(f"| {label}, {name} | {w:.3f} | {100 * (w / base_w - 1):+.1f} % | {c:.3f} | "
                          f"{100 * (c / base_c - 1):+.1f} % | {'-' if span is None else f'{span:.2f}'} | "
                          f"{received(rs)} |")  # fmt: skip
+    res["command"] = commands
+    if commands:
+        lines += ["", "| `run --live --realtime F` | 15 s / F | process wall [s] | the run's wall_time_s [s] | load |",
+                  "|---|---|---|---|---|"]  # fmt: skip
+        lines += [f"| F = {c['factor']:g} | {c['simulated_over_factor_s']:.2f} | {c['process_s']:.2f} | "
+                  f"{c['wall_time_s']:.2f} | {c['load_average']:.1f} |" for c in commands]  # fmt: skip
     (HERE / "live_results.json").write_text(json.dumps(res, indent=1) + "\n")
     print("\n".join(lines))
 
