@@ -152,7 +152,7 @@ def _live_view(args):
         raise _BadInput(f"{exc} (another live run? --port 0 picks a free port)") from None
     wait = "; waiting for a viewer before the run starts" if args.live_wait else ""
     print(f"live view: {view.url} (Foxglove: {view.foxglove_url()} ; Lichtblick: Open connection > Foxglove "
-          f"WebSocket > {view.url}; layout {layout_path()}){wait}", flush=True)  # fmt: skip
+          f"WebSocket > {view.url}; layout {layout_path(camera=args.video)}){wait}", flush=True)  # fmt: skip
     return view
 
 

@@ -1,5 +1,5 @@
 """The data the package ships, found through :mod:`importlib.resources`: the MJCF models, the bundled scenarios
-and studies, the Foxglove layout.
+and studies, the Foxglove layouts.
 
 In the repository they stand at its top level (``models/``, ``scenarios/``, ``studies/``, ``foxglove/``) and the
 package reaches them through ``spacerobot_mj/data/`` (links); a wheel carries them inside the package, so an
@@ -47,6 +47,7 @@ def study_path(name: str) -> Path:
     return data_dir() / "studies" / f"{name}.toml"
 
 
-def layout_path() -> Path:
-    """The Foxglove layout (``foxglove/layout.json`` of the repository)."""
-    return data_dir() / "foxglove_layout.json"
+def layout_path(camera: bool = True) -> Path:
+    """The Foxglove layout: with the camera panel (``foxglove/layout.json`` of the repository, for runs with
+    ``--video``) or without it (``foxglove/layout_no_camera.json``)."""
+    return data_dir() / ("foxglove_layout.json" if camera else "foxglove_layout_no_camera.json")

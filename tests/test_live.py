@@ -324,6 +324,7 @@ def test_the_server_is_gone_when_the_run_ends_fails_or_is_interrupted(how, tmp_p
     assert code == expected, (out, err)
     port = int(out.split("live view: ws://127.0.0.1:")[1].split()[0])
     assert _listening(port) == []
+    assert "foxglove_layout_no_camera.json)" in out  # the layout without the camera panel: a run without --video
     assert "already exists" not in err  # foxglove-sdk's complaint about the /scene twin is not shown
 
 

@@ -30,6 +30,8 @@ def test_the_bundled_data_are_the_repositorys_folders_reached_from_the_package()
     assert resources.bundled("studies") == sorted(p.stem for p in (ROOT / "studies").glob("*.toml"))
     assert (data / "models").resolve() == (ROOT / "models").resolve()
     assert resources.layout_path().read_bytes() == (ROOT / "foxglove" / "layout.json").read_bytes()
+    no_camera = (ROOT / "foxglove" / "layout_no_camera.json").read_bytes()
+    assert resources.layout_path(camera=False).read_bytes() == no_camera
 
 
 @pytest.mark.slow

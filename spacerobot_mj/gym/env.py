@@ -41,13 +41,14 @@ def _live_view() -> Any:
     import sys
 
     from ..output.live import DEFAULT_PORT, LiveError, LiveView
+    from ..resources import layout_path
 
     try:
         view = LiveView(port=DEFAULT_PORT)
     except LiveError:
         view = LiveView(port=0)
     print(f"spacerobot_mj: live view of the episodes at {view.url} (Foxglove or Lichtblick: open a Foxglove "
-          f"WebSocket connection)", file=sys.stderr)  # fmt: skip
+          f"WebSocket connection; layout {layout_path(camera=False)})", file=sys.stderr)  # fmt: skip
     return view
 
 
