@@ -24,6 +24,7 @@ from .errors import ScenarioError
 
 if TYPE_CHECKING:
     from ..model.params import RobotParams
+    from ..model.spatial_params import SpatialRobotParams
     from ..sim.spec import PlantSpec
     from .sensing import SensingConfig
 
@@ -41,6 +42,10 @@ __all__ = [
 ]
 
 TRACKED = ("plug_tip", "gripper")
+#: the robots a scenario runs on (its ``model`` key): the planar paper robot (default) and the spatial one
+MODELS = ("space_robot", "spatial_robot")
+#: the spatial robot's ground-truth variants (sim/spatial_model.py)
+SPATIAL_VARIANTS = ("insertion", "extraction")
 HOLE_KEYS = ("clearance", "chamfer_m", "mu", "plug", "lateral_offset_m", "tilt_rad")
 #: the ``[success]`` table: the force behaviour a run must show besides its target (docs/scenarios.md)
 SUCCESS_KEYS = ("force_excess_n", "max_stick_slip_events", "static_breakaways", "breakaway_tolerance")
@@ -139,7 +144,7 @@ class Scenario:
         duration_s: simulated time [s].
         seed: seed of the sensor-noise generator.
         variant: ground-truth model variant ("insertion", "extraction", or "clearance": the insertion into a
-            rigid clearance hole, docs/jamming.md).
+            rigid clearance hole, docs/jamming.md; the spatial robot has the first two).
         hole: the ``[hole]`` table of the clearance variant (clearance ratio, chamfer [m], mu, plug shape, the
             plug's misalignment in the gripper: lateral_offset_m [m], tilt_rad [rad]); empty otherwise.
         initial_q_theta: [theta0..theta3] at t = 0 [rad].
@@ -156,6 +161,9 @@ class Scenario:
             ``breakaway_tolerance`` [-], each within this fraction of its static limit (docs/scenarios.md).
         stages: the stages, contiguous from 0 to duration_s.
         source: the file it came from.
+        model: the robot, one of :data:`MODELS`: "space_robot" (the planar robot of Liu & Chen 2023, default) or
+            "spatial_robot" (docs/spatial_model.md; its X_d rows are the planar ones lifted to 3-D,
+            docs/scenarios.md).
     """
 
     name: str
@@ -178,6 +186,25 @@ class Scenario:
     raw: dict = field(default_factory=dict, compare=False, repr=False)
     hole: dict = field(default_factory=dict)
     success: dict = field(default_factory=dict)
+    model: str = "space_robot"
+
+    @property
+    def spatial(self) -> bool:
+        """The scenario runs on the spatial robot."""
+        return self.model == "spatial_robot"
+
+    @property
+    def spatial_belief(self) -> SpatialRobotParams:
+        """What a controller believes of the spatial robot: its parameter set perturbed by ``[uncertainty]`` (the
+        carrier, the plug, the hand's CoM: the planar belief's three errors)."""
+        from ..model.spatial_params import SPATIAL_TABLE1
+
+        unc = self.uncertainty
+        return SPATIAL_TABLE1.perturbed(
+            carrier_mass_scale=unc["carrier_mass_scale"],
+            payload_mass_scale=unc["payload_mass_scale"],
+            link3_com_shift=unc["link3_com_shift_m"],
+        )
 
     @property
     def substeps(self) -> int:
@@ -233,7 +260,7 @@ class Scenario:
 TOP = (
     "name", "description", "paper_section", "duration_s", "seed", "variant", "initial_q_theta",
     "physics", "control", "uncertainty", "friction", "stages", "force_limit_n", "sensors", "actuators", "hole",
-    "success",
+    "success", "model",
 )  # fmt: skip
 STAGE_KEYS = (
     "name", "t_start", "t_end", "X_d", "F_yd", "impedance", "axis", "tracked", "holding", "grasp",
@@ -329,7 +356,9 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
     profile = _friction(src, fr)
     from ..sim.spec import VARIANTS
 
-    variant = _choice(src, "variant", raw.get("variant", "insertion"), VARIANTS)
+    model = _choice(src, "model", raw.get("model", "space_robot"), MODELS)
+    variant = _choice(src, "variant", raw.get("variant", "insertion"), SPATIAL_VARIANTS if model != MODELS[0] else
+                      VARIANTS)  # fmt: skip
     q0 = _vec4(src, "initial_q_theta", raw.get("initial_q_theta", [0.0, math.pi / 6, math.pi / 3, math.pi / 3]))
     from .sensing import parse_sensing
 
@@ -342,6 +371,8 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
     success = _success(src, raw.get("success"))
     if variant == "clearance" and fr.get("kind", "none") != "none":
         raise _err(src, "friction.kind", "the clearance hole's friction is MuJoCo's contact alone: use kind = 'none'")
+    if model == "spatial_robot":
+        _check_spatial(src, raw, stages)
     return Scenario(
         name=name,
         description=str(raw.get("description", "")),
@@ -363,7 +394,21 @@ def parse_scenario(raw: dict, src: str = "<scenario>") -> Scenario:
         stages=stages,
         source=src,
         raw=raw,
+        model=model,
     )
+
+
+def _check_spatial(src: str, raw: dict, stages: tuple[Stage, ...]) -> None:
+    """What the spatial robot's run supports today: ideal sensors and drives, task axes in the arm's plane (a
+    direction of the tip's position: its theta0 and theta_t components zero)."""
+    for key in ("sensors", "actuators"):
+        table = raw.get(key)
+        if table and (set(table) - {"preset"} or table.get("preset", "ideal") != "ideal"):
+            raise _err(src, key, "the spatial robot runs with ideal sensors and drives only (docs/spatial_model.md)")
+    for i, st in enumerate(stages):
+        if st.axis[0] != 0.0 or st.axis[3] != 0.0:
+            raise _err(src, f"stages[{i}].axis", f"the spatial robot's task axis is a direction of the tip's position "
+                       f"[0, x, y, 0], got {list(st.axis)}")  # fmt: skip
 
 
 def _rates_and_control(src: str, physics, control) -> tuple[float, float, str, dict]:

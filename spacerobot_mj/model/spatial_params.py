@@ -188,6 +188,26 @@ class SpatialRobotParams:
             I += Ii + mi * (float(r @ r) * np.eye(3) - np.outer(r, r))
         return m, c, I
 
+    def perturbed(
+        self, carrier_mass_scale: float = 1.0, payload_mass_scale: float = 1.0, link3_com_shift: float = 0.0
+    ) -> SpatialRobotParams:
+        """A belief that differs from this set as the planar robot's does (``RobotParams.perturbed``).
+
+        Args:
+            carrier_mass_scale: carrier mass and inertia factor [-] (0.9: 10 % fuel used).
+            payload_mass_scale: plug mass and inertia factor [-] (1.2: a 20 % heavier part).
+            link3_com_shift: shift of the hand's (the planar link 3's) centre of mass along it (+y) [m].
+        """
+        c, h, pl = self.carrier, self.links[5], self.plug
+
+        def scaled(v: Vec3, k: float) -> Vec3:
+            return (k * v[0], k * v[1], k * v[2])
+
+        carrier = replace(c, mass=c.mass * carrier_mass_scale, inertia=scaled(c.inertia, carrier_mass_scale))
+        hand = replace(h, com=(h.com[0], h.com[1] + link3_com_shift, h.com[2]))
+        plug = replace(pl, mass=pl.mass * payload_mass_scale, inertia=scaled(pl.inertia, payload_mass_scale))
+        return replace(self, carrier=carrier, links=(*self.links[:5], hand), plug=plug)
+
     def without_fixture(self) -> SpatialRobotParams:
         """The robot alone (no pads)."""
         return replace(self, fixture=())
