@@ -81,6 +81,8 @@ def _cmd_run(args) -> int:
     realtime = _live_flags(args)
     scenario = with_impedance(load_scenario(args.scenario), args.impedance)
     options = parse_sets(args.set)
+    if scenario.spatial:
+        return _cmd_run_spatial(args, scenario, options)
     loaded = build_controller(scenario, args.controller, options, allow_code=args.allow_code)
     if args.camera is not None and not args.video:
         raise _BadInput(f"--camera {args.camera} picks the video's camera: add --video (or drop --camera)")
@@ -154,6 +156,64 @@ def _live_view(args):
     print(f"live view: {view.url} (Foxglove: {view.foxglove_url()} ; Lichtblick: Open connection > Foxglove "
           f"WebSocket > {view.url}; layout {layout_path(camera=args.video)}){wait}", flush=True)  # fmt: skip
     return view
+
+
+def _cmd_run_spatial(args, scenario, options: dict) -> int:
+    """``run`` on a spatial scenario (docs/spatial_model.md): metrics.json, scenario.toml, trajectory.npz; no MCAP,
+    video or plots yet."""
+    from .controllers.loading import ControllerError
+    from .controllers.spatial_loading import load_spatial_controller
+    from .core.spatial_run import run_spatial, save_spatial
+    from .output.rundir import prepare_run_dir
+
+    if args.camera is not None and not args.video:
+        raise _BadInput(f"--camera {args.camera} picks the video's camera: add --video (or drop --camera)")
+    if args.video or args.live:
+        what = "video" if args.video else "live view"
+        raise _BadInput(f"{scenario.source}: the spatial robot has no {what} yet (docs/spatial_model.md)")
+    if args.out and args.no_output:
+        raise _BadInput(f"--no-output writes nothing: drop --out {args.out} (or --no-output)")
+    spec = args.controller or scenario.controller
+    if args.controller is None and ":" in spec and not args.allow_code:
+        raise ControllerError(f"{scenario.source}: [control] controller = {spec!r} would import and run code; a "
+                              "scenario file is data: allow it with --allow-code")  # fmt: skip
+    base = scenario.controller_options if spec == scenario.controller else {}
+    loaded = load_spatial_controller(scenario.resolve_controller(spec), {**base, **options})
+    out = None
+    if not args.no_output:
+        out = prepare_run_dir(Path(args.out or default_run_dir(scenario.name, loaded.name, args)), args.force)
+    result = run_spatial(scenario, loaded, args.seed)
+    m = result.metrics
+    print(_spatial_summary(m))
+    if out is not None:
+        save_spatial(result, out)
+        print(f"wrote {out}/metrics.json, scenario.toml, trajectory.npz")
+    if result.status in ("force_limit", "diverged", "controller_error"):
+        print(f"error: {result.message}", file=sys.stderr)
+        return EXIT_DIVERGED
+    if not m["success"]:
+        print(f"failed: the run finished but missed its success criterion ({m['success_criterion']}); missed: "
+              f"{', '.join(m['criteria_failed'])}", file=sys.stderr)  # fmt: skip
+        return EXIT_FAILED
+    return 0
+
+
+def _spatial_summary(m: dict) -> str:
+    """A spatial run's table per stage: the largest error over the three axes of each spec quantity."""
+    keys = (("position_m", "pos [m]"), ("orientation_rad", "orient [rad]"), ("attitude_rad", "attitude [rad]"))
+    rows = [f"{'stage':<10} " + " ".join(f"{h:>14}" for _, h in keys) + f" {'e_F mean [N]':>13}"]
+    for s in m["stages"]:
+        e = s["errors"]
+        cells = ["-" if e[k] is None else f"{max(e[k]):.2e}" for k, _ in keys]
+        f = "-" if e["force_n"] is None else f"{e['force_n']['mean']:.3f}"
+        rows.append(f"{s['name']:<10} " + " ".join(f"{c:>14}" for c in cells) + f" {f:>13}")
+    sp = m["spec"]
+    missed = m["criteria_failed"]
+    miss = f" (missed: {', '.join(missed)})" if missed else ""
+    rows.append(f"spec (1e-3 m, 1e-3 rad per axis): {'met' if sp['met'] else 'NOT met'}; linear momentum drift in "
+                f"contact {m['linear_momentum_drift_in_contact']:.1e} kg m/s; success: {m['success']}{miss}; "
+                f"wall {m['wall_time_s']:.2f} s")  # fmt: skip
+    return "\n".join(rows)
 
 
 def default_run_dir(scenario: str, controller: str, args) -> str:
@@ -245,6 +305,9 @@ def _cmd_compare(args) -> int:
     from .rigs.compare import compare
 
     scenario = load_scenario(args.scenario)
+    if scenario.spatial:
+        raise _BadInput(f"{scenario.source}: compare does not run the spatial robot yet: run each controller with "
+                        "'spacerobot-mj run SCENARIO --controller NAME' (docs/spatial_model.md)")  # fmt: skip
     names = [c.strip() for c in args.controllers.split(",")]
     if not any(names):
         raise _BadInput("--controllers: give at least one controller")
@@ -276,6 +339,11 @@ def _cmd_list(args) -> int:
     for name, entry in REGISTRY.items():
         print(f"  {name:<16} {entry.description}{'  [default]' if name == DEFAULT_CONTROLLER else ''}")
     print("  (or your own: --controller path/to/file.py:Name or package.module:Name, docs/controllers.md)")
+    from .controllers.spatial_loading import SPATIAL_CONTROLLERS
+
+    print('spatial controllers (model = "spatial_robot"):')
+    for name, (_, description) in SPATIAL_CONTROLLERS.items():
+        print(f"  {name:<16} {description}")
     return 0
 
 
