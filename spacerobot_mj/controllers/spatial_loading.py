@@ -17,7 +17,16 @@ from .loading import ControllerError, LoadedController, check_instance, check_op
 __all__ = ["SPATIAL_CONTROLLERS", "load_spatial_controller"]
 
 #: name -> ("module:factory", one-line description), in the order `spacerobot-mj list` shows them
-SPATIAL_CONTROLLERS: dict[str, tuple[str, str]] = {}
+SPATIAL_CONTROLLERS: dict[str, tuple[str, str]] = {
+    "spatial_nominal": (
+        "spacerobot_mj.controllers.spatial:nominal",
+        "default: nominal-model computed torque + impedance along n + wrist feedforward (Pinocchio)",
+    ),
+    "spatial_pd": (
+        "spacerobot_mj.controllers.spatial:pd",
+        "the paper's law with the RBFNN off, lifted to the 9-D task (its ablation)",
+    ),
+}
 
 
 def _factory(target: str) -> Any:

@@ -95,6 +95,16 @@ def build_pinocchio_model(p: SpatialRobotParams = SPATIAL_TABLE1, holding: bool 
     return model
 
 
+_LOWER = np.tril_indices(NV, -1)
+
+
+def _symmetric(M_upper: np.ndarray) -> np.ndarray:
+    """The full mass matrix from CRBA's upper triangle (a copy; the lower one mirrored)."""
+    M = M_upper.copy()
+    M[_LOWER] = M.T[_LOWER]
+    return M
+
+
 def skew(w: np.ndarray) -> np.ndarray:
     """[w]x, the cross-product matrix of a 3-vector."""
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
@@ -159,9 +169,12 @@ class SpatialModel:
     Attributes after :meth:`update` (module notation table): ``q``, ``v``, ``M``, ``c``, ``M_theta``, ``c_theta``,
     ``J_tip`` (6x12), ``dJ_tip`` (6x12, its time derivative along v), ``J_gen`` (6x9), ``tip_in_world``,
     ``tip_in_carrier`` (pin.SE3), ``J_rel`` (6x6), ``dJ_rel_qd`` (6: dJ_rel/dt theta_dot), ``momentum`` (3, world).
+    The "tip" is ``task_frame``: ``plug_tip`` (B_t, default) or ``gripper`` (the tracked point of a stage that
+    tracks the grasp point).
     """
 
-    def __init__(self, params: SpatialRobotParams = SPATIAL_TABLE1, holding: bool = True) -> None:
+    def __init__(self, params: SpatialRobotParams = SPATIAL_TABLE1, holding: bool = True,
+                 task_frame: str = "plug_tip") -> None:  # fmt: skip
         self.params = params
         self.model = build_pinocchio_model(params, holding)
         self.data = self.model.createData()
@@ -170,8 +183,14 @@ class SpatialModel:
         if any(i >= self.model.nframes for i in ids.values()):
             raise KeyError(f"frames missing from the Pinocchio model: {ids}")
         self.frame = ids
+        if task_frame not in ("plug_tip", "gripper"):
+            raise ValueError(f"task_frame must be plug_tip or gripper, got {task_frame!r}")
+        self._task = ids[task_frame]
         # The fixed-base view (J_rel, its rate): a second data, carrier at identity and at rest.
         self._data_rel = self.model.createData()
+        self._q, self._v = np.zeros(NQ), np.zeros(NV)
+        self._q_rel, self._v_rel = np.zeros(NQ), np.zeros(NV)
+        self._q_rel[6] = 1.0  # the identity quaternion (x, y, z, w)
 
     # -- states ------------------------------------------------------------------------------
     def full_state(
@@ -199,8 +218,7 @@ class SpatialModel:
         return np.linalg.solve(M[0:3, 0:3], P_local - M[0:3, 3:] @ v_theta)
 
     def _crba(self, q: np.ndarray) -> np.ndarray:
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        return _symmetric(pin.crba(self.model, self.data, q))
 
     # -- the model at one state ----------------------------------------------------------------
     def update(self, q: np.ndarray, v: np.ndarray) -> SpatialModel:
@@ -218,7 +236,7 @@ class SpatialModel:
         pin.computeJointJacobians(model, data, self.q)
         pin.computeJointJacobiansTimeVariation(model, data, self.q, self.v)
         pin.updateFramePlacements(model, data)
-        f = self.frame["plug_tip"]
+        f = self._task
         self.J_tip = pin.getFrameJacobian(model, data, f, _LWA)
         self.dJ_tip = pin.getFrameJacobianTimeVariation(model, data, f, _LWA)
         self.J_gen = self.J_tip[:, 3:] - self.J_tip[:, 0:3] @ M11_inv_M12
@@ -227,15 +245,46 @@ class SpatialModel:
         self._relative(self.q[7:], self.v[6:])
         return self
 
+    def update_task(
+        self, quat_wxyz: np.ndarray, omega_body: np.ndarray, q_arm: np.ndarray, qd_arm: np.ndarray
+    ) -> SpatialModel:
+        """What a task-space controller needs at a sensed state at zero linear momentum, the lean way: ``M_theta``,
+        ``c_theta``, ``R0`` (the carrier's attitude), ``tip_in_carrier``, ``J_rel``, ``dJ_rel_qd`` (the same values
+        as :meth:`full_state` + :meth:`update`, tests/test_spatial_dynamics.py; the world Jacobians are not
+        computed). The base velocity follows from P = 0 through the centre of mass: with v_b = 0 the CoM moves at
+        v_com,0, and a base velocity adds R0 v_b to every point, so v_b = -R0^T v_com,0; M11 = m_tot I3, so the
+        reduction of the module docstring needs no solve."""
+        model, data = self.model, self.data
+        x = self._q
+        x[3], x[4], x[5], x[6] = quat_wxyz[1], quat_wxyz[2], quat_wxyz[3], quat_wxyz[0]
+        x[3:7] /= np.sqrt(x[3:7] @ x[3:7])
+        x[7:] = q_arm
+        v = self._v
+        v[0:3] = 0.0
+        v[3:6] = omega_body
+        v[6:] = qd_arm
+        pin.centerOfMass(model, data, x, v)
+        self.R0 = R0 = data.oMi[1].rotation.copy()
+        v[0:3] = -(R0.T @ data.vcom[0])
+        M = _symmetric(pin.crba(model, data, x))
+        c = pin.nonLinearEffects(model, data, x, v)
+        inv_m = 1.0 / M[0, 0]
+        M21 = M[3:, 0:3]
+        self.M_theta = M[3:, 3:] - inv_m * (M21 @ M[0:3, 3:])
+        self.c_theta = c[3:] - inv_m * (M21 @ c[0:3])
+        self.q, self.v, self.M, self.c = x, v, M, c
+        self._relative(x[7:], v[6:])
+        self.tip_in_carrier = self._data_rel.oMf[self._task]
+        return self
+
     def _relative(self, q_arm: np.ndarray, qd_arm: np.ndarray) -> None:
         """J_rel and dJ_rel/dt theta_dot: the arm with the carrier held at the identity (it depends on theta only)."""
         model, d = self.model, self._data_rel
-        q = np.concatenate([np.zeros(3), [0.0, 0.0, 0.0, 1.0], q_arm])
-        v = np.concatenate([np.zeros(6), qd_arm])
-        pin.computeJointJacobians(model, d, q)
-        pin.computeJointJacobiansTimeVariation(model, d, q, v)
+        q, v = self._q_rel, self._v_rel  # the carrier at the identity and at rest
+        q[7:], v[6:] = q_arm, qd_arm
+        pin.computeJointJacobiansTimeVariation(model, d, q, v)  # the joints' Jacobians too (data.J)
         pin.updateFramePlacements(model, d)
-        f = self.frame["plug_tip"]
+        f = self._task
         self.J_rel = pin.getFrameJacobian(model, d, f, _LWA)[:, 6:]
         self.dJ_rel_qd = pin.getFrameJacobianTimeVariation(model, d, f, _LWA)[:, 6:] @ qd_arm
 

@@ -1,0 +1,83 @@
+"""The spatial robot's controllers on the Pinocchio model (no MuJoCo) and what they reach on 5.1-5.3."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from spacerobot_mj.controllers.loading import ControllerError
+from spacerobot_mj.controllers.spatial import SpatialImpedance
+from spacerobot_mj.controllers.spatial_interface import SpatialObservation, SpatialReference
+from spacerobot_mj.controllers.spatial_loading import load_spatial_controller
+from spacerobot_mj.core.scenario import load_scenario
+from spacerobot_mj.model.spatial import SpatialModel
+from spacerobot_mj.model.spatial_params import SPATIAL_TABLE1
+
+ROUND_OFF = 1e-10  # two evaluations of the same quantities, relative to their scale
+SPATIAL = ("spatial_insertion_constant_friction", "spatial_insertion_friction_jump", "spatial_extraction")
+
+
+@pytest.mark.parametrize("frame", ["plug_tip", "gripper"])
+def test_the_lean_update_is_the_full_one(frame):
+    """update_task (P = 0 through the CoM, no solves) against full_state + update (the momentum solve)."""
+    rng = np.random.default_rng(3)
+    a, b = SpatialModel(SPATIAL_TABLE1, True, frame), SpatialModel(SPATIAL_TABLE1, True, frame)
+    for _ in range(10):
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        w, qa, qd = rng.normal(size=3), rng.normal(size=6), rng.normal(size=6)
+        a.update(*a.full_state(quat, w, qa, qd))
+        b.update_task(quat, w, qa, qd)
+        for x, y in ((a.M_theta, b.M_theta), (a.c_theta, b.c_theta), (a.J_rel, b.J_rel), (a.dJ_rel_qd, b.dJ_rel_qd),
+                     (a.tip_in_carrier.homogeneous, b.tip_in_carrier.homogeneous), (a.v, b.v)):  # fmt: skip
+            assert np.abs(x - y).max() <= ROUND_OFF * max(1.0, np.abs(x).max())
+
+
+def test_computed_torque_gives_the_commanded_task_acceleration():
+    """On the exact model at rest, tau makes (d omega0/dt, J_rel theta_ddot + dJ_rel theta_dot) = -K_P e."""
+    ctrl = SpatialImpedance(wrist_feedforward=False)
+    ctrl.reset(SPATIAL_TABLE1, 0.001)
+    quat, q_arm = np.array([1.0, 0.0, 0.0, 0.0]), np.array([0.1, 0.5, 1.0, 0.2, 1.0, -0.3])
+    m = SpatialModel(SPATIAL_TABLE1, True, "plug_tip").update_task(quat, np.zeros(3), q_arm, np.zeros(6))
+    p = m.tip_in_carrier.translation - np.array(SPATIAL_TABLE1.o1)
+    delta = np.array([1e-3, -2e-3, 5e-4])
+    ref = SpatialReference(p_d=p - delta, R_d=m.tip_in_carrier.rotation.copy())
+    obs = SpatialObservation(0.0, quat, np.zeros(3), q_arm, np.zeros(6), np.zeros(3), np.zeros(3))
+    tau = ctrl.compute(obs, ref)
+    v_dot = m.reduced_acceleration(tau)
+    a_task = np.concatenate([v_dot[:3], m.J_rel @ v_dot[3:] + m.dJ_rel_qd])
+    assert np.abs(a_task - np.concatenate([np.zeros(3), -(25.0**2) * delta, np.zeros(3)])).max() < 1e-9
+
+
+def test_spatial_controllers_are_named_and_checked():
+    assert isinstance(load_spatial_controller("spatial_nominal").controller, SpatialImpedance)
+    assert load_spatial_controller("spatial_pd").controller.law == "pd"
+    with pytest.raises(ControllerError, match="unknown spatial controller 'nominal_rbf'"):
+        load_spatial_controller("nominal_rbf")
+    with pytest.raises(ControllerError, match="omgea"):
+        load_spatial_controller("spatial_nominal", {"omgea": 3.0})
+
+
+@pytest.mark.slow
+def test_the_spatial_controllers_do_not_import_mujoco():
+    code = (
+        "import sys, spacerobot_mj.controllers.spatial, spacerobot_mj.controllers.spatial_loading; "
+        "bad = [m for m in sys.modules if m.split('.')[0] == 'mujoco']; print(bad); sys.exit(1 if bad else 0)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SPATIAL)
+def test_the_default_meets_the_spec_on_the_spatial_scenarios_with_the_uncertain_model(name):
+    from spacerobot_mj.core.spatial_run import run_spatial
+
+    sc = load_scenario(name)
+    assert sc.uncertainty["payload_mass_scale"] != 1.0
+    m = run_spatial(sc).metrics
+    assert m["status"] == "ok" and m["success"], m["criteria_failed"]
+    assert m["spec"]["met"], m["spec"]["max_abs"]
+    assert m["linear_momentum_drift_in_contact"] <= 1e-9
+    assert m["spec"]["controller_s_agrees"]  # the testbed's X_c is the controller's
