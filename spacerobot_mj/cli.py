@@ -361,6 +361,8 @@ def _cmd_friction(args) -> int:
     from .rigs.calibrate import calibrate_scenario, summary_lines
 
     scenario = load_scenario(args.scenario)
+    if scenario.spatial:
+        from .rigs.spatial_calibrate import calibrate_spatial_scenario as calibrate_scenario  # noqa: F811
     out = prepare_run_dir(Path(args.out or f"runs/friction-{scenario.name}"), args.force)
     try:
         result = calibrate_scenario(scenario, out, args.dt)
@@ -368,7 +370,7 @@ def _cmd_friction(args) -> int:
         raise _BadInput(str(exc)) from None
     write_json_atomic(out / "friction.json", result)
     print("\n".join(summary_lines(result)))
-    print(f"wrote {out}/friction.json, {out}/friction.png")
+    print(f"wrote {out}/friction.json" + ("" if scenario.spatial else f", {out}/friction.png"))
     return 0
 
 

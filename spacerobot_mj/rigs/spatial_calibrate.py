@@ -47,7 +47,14 @@ from .calibrate import (
     summary_lines,
 )
 
-__all__ = ["SpatialRig", "aligned_pitch_angles", "build_spatial_rig", "calibrate_spatial", "run_case"]
+__all__ = [
+    "SpatialRig",
+    "aligned_pitch_angles",
+    "build_spatial_rig",
+    "calibrate_spatial",
+    "calibrate_spatial_scenario",
+    "run_case",
+]
 
 
 def aligned_pitch_angles(p: SpatialRobotParams = SPATIAL_TABLE1, depth: float = 0.0) -> tuple[float, float, float]:
@@ -187,6 +194,25 @@ def calibrate_spatial(
         per_dt[repr(dt)] = {"segments": segs, "static": stat, "entry_peak_n": entry}
     main = per_dt[repr(max(dts))]
     out = {"model": "spatial_robot", "dt_s": max(dts), **main, "per_dt": per_dt}
+    if out_dir is not None:
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        (Path(out_dir) / "friction.json").write_text(json.dumps(out, indent=2))
+    return out
+
+
+def calibrate_spatial_scenario(scenario, out_dir: str | Path | None = None, dt_list: Sequence[float] = ()) -> dict:
+    """`spacerobot-mj friction SPATIAL_SCENARIO [--dt DT ...]`: the scenario's friction profile at its own contact
+    speed on the spatial rig, at the scenario's physics dt (the top-level figures) and at every dt of ``dt_list``
+    [s] (the shape of ``rigs/calibrate.py``'s ``calibrate_scenario``; no plot)."""
+    from .calibrate import scenario_speed
+
+    profile = FrictionProfile.from_dict(scenario.friction)
+    if profile.kind == "none":
+        raise ValueError(f"{scenario.source}: friction.kind is 'none': nothing to calibrate")
+    case = Case(scenario.name, profile, scenario_speed(scenario))
+    res = calibrate_spatial((case,), [scenario.physics_dt_s, *dt_list], out_dir=None)
+    main = res["per_dt"][repr(float(scenario.physics_dt_s))]
+    out = {**res, "dt_s": float(scenario.physics_dt_s), **main, "scenario": scenario.name}
     if out_dir is not None:
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         (Path(out_dir) / "friction.json").write_text(json.dumps(out, indent=2))
