@@ -178,7 +178,10 @@ def check_controller(name: str) -> None:
     """Raise ValueError (one line) if the controller cannot be found (a name, file.py:Name or package.module:Name,
     as ``--controller`` takes it)."""
     from ..controllers.loading import ControllerError, resolve
+    from ..controllers.spatial_loading import SPATIAL_CONTROLLERS
 
+    if name in SPATIAL_CONTROLLERS:  # a spatial robot's controller (the run checks it takes the scenario's robot)
+        return
     try:
         resolve(name)
     except ControllerError as exc:

@@ -15,6 +15,7 @@ import os
 import time
 import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -72,6 +73,30 @@ def _trajectory_summary(result) -> dict:
     return out
 
 
+def _spatial_summary(result) -> dict:
+    """:func:`_trajectory_summary` of a spatial run: the tracked point's final position from O1 (carrier frame)."""
+    A = result.arrays
+    n = len(A["t"])
+    out: dict = {"trajectory.steps": n, "trajectory.t_end_s": float(A["t"][-1]) if n else None}
+    for j, name in enumerate(("x_m", "y_m", "z_m")):
+        out[f"trajectory.final_p.{name}"] = float(A["p"][-1, j]) if n else None
+    out["trajectory.max_abs_plug_speed_m_s"] = float(np.abs(A["plug_speed"]).max()) if n else None
+    return out
+
+
+def _run(scenario, controller: str, seed: int) -> tuple[Any, dict]:
+    """A run of either robot: (result, its trajectory summary)."""
+    if scenario.spatial:
+        from ..core.spatial_run import run_spatial
+
+        spatial = run_spatial(scenario, controller, seed)
+        return spatial, _spatial_summary(spatial)
+    from ..core.loop import run
+
+    result = run(scenario, controller, seed)
+    return result, _trajectory_summary(result)
+
+
 def run_one(scenario_text: str, src: str, overrides: dict, controller: str, seed: int) -> dict:
     """Run one study run; returns its row without the study's bookkeeping columns (run_id, sample, ...).
 
@@ -88,14 +113,12 @@ def run_one(scenario_text: str, src: str, overrides: dict, controller: str, seed
         row.update(status=STATUS_INVALID, message=str(exc))
     else:
         try:
-            from ..core.loop import run
-
-            result = run(scenario, controller, seed)
+            result, summary = _run(scenario, controller, seed)
             metrics = result.metrics
             row.update(status=result.status, message=result.message, success=bool(metrics["success"]))
             row.update(flatten_metrics(metrics))
             row["criteria_failed"] = ", ".join(metrics["criteria_failed"])  # which verdicts were missed, as text
-            row.update(_trajectory_summary(result))
+            row.update(summary)
         except Exception as exc:  # noqa: BLE001 - a run that raises is a row, the study goes on
             msg = " ".join(f"{type(exc).__name__}: {exc}".split())
             row.update(status=STATUS_ERROR, message=msg)
@@ -117,11 +140,18 @@ def rerun_to_dir(
     path = out / "scenario.toml"
     path.write_text(scenario_text_with(scenario_text, overrides), encoding="utf-8")
     scenario = load_scenario(path)
-    result = run_to_dir(scenario, controller, seed, out, mcap=mcap, video=video, progress=False)
+    if scenario.spatial:  # metrics.json and trajectory.npz (the spatial run writes no MCAP or video yet)
+        from ..core.spatial_run import save_spatial
+
+        result, summary = _run(scenario, controller, seed)
+        save_spatial(result, out)
+    else:
+        result = run_to_dir(scenario, controller, seed, out, mcap=mcap, video=video, progress=False)
+        summary = _trajectory_summary(result)
     metrics = result.metrics
     return {"status": result.status, "message": result.message, "success": bool(metrics["success"]),
             **flatten_metrics(metrics), "criteria_failed": ", ".join(metrics["criteria_failed"]),
-            **_trajectory_summary(result)}  # fmt: skip
+            **summary}  # fmt: skip
 
 
 def warm_up(scenario_text: str, src: str, controllers: tuple[str, ...]) -> str:
@@ -130,11 +160,9 @@ def warm_up(scenario_text: str, src: str, controllers: tuple[str, ...]) -> str:
     worker plugin)."""
     from dataclasses import replace
 
-    from ..core.loop import run
-
     sc = run_scenario(scenario_text, src, {})
     first = replace(sc.stages[0], t_end=min(sc.stages[0].t_end, 0.01))
     short = replace(sc, duration_s=first.t_end, stages=(first,))
     for c in controllers:
-        run(short, c, 0)
+        _run(short, c, 0)
     return worker_name()
