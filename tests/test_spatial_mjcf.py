@@ -69,13 +69,13 @@ def test_compiled_model_carries_the_parameter_set():
 
 
 def test_scene_options():
-    """Zero gravity; RK4 at 1 ms; elliptic cones, impratio 100, tolerance 1e-10 (docs/contact.md); noslip iterations
+    """Zero gravity; RK4 at 1 ms; elliptic cones, impratio 100, tolerance 1e-13 (scene.xml's comment); noslip iterations
     for the static holds; the offscreen buffer covers a 640x480 video; the cameras the views use exist."""
     model, _ = load_spatial_model()
     o = model.opt
     assert o.gravity.tolist() == [0.0, 0.0, 0.0] and o.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY
     assert o.integrator == mujoco.mjtIntegrator.mjINT_RK4 and o.timestep == 0.001
-    assert o.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and o.impratio == 100 and o.tolerance == 1e-10
+    assert o.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and o.impratio == 100 and o.tolerance == 1e-13
     assert o.noslip_iterations > 0
     assert model.vis.global_.offwidth >= 640 and model.vis.global_.offheight >= 480
     cams = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)}

@@ -1,13 +1,15 @@
 <!-- Spatial insertion scene: the robot in zero gravity. The options are the planar scene's (docs/contact.md,
      docs/model.md): RK4 at 1 ms (linear momentum to round-off needs RK4), elliptic cones, impratio 100,
-     solver tolerance 1e-10 (with contact the constraint solver's residual sets the momentum drift).
+     solver tolerance 1e-13 (with contact the constraint solver's residual sets the momentum drift: at the planar
+     1e-10 a controlled run of spatial 5.1 with 7.35 N of friction drifted 9.9e-10 kg m/s while sliding through the
+     pads, at 1e-13 2.0e-12, with the same solver iterations).
      noslip: the hole's static holds are the pads' contact friction solved without soft-contact creep; the
      fixture (spacerobot_mj/sim/spatial_friction.py) runs these 5 iterations only while a static limit applies. -->
 <mujoco model="spatial_robot_scene">
   <include file="spatial_robot.xml"/>
 
   <option timestep="0.001" integrator="RK4" cone="elliptic" impratio="100" gravity="0 0 0"
-          tolerance="1e-10" noslip_iterations="5" noslip_tolerance="1e-12">
+          tolerance="1e-13" noslip_iterations="5" noslip_tolerance="1e-12">
     <flag gravity="disable"/>
   </option>
 
