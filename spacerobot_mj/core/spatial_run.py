@@ -29,7 +29,7 @@ from ..model.impedance import admittance_step
 from .reference import ReferenceGenerator
 from .scenario import Scenario
 
-__all__ = ["SpatialRunResult", "planar_pose", "run_spatial", "save_spatial"]
+__all__ = ["SpatialEpisode", "SpatialRunResult", "planar_pose", "run_spatial", "save_spatial"]
 
 _GAIN_KEYS = ("M_Bt", "B_Bt", "K_Bt", "force_integral", "integral_leak")
 
@@ -83,84 +83,124 @@ class _Compliance:
         return self.x[:3].copy()
 
 
+class SpatialEpisode:
+    """A spatial run, one control step at a time (the planar :class:`~spacerobot_mj.core.episode.Episode`'s shape).
+
+    ``SpatialEpisode(scenario, controller, seed, options)`` builds the run and stops at step 0, sensed: ``obs`` and
+    ``ref`` are what the controller is about to see at step ``k`` of ``n``. ``step(compute)`` runs step ``k`` with
+    ``compute(obs, ref) -> 9 torques`` (default the controller's), integrates, records and senses the next step;
+    False once the run has ended (``result`` is then its :class:`SpatialRunResult`).
+    """
+
+    def __init__(self, scenario: Scenario, controller: Any = None, seed: int | None = None,
+                 options: dict | None = None) -> None:  # fmt: skip
+        from ..controllers.spatial_loading import load_spatial_controller
+        from ..sim.spatial_plant import SpatialPlant
+        from ..sim.spatial_recorder import SpatialRecorder
+
+        self._t_wall = time.perf_counter()
+        self.scenario = sc = scenario
+        spec = controller if controller is not None else sc.controller
+        base = sc.controller_options if spec == sc.controller else {}
+        self.controller = loaded = load_spatial_controller(spec, {**base, **dict(options or {})})
+        self._ctrl = ctrl = loaded.controller
+        self.seed = sc.seed if seed is None else int(seed)
+        self.plant = plant = SpatialPlant(sc)
+        self.dt, self.n = sc.control_dt_s, round(sc.duration_s / sc.control_dt_s) + 1
+        gen = ReferenceGenerator(sc, planar_pose(*plant.truth_pose(sc.stages[0].tracked)))
+        self._table = table = gen.table(np.arange(self.n) * self.dt)
+        self._lifted = lift_rows(table.X_d, table.X_d_dot, table.X_d_ddot)
+        self._axes = np.array([[s.axis[1], s.axis[2], 0.0] for s in sc.stages])
+        self._modes = [IMPEDANCE_MODES.index(s.impedance) for s in sc.stages]
+        self._rec = SpatialRecorder(self.n, plant)
+        self._tip = np.array([s.tracked == "plug_tip" for s in sc.stages])
+        declared = ctrl.reset(sc.spatial_belief, self.dt) if callable(getattr(ctrl, "reset", None)) else None
+        self._comp = _Compliance(declared)
+        self._state_fn = getattr(ctrl, "state", None)
+        self.result: SpatialRunResult | None = None
+        self._stage = -1
+        self.ref = SpatialReference()
+        self.k = 0
+        self.s = np.zeros(3)  # the testbed's admittance [s, s_dot, s_ddot] of the last step
+        self._sense(0)
+
+    def _sense(self, k: int) -> None:
+        sc, plant = self.scenario, self.plant
+        i = int(self._table.stage[k])
+        st = sc.stages[i]
+        if i != self._stage:
+            self._stage = i
+            plant.event("INFO", f"stage {i} '{st.name}' starts", k * self.dt)
+            if st.grasp and not plant.grasped:
+                plant.grasp()
+            self.ref = SpatialReference(axis=self._axes[i], impedance=st.impedance, holding=st.holding,
+                                        tracked=st.tracked, stage_index=i, stage=st.name)  # fmt: skip
+        ref = self.ref
+        for key, rows in self._lifted.items():
+            setattr(ref, key, rows[k])
+        ref.F_yd, ref.X_d = float(self._table.F_yd[k]), self._table.X_d[k]
+        self.obs = plant.observe()
+        self.k = k
+
+    def step(self, compute: Any = None) -> bool:
+        """Run step ``k`` (module docstring); False once the run has ended."""
+        from ..sim.plant import ForceLimitError, PhysicsError
+
+        if self.result is not None:
+            raise RuntimeError("SpatialEpisode.step() after the run ended")
+        k, obs, ref, plant = self.k, self.obs, self.ref, self.plant
+        try:
+            tau_cmd = np.asarray((compute or self._ctrl.compute)(obs, ref), dtype=float).reshape(-1)
+            if tau_cmd.shape != (N_TORQUES,):
+                raise ValueError(f"returned {tau_cmd.size} values; expected {N_TORQUES} torques [N·m]")
+            state = self._state_fn() if callable(self._state_fn) else None
+        except Exception as exc:  # noqa: BLE001 - any fault of the controller ends the run as its fault
+            tb = "".join(traceback.format_exception(exc))
+            self._end(k, "controller_error", f"controller raised {type(exc).__name__}: {exc} at step {k}", tb)
+            return False
+        try:
+            tau = plant.actuate(tau_cmd)
+            st = self.scenario.stages[ref.stage_index]
+            n = self._axes[ref.stage_index]
+            F, speed = self._rec.compliance_inputs(obs.wrist_force, st.tracked, n)
+            self.s = self._comp.step(self.dt, self._modes[ref.stage_index], ref.F_yd, F, speed, state)
+            self._rec.record(k, tau_cmd, tau, float(self.s[0]), state)
+            if k + 1 == self.n:
+                self._end(k + 1, "ok", "")
+                return False
+            plant.step()
+        except PhysicsError as exc:
+            self._end(k, "force_limit" if isinstance(exc, ForceLimitError) else "diverged", str(exc))
+            return False
+        self._sense(k + 1)
+        return True
+
+    def _end(self, rows: int, status: str, message: str, tb: str | None = None) -> None:
+        from .provenance import provenance
+        from .spatial_metrics import compute_spatial_metrics
+
+        sc, plant = self.scenario, self.plant
+        if status != "ok":
+            plant.event("ERROR", message, self.k * self.dt)
+        arrays = self._rec.arrays(rows, self._table, self._lifted, self._axes, self._tip)
+        prov = {**provenance(sc), "controller": self.controller.provenance, "seed": self.seed}
+        meta = {"scenario": sc.name, "model": sc.model, "controller": self.controller.name, "seed": self.seed,
+                "status": status, "message": message, "dt_s": self.dt, "physics_dt_s": sc.physics_dt_s,
+                "stage_names": [s.name for s in sc.stages], "provenance": prov}  # fmt: skip
+        metrics = compute_spatial_metrics(arrays, sc, plant.events, meta)
+        metrics["wall_time_s"] = time.perf_counter() - self._t_wall
+        self.result = SpatialRunResult(sc, self.controller.name, self.seed, arrays, metrics, status, message,
+                                       list(plant.events), tb, prov)  # fmt: skip
+
+
 def run_spatial(scenario: Scenario, controller: Any = None, seed: int | None = None,
                 options: dict | None = None) -> SpatialRunResult:  # fmt: skip
     """Run a spatial scenario with ``controller`` (a name, ``file.py:Name``, an object; default the scenario's)."""
-    from ..controllers.spatial_loading import load_spatial_controller
-    from ..sim.plant import PhysicsError
-    from ..sim.spatial_plant import SpatialPlant
-    from ..sim.spatial_recorder import SpatialRecorder
-    from .provenance import provenance
-    from .spatial_metrics import compute_spatial_metrics
-
-    t_wall = time.perf_counter()
-    sc = scenario
-    spec = controller if controller is not None else sc.controller
-    base = sc.controller_options if spec == sc.controller else {}
-    loaded = load_spatial_controller(spec, {**base, **dict(options or {})})
-    ctrl = loaded.controller
-    seed = sc.seed if seed is None else int(seed)
-    plant = SpatialPlant(sc)
-    dt, n = sc.control_dt_s, round(sc.duration_s / sc.control_dt_s) + 1
-    s0 = sc.stages[0]
-    gen = ReferenceGenerator(sc, planar_pose(*plant.truth_pose(s0.tracked)))
-    table = gen.table(np.arange(n) * dt)
-    lifted = lift_rows(table.X_d, table.X_d_dot, table.X_d_ddot)
-    axes = np.array([[s.axis[1], s.axis[2], 0.0] for s in sc.stages])
-    modes = [IMPEDANCE_MODES.index(s.impedance) for s in sc.stages]
-    rec = SpatialRecorder(n, plant)
-    tip = np.array([s.tracked == "plug_tip" for s in sc.stages])
-    declared = ctrl.reset(sc.spatial_belief, dt) if callable(getattr(ctrl, "reset", None)) else None
-    comp = _Compliance(declared)
-    status, message, tb = "ok", "", None
-    stage_i = -1
-    ref = SpatialReference()
-    k = 0
-    try:
-        for k in range(n):
-            t = k * dt
-            i = int(table.stage[k])
-            st = sc.stages[i]
-            if i != stage_i:
-                stage_i = i
-                plant.event("INFO", f"stage {i} '{st.name}' starts", t)
-                if st.grasp and not plant.grasped:
-                    plant.grasp()
-                ref = SpatialReference(axis=axes[i], impedance=st.impedance, holding=st.holding, tracked=st.tracked,
-                                       stage_index=i, stage=st.name)  # fmt: skip
-            for key, rows in lifted.items():
-                setattr(ref, key, rows[k])
-            ref.F_yd, ref.X_d = float(table.F_yd[k]), table.X_d[k]
-            obs = plant.observe()
-            try:
-                tau_cmd = np.asarray(ctrl.compute(obs, ref), dtype=float).reshape(-1)
-                if tau_cmd.shape != (N_TORQUES,):
-                    raise ValueError(f"returned {tau_cmd.size} values; expected {N_TORQUES} torques [N·m]")
-                state = ctrl.state() if callable(getattr(ctrl, "state", None)) else None
-            except Exception as exc:  # noqa: BLE001 - any fault of the controller ends the run as its fault
-                tb = "".join(traceback.format_exception(exc))
-                status, message = "controller_error", f"controller raised {type(exc).__name__}: {exc} at step {k}"
-                break
-            tau = plant.actuate(tau_cmd)
-            s = comp.step(dt, modes[i], ref.F_yd, *rec.compliance_inputs(obs.wrist_force, st.tracked, axes[i]), state)
-            rec.record(k, tau_cmd, tau, float(s[0]), state)
-            if k + 1 < n:
-                plant.step()
-    except PhysicsError as exc:
-        from ..sim.plant import ForceLimitError
-
-        status = "force_limit" if isinstance(exc, ForceLimitError) else "diverged"
-        message = str(exc)
-    if status != "ok":
-        plant.event("ERROR", message, k * dt)
-    arrays = rec.arrays(k + 1 if status == "ok" else k, table, lifted, axes, tip)
-    prov = {**provenance(sc), "controller": loaded.provenance, "seed": seed}
-    meta = {"scenario": sc.name, "model": sc.model, "controller": loaded.name, "seed": seed, "status": status,
-            "message": message, "dt_s": dt, "physics_dt_s": sc.physics_dt_s,
-            "stage_names": [s.name for s in sc.stages], "provenance": prov}  # fmt: skip
-    metrics = compute_spatial_metrics(arrays, sc, plant.events, meta)
-    metrics["wall_time_s"] = time.perf_counter() - t_wall
-    return SpatialRunResult(sc, loaded.name, seed, arrays, metrics, status, message, list(plant.events), tb, prov)
+    ep = SpatialEpisode(scenario, controller, seed, options)
+    while ep.step():
+        pass
+    assert ep.result is not None
+    return ep.result
 
 
 def save_spatial(result: SpatialRunResult, out: Path) -> list[Path]:

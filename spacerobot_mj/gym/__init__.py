@@ -33,4 +33,4 @@ ENV_IDS = {
 
 for _id, _scenario in ENV_IDS.items():
     if _id not in gymnasium.registry:
-        gymnasium.register(id=_id, entry_point="spacerobot_mj.gym.env:SpaceRobotEnv", kwargs={"scenario": _scenario})
+        gymnasium.register(id=_id, entry_point="spacerobot_mj.gym.env:make_env", kwargs={"scenario": _scenario})

@@ -30,7 +30,7 @@ from ..core.scenario import Scenario, load_scenario, with_overrides
 from .reward import RewardConfig, TruthProbe
 from .spaces import ACTION_MODES, observation_bounds
 
-__all__ = ["SpaceRobotEnv", "with_sensors"]
+__all__ = ["SpaceRobotEnv", "make_env", "with_sensors"]
 
 _SEED_MAX = 2**31 - 1  # seeds drawn for unseeded resets lie in [0, this)
 
@@ -57,6 +57,17 @@ def with_sensors(scenario: Scenario | str | Path, sensors: Mapping[str, Any] | N
     validated as the file would be (an unknown key is a ScenarioError)."""
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     return sc if sensors is None else with_overrides(sc, {"sensors": dict(sensors)})
+
+
+def make_env(scenario: Scenario | str | Path = "insertion_constant_friction", **kwargs: Any) -> gymnasium.Env:
+    """The registered ids' entry point: :class:`SpaceRobotEnv`, or for a spatial scenario (``model =
+    "spatial_robot"``) :class:`~spacerobot_mj.gym.spatial_env.SpatialRobotEnv` with the same keyword arguments."""
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if sc.spatial:
+        from .spatial_env import SpatialRobotEnv
+
+        return SpatialRobotEnv(sc, **kwargs)
+    return SpaceRobotEnv(scenario, **kwargs)
 
 
 class SpaceRobotEnv(gymnasium.Env):
