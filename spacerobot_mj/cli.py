@@ -159,8 +159,8 @@ def _live_view(args):
 
 
 def _cmd_run_spatial(args, scenario, options: dict) -> int:
-    """``run`` on a spatial scenario (docs/spatial_model.md): metrics.json, scenario.toml, trajectory.npz; no MCAP,
-    video or plots yet."""
+    """``run`` on a spatial scenario (docs/spatial_model.md): metrics.json, scenario.toml, trajectory.npz and run.mcap
+    (/tf, /scene, /log); no video or plots yet."""
     from .controllers.loading import ControllerError
     from .controllers.spatial_loading import load_spatial_controller
     from .core.spatial_run import run_spatial, save_spatial
@@ -186,8 +186,8 @@ def _cmd_run_spatial(args, scenario, options: dict) -> int:
     m = result.metrics
     print(_spatial_summary(m))
     if out is not None:
-        save_spatial(result, out)
-        print(f"wrote {out}/metrics.json, scenario.toml, trajectory.npz")
+        save_spatial(result, out, mcap=not args.no_mcap)
+        print(f"wrote {out}/metrics.json, scenario.toml, trajectory.npz" + ("" if args.no_mcap else ", run.mcap"))
     if result.status in ("force_limit", "diverged", "controller_error"):
         print(f"error: {result.message}", file=sys.stderr)
         return EXIT_DIVERGED

@@ -104,3 +104,39 @@ def test_an_insertion_that_stays_out_misses_its_target():
     r = run_spatial(parse_scenario({**sc.raw, "duration_s": 0.05, "stages": [insert]}, sc.source), Still())
     m = r.metrics
     assert "target" in m["criteria_failed"] and "the tip at 0.049 m deep" in m["success_criterion"]
+
+
+def test_the_mcap_shows_the_spatial_robot_in_3d(tmp_path):
+    import mujoco
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    from spacerobot_mj.core.spatial_run import save_spatial
+    from spacerobot_mj.sim.spatial_model import load_spatial_model
+
+    r = run_spatial(short("spatial_insertion_constant_friction", 0.1))
+    save_spatial(r, tmp_path, mcap=True)
+    with open(tmp_path / "run.mcap", "rb") as f:
+        msgs = [(ch.topic, msg) for _, ch, _, msg in make_reader(f, decoder_factories=[DecoderFactory()])
+                .iter_decoded_messages()]  # fmt: skip
+    tfs = [m for topic, m in msgs if topic == "/tf"]
+    scene = next(m for topic, m in msgs if topic == "/scene")
+    assert len(tfs) == 11  # every 10 ms of 0.1 s, both ends
+    frames = {t.child_frame_id: t for t in tfs[-1].transforms}
+    assert {"carrier", "upper_arm", "forearm", "hand", "plug", "pad_left"} <= set(frames)
+    assert {e.frame_id for e in scene.entities} <= set(frames)
+    model, _ = load_spatial_model("insertion")
+    data = mujoco.MjData(model)
+    data.qpos[:] = r.arrays["qpos"][-1]
+    mujoco.mj_kinematics(model, data)
+    hand = frames["hand"]  # its pose in its parent body's frame (the MJCF's body tree, output/scene.py)
+    b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "hand")
+    parent = int(model.body_parentid[b])
+    assert hand.parent_frame_id == mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, parent)
+    R_parent = data.xmat[parent].reshape(3, 3)
+    want = R_parent.T @ (data.xpos[b] - data.xpos[parent])
+    got = np.array([hand.translation.x, hand.translation.y, hand.translation.z])
+    assert np.abs(got - want).max() < ROUND_OFF
+    wrist = frames["wrist_yoke"]  # the wrist pitch turns it: the recorded motion reaches /tf
+    first = next(t for t in tfs[0].transforms if t.child_frame_id == "wrist_yoke")
+    assert abs(wrist.rotation.z - first.rotation.z) > 1e-9

@@ -203,8 +203,9 @@ def run_spatial(scenario: Scenario, controller: Any = None, seed: int | None = N
     return ep.result
 
 
-def save_spatial(result: SpatialRunResult, out: Path) -> list[Path]:
-    """metrics.json, scenario.toml and trajectory.npz of a spatial run into ``out`` (each written whole)."""
+def save_spatial(result: SpatialRunResult, out: Path, mcap: bool = False) -> list[Path]:
+    """metrics.json, scenario.toml and trajectory.npz of a spatial run into ``out`` (each written whole), and with
+    ``mcap`` run.mcap (``/tf`` and ``/scene`` in 3-D, ``/log``: :mod:`spacerobot_mj.output.spatial_mcap`)."""
     from ..core.tomlw import dumps
     from ..output.files import write_atomic, write_json_atomic
     from .scenario import apply_overrides
@@ -226,4 +227,9 @@ def save_spatial(result: SpatialRunResult, out: Path) -> list[Path]:
     write_atomic(out / "trajectory.npz", npz)
     if result.traceback:
         write_atomic(out / "error.txt", lambda p: p.write_text(result.traceback or "", encoding="utf-8"))
-    return [out / "metrics.json", out / "scenario.toml", out / "trajectory.npz"]
+    files = [out / "metrics.json", out / "scenario.toml", out / "trajectory.npz"]
+    if mcap:
+        from ..output.spatial_mcap import write_spatial_mcap
+
+        files.append(write_spatial_mcap(result, out / "run.mcap"))
+    return files
