@@ -81,3 +81,20 @@ def test_the_default_meets_the_spec_on_the_spatial_scenarios_with_the_uncertain_
     assert m["spec"]["met"], m["spec"]["max_abs"]
     assert m["linear_momentum_drift_in_contact"] <= 1e-9
     assert m["spec"]["controller_s_agrees"]  # the testbed's X_c is the controller's
+
+
+def test_the_network_learns_against_the_error():
+    """Liu & Chen 2023, eq. 14-16: f_hat = 0 from zero weights; the update grows it with the sign of X_delta = X_c - X
+    on the channel that has the error, so the residual acceleration closes it."""
+    ctrl = load_spatial_controller("spatial_nominal_rbf").controller
+    ctrl.reset(SPATIAL_TABLE1, 0.001)
+    quat, q_arm = np.array([1.0, 0.0, 0.0, 0.0]), np.array([0.1, 0.5, 1.0, 0.2, 1.0, -0.3])
+    m = SpatialModel(SPATIAL_TABLE1, True, "plug_tip").update_task(quat, np.zeros(3), q_arm, np.zeros(6))
+    p = m.tip_in_carrier.translation - np.array(SPATIAL_TABLE1.o1)
+    ref = SpatialReference(p_d=p - np.array([0.0, 2e-3, 0.0]), R_d=m.tip_in_carrier.rotation.copy())
+    obs = SpatialObservation(0.0, quat, np.zeros(3), q_arm, np.zeros(6), np.zeros(3), np.zeros(3))
+    ctrl.compute(obs, ref)
+    assert not ctrl.state()["f_hat"].any()
+    ctrl.compute(obs, ref)
+    f = ctrl.state()["f_hat"]
+    assert f[4] < 0 and abs(f[4]) > 10 * max(abs(f[3]), abs(f[5]))  # y: X ahead of X_c by 2 mm

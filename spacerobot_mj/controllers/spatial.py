@@ -34,11 +34,14 @@ from ..model.spatial_params import SpatialRobotParams
 from .base import IMPEDANCE_MODES, STUCK_FORCE_N, STUCK_SPEED_M_S
 from .spatial_interface import SpatialObservation, SpatialReference
 
-__all__ = ["ADMITTANCE", "SpatialImpedance", "nominal", "pd", "wrist_wrench_in_carrier"]
+__all__ = ["ADMITTANCE", "NETWORK", "SpatialImpedance", "nominal", "nominal_rbf", "pd", "wrist_wrench_in_carrier"]
 
 #: Liu & Chen 2023, Table 2's impedance (M_Bt [kg], B_Bt [N·s/m], K_Bt [N/m]) and the project's force integral
 #: (k_i [1/s], its leak [1/s]; docs/controllers.md)
 ADMITTANCE = {"M_Bt": 5.0, "B_Bt": 300.0, "K_Bt": 12000.0, "force_integral": 200.0, "integral_leak": 5.0}
+#: the adaptive residual's defaults: the planar ``nominal_rbf``'s (Gamma 500, sigma 0.01; Table 2's centres -0.8..0.8
+#: and width 3)
+NETWORK = {"gamma": 500.0, "sigma": 0.01, "centres": tuple(np.linspace(-0.8, 0.8, 9).tolist()), "width": 3.0}
 
 
 def wrist_wrench_in_carrier(
@@ -65,12 +68,18 @@ class SpatialImpedance:
             50 N·m·s/rad unstable at a 1 ms control period: 0.01 m² weighs an angle as the plug's 0.1 m lever).
         wrist_feedforward: feed the wrist wrench forward through J_Bt^T (law "model").
         admittance: the impedance gains (:data:`ADMITTANCE` keys).
+        network: the adaptive residual (law "model"): None (off), or :data:`NETWORK`'s keys (Liu & Chen 2023, eq.
+            14-16, as the planar ``nominal_rbf`` reads them: one network of 9 Gaussian nodes per task channel).
+        lam: S = X_delta_dot + lam X_delta drives the network [1/s] (X_delta = X_c - X, Liu & Chen 2023, eq. 11).
+        input_scale: divides the network inputs [X_delta, X_delta_dot, X_r, X_r_dot, X_r_ddot] (the planar
+            default's: they span the Gaussians).
     """
 
     def __init__(self, omega: float = 25.0, zeta: float = 1.0, law: str = "model",
                  pd_gains: tuple[float, float, float] = (5.0, 10.0, 10.0), wrist_feedforward: bool = True,
                  admittance: dict | None = None, name: str = "spatial_nominal",
-                 rotation_scale: float = 0.01) -> None:  # fmt: skip
+                 rotation_scale: float = 0.01, network: dict | None = None, lam: float = 10.0,
+                 input_scale: tuple[float, ...] = (1e-2, 1e-1, 2.0, 0.1, 0.1)) -> None:  # fmt: skip
         if law not in ("model", "pd"):
             raise ValueError(f"law must be 'model' or 'pd', got {law!r}")
         bad = sorted(set(admittance or {}) - set(ADMITTANCE))
@@ -79,6 +88,13 @@ class SpatialImpedance:
         self.omega, self.zeta, self.law, self.name = float(omega), float(zeta), law, name
         self.pd_gains = tuple(float(g) for g in pd_gains)
         self.rotation_scale = float(rotation_scale)
+        bad = sorted(set(network or {}) - set(NETWORK))
+        if bad:
+            raise ValueError(f"network: unknown key {bad[0]!r}; valid: {', '.join(NETWORK)}")
+        self.network = None if network is None else {**NETWORK, **network}
+        self.lam, self.input_scale = float(lam), np.asarray(input_scale, dtype=float)
+        if self.input_scale.shape != (5,) or (self.input_scale <= 0).any():
+            raise ValueError(f"input_scale must be 5 positive numbers, got {input_scale!r}")
         self.wrist_feedforward = bool(wrist_feedforward)
         self.gains = {**ADMITTANCE, **{k: float(v) for k, v in (admittance or {}).items()}}
         self._models: dict[tuple[bool, str], SpatialModel] = {}
@@ -94,6 +110,9 @@ class SpatialImpedance:
             for key in ((True, "plug_tip"), (True, "gripper"), (False, "gripper"), (False, "plug_tip"))
         }
         self._x = np.zeros(4)  # the admittance's state [s, s_dot, s_ddot, F_i]
+        if self.network is not None:
+            self._c = np.asarray(self.network["centres"], dtype=float)
+            self._W = np.zeros((9, self._c.size))  # W_hat, one row per task channel (Liu & Chen 2023, eq. 15)
         self._mode = 0
         self._o1 = np.array(belief.o1, dtype=float)
         tip = np.array(belief.plug.pos) + np.array([0.0, belief.tool_length, 0.0])
@@ -132,12 +151,39 @@ class SpatialImpedance:
         else:
             K_P, K_D = self.omega**2, 2.0 * self.zeta * self.omega
             a = np.concatenate([R0d_in_body @ ref.alpha0_d, a_c, ref.dw_d]) - K_D * e_dot - K_P * e
+            if self.network is not None:
+                a += self._residual(ref, e, e_dot, p_c, v_c, a_c)
             v_dot = np.concatenate([a[:3], np.linalg.solve(J, a[3:] - model.dJ_rel_qd)])  # J_Bt^-1 (a - J_Bt_dot v)
             tau = model.M_theta @ v_dot + model.c_theta  # Liu & Chen 2023, eq. 2-3
             if self.wrist_feedforward:
                 tau[3:] += J.T @ np.concatenate([f, m])  # eq. 28, measured-force reading
         self._state = {"s": float(s[0]), "F_meas": F_meas, "e": e}  # the gains: declared once by reset()
+        if self.network is not None and self.law == "model":
+            self._state.update(f_hat=self._f_hat, S=self._S, W_norm=np.linalg.norm(self._W, axis=1))
         return tau
+
+    # -- the adaptive residual ----------------------------------------------------------------
+    def _residual(self, ref: SpatialReference, e: np.ndarray, e_dot: np.ndarray, p_c: np.ndarray, v_c: np.ndarray,
+                  a_c: np.ndarray) -> np.ndarray:  # fmt: skip
+        """f_hat [m/s², rad/s²] added to the task acceleration, then the weights' update (Liu & Chen 2023, eq.
+        14-16 on nine channels): S = X_delta_dot + lam X_delta (eq. 11 with K_d = 1), inputs y_i = [X_delta_i,
+        X_delta_dot_i, X_r_i, X_r_dot_i, X_r_ddot_i] / input_scale with X_r the compliant reference (attitude and
+        orientation as rotation vectors), Phi_ij = exp(-|y_i - c_j 1|² / (2 b²)) (eq. 14), f_hat_i = W_hat_i^T Phi_i
+        (eq. 15) with the weights before this step's W_hat_i += dt Gamma (S_i Phi_i - sigma W_hat_i) (eq. 16)."""
+        net = self.network
+        assert net is not None
+        X_delta, X_delta_dot = -e, -e_dot
+        S = X_delta_dot + self.lam * X_delta
+        X_r = np.concatenate([pin.log3(ref.R0_d), p_c, pin.log3(ref.R_d)])
+        X_r_dot = np.concatenate([ref.omega0_d, v_c, ref.w_d])
+        X_r_ddot = np.concatenate([ref.alpha0_d, a_c, ref.dw_d])
+        y = np.column_stack([X_delta, X_delta_dot, X_r, X_r_dot, X_r_ddot]) / self.input_scale
+        d2 = ((y[:, None, :] - self._c[None, :, None]) ** 2).sum(axis=2)
+        Phi = np.exp(-d2 / (2.0 * net["width"] ** 2))  # Liu & Chen 2023, eq. 14
+        f_hat = (self._W * Phi).sum(axis=1)  # eq. 15
+        self._W += self.dt * net["gamma"] * (S[:, None] * Phi - net["sigma"] * self._W)  # eq. 16
+        self._f_hat, self._S = f_hat, S
+        return f_hat
 
     # -- the impedance -----------------------------------------------------------------------
     def _admittance(self, ref: SpatialReference, F_meas: float, speed: float) -> np.ndarray:
@@ -160,6 +206,13 @@ def nominal(omega: float = 25.0, zeta: float = 1.0, wrist_feedforward: bool = Tr
              admittance: dict | None = None) -> SpatialImpedance:  # fmt: skip
     """default: nominal-model computed torque + impedance along n + wrist feedforward (the spatial robot)"""
     return SpatialImpedance(omega, zeta, "model", wrist_feedforward=wrist_feedforward, admittance=admittance)
+
+
+def nominal_rbf(omega: float = 25.0, zeta: float = 1.0, network: dict | None = None, lam: float = 10.0,
+                admittance: dict | None = None) -> SpatialImpedance:  # fmt: skip
+    """spatial_nominal plus the paper's adaptive RBF networks on the residual (Liu & Chen 2023, eq. 14-16)"""
+    return SpatialImpedance(omega, zeta, "model", admittance=admittance, name="spatial_nominal_rbf",
+                            network={**NETWORK, **(network or {})}, lam=lam)  # fmt: skip
 
 
 def pd(K_d: float = 5.0, K_P: float = 10.0, K_v: float = 10.0, rotation_scale: float = 0.01,

@@ -22,6 +22,10 @@ SPATIAL_CONTROLLERS: dict[str, tuple[str, str]] = {
         "spacerobot_mj.controllers.spatial:nominal",
         "default: nominal-model computed torque + impedance along n + wrist feedforward (Pinocchio)",
     ),
+    "spatial_nominal_rbf": (
+        "spacerobot_mj.controllers.spatial:nominal_rbf",
+        "spatial_nominal plus the paper's adaptive RBF networks on the residual (eq. 14-16), nine channels",
+    ),
     "spatial_pd": (
         "spacerobot_mj.controllers.spatial:pd",
         "the paper's law with the RBFNN off, lifted to the 9-D task (its ablation)",
