@@ -370,15 +370,20 @@ def test_the_embedded_cluster_takes_no_fixed_port_and_warns_of_none():
         taken.listen()
     except OSError:
         pass  # held by something else already: the same situation
+
+    def listening() -> set:
+        here = psutil.Process()
+        procs = [here, *here.children(recursive=True)]
+        return {(p.pid, c.laddr) for p in procs for c in p.net_connections("inet") if c.status == psutil.CONN_LISTEN}
+
+    before = listening()  # whatever earlier tests of this process left listening is not the cluster's
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             client, cluster = make_client(1, None)
         try:
             assert not [w for w in caught if "already in use" in str(w.message)], [str(w.message) for w in caught]
-            here = psutil.Process()
-            procs = [here, *here.children(recursive=True)]
-            ports = [c.laddr for p in procs for c in p.net_connections("inet") if c.status == psutil.CONN_LISTEN]
+            ports = [a for _, a in listening() - before]
             assert ports and all(a.ip == "127.0.0.1" for a in ports), ports
         finally:
             client.close()
