@@ -557,25 +557,70 @@ def _check_reachable(src: str, key: str, pose, tracked: str) -> None:
 
 
 def apply_overrides(raw: dict, overrides: dict[str, object]) -> dict:
-    """A deep copy of a parsed scenario file with each dotted key set: ``table.key``, a top-level ``key`` (a whole
-    table too), ``stages.<stage name>.key`` (a study's dispersions, :func:`with_overrides`)."""
+    """A deep copy of a parsed scenario file with each dotted key set (a study's dispersions, :func:`with_overrides`).
+
+    A key is a path of tables: a top-level ``key`` (a whole table too), ``table.key``, ``table.sub.key`` (any depth;
+    missing tables are created), ``stages.<stage name>.key`` (the stage by its name, which may hold dots) and, last,
+    one element of a list by index: ``sensors.wrist_force.bias_n[0]``, ``stages.insert.X_d.quintic_to[2]`` (the list
+    must be in ``raw``). A path that does not lead there (no such stage, a scalar where a table is needed, no list
+    or an index past its end) raises :class:`ScenarioError` naming the key; values are not checked here (the
+    loader does that).
+    """
     out = copy.deepcopy(raw)
     for key, v in overrides.items():
-        parts = key.split(".")
-        if parts[0] == "stages":
-            stage = next(s for s in out["stages"] if s.get("name") == ".".join(parts[1:-1]))
-            stage[parts[-1]] = v
-        elif len(parts) == 1:
-            out[key] = v
-        else:
-            out.setdefault(parts[0], {})[parts[1]] = v
+        path, index = _split_index(key)
+        table, parts = _override_root(out, key, path)
+        for p in parts[:-1]:
+            table = table.setdefault(p, {})
+            if not isinstance(table, dict):
+                raise ScenarioError(f"{key}: {p!r} is not a table")
+        last = parts[-1]
+        if index is None:
+            table[last] = v
+            continue
+        items = table.get(last)
+        if not isinstance(items, list) or index >= len(items):
+            have = f"a list of {len(items)}" if isinstance(items, list) else "no list"
+            raise ScenarioError(f"{key}: the scenario has {have} at {path!r}, no element {index} to set")
+        table[last] = [*items[:index], v, *items[index + 1 :]]
     return out
+
+
+def _split_index(key: str) -> tuple[str, int | None]:
+    """``path[i]`` -> (path, i); a key without a trailing index -> (key, None)."""
+    if key.endswith("]") and "[" in key:
+        path, _, i = key[:-1].rpartition("[")
+        if i.isdigit() and path:
+            return path, int(i)
+        raise ScenarioError(f"{key}: expected path[index] with a non-negative integer index")
+    return key, None
+
+
+def _override_root(raw: dict, key: str, path: str) -> tuple[dict, list[str]]:
+    """The table a dotted path starts in and its remaining parts: the stage named by the longest stage name that
+    ``stages.<name>.`` matches, or the file's top level."""
+    if not path.startswith("stages."):
+        return raw, path.split(".")
+    rest = path.removeprefix("stages.")
+    stages = [s for s in raw.get("stages", []) if isinstance(s, dict) and isinstance(s.get("name"), str)]
+    named = [s for s in stages if rest.startswith(s["name"] + ".") and len(rest) > len(s["name"]) + 1]
+    if not named:
+        names = ", ".join(s["name"] for s in stages) or "(none)"
+        raise ScenarioError(f"{key}: no stage of that name; stages: {names}")
+    stage = max(named, key=lambda s: len(s["name"]))
+    return stage, rest[len(stage["name"]) + 1 :].split(".")
 
 
 def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario:
     """The scenario with the dotted keys of :func:`apply_overrides` set, validated as its file would be (a bad key or
-    value is a :class:`ScenarioError`)."""
-    return parse_scenario(apply_overrides(scenario.raw, dict(overrides)), scenario.source) if overrides else scenario
+    value is a :class:`ScenarioError` naming the scenario file and the key)."""
+    if not overrides:
+        return scenario
+    try:
+        raw = apply_overrides(scenario.raw, dict(overrides))
+    except ScenarioError as exc:
+        raise ScenarioError(f"{scenario.source}: {exc}") from None
+    return parse_scenario(raw, scenario.source)
 
 
 def with_impedance(scenario: Scenario, mode: str | None) -> Scenario:
