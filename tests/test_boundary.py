@@ -73,6 +73,7 @@ LAYERS = [
 UPWARD = {
     ("core", "output"),  # RunResult.save() writes the run's files: imported when called
     ("rigs", "cli"),  # rigs/docs.py regenerates the README's exit-code list from the CLI's EXIT_CODES
+    ("rigs", "study"),  # rigs/docs.py regenerates docs/studies.md's key list and docs/jamming.md's classes
 }
 
 

@@ -76,6 +76,12 @@ def _mcap_topics() -> str:
     return "\n".join(rows) + "\n"
 
 
+def _dispersible_keys() -> str:
+    from ..study.keys import doc_list
+
+    return doc_list()
+
+
 #: block name -> what writes it
 BLOCKS: dict[str, Callable[[], str]] = {
     "exit_codes": _exit_codes,
@@ -83,6 +89,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "channels": _channels,
     "state_keys": _state_keys,
     "mcap_topics": _mcap_topics,
+    "dispersible_keys": _dispersible_keys,
 }
 
 

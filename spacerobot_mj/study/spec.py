@@ -1,10 +1,11 @@
 """Study files: strict TOML, like the scenario loader (unknown keys are errors; format in docs/studies.md).
 
 A study is one scenario, a list of controllers, a number of runs per controller, a seed, a sampling
-scheme and the dispersions: scalar scenario keys, dotted (``uncertainty.payload_mass_scale``), each with a
-distribution. Every problem raises :class:`StudyError`, one line naming the file, the key and the problem.
-Each dispersion is checked at load against the scenario loader itself: its bounds (uniform), its mean
-(normal) and every value (choice) must give a valid scenario.
+scheme and the dispersions, each a key with a distribution: any dispersible scenario key, by its dotted path
+(``uncertainty.payload_mass_scale``, ``sensors.wrist_force.bias_n[0]``), or ``controller.<option>``
+(:mod:`spacerobot_mj.study.keys`). Every problem raises :class:`StudyError`, one line naming the file, the key
+and the problem. Each dispersion is checked at load against the scenario loader itself (or the controllers'
+option check): its bounds (uniform), its mean (normal) and every value (choice) must give a valid run.
 """
 
 from __future__ import annotations
@@ -16,14 +17,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..core.scenario import (
-    FRICTION_KEYS,
-    UNCERTAINTY_KEYS,
-    ScenarioError,
-    apply_overrides,
-    parse_scenario,
-    resolve_path,
-)
+from ..core.scenario import ScenarioError, parse_scenario, resolve_path
+from . import keys as dispersible
 
 __all__ = [
     "StudyError",
@@ -31,7 +26,6 @@ __all__ = [
     "Study",
     "load_study",
     "parse_study",
-    "dispersible_keys",
     "resolved_study",
 ]
 
@@ -56,7 +50,8 @@ class Dispersion:
     """One dispersed scenario key.
 
     Attributes:
-        key: dotted scenario key, e.g. ``uncertainty.payload_mass_scale``.
+        key: a dispersible key (:mod:`spacerobot_mj.study.keys`): a dotted scenario key, e.g.
+            ``uncertainty.payload_mass_scale``, ``sensors.wrist_force.bias_n[0]``, or ``controller.<option>``.
         kind: ``uniform`` (args = (low, high)), ``normal`` (args = (mean, std)) or ``choice`` (args = values).
         args: the distribution's parameters, in the key's unit.
     """
@@ -101,43 +96,30 @@ class Study:
         return tuple(d.key for d in self.dispersions)
 
 
-def dispersible_keys(raw: dict) -> dict[str, object]:
-    """Dotted scalar keys of a parsed scenario that a study may disperse, with their current values
-    (the loader's default where the file leaves a key out; None where there is none)."""
-    unc_default = {"carrier_mass_scale": 1.0, "payload_mass_scale": 1.0, "link3_com_shift_m": 0.0}
-    out: dict[str, object] = {"force_limit_n": raw.get("force_limit_n", 50.0)}
-    out["physics.dt_s"] = raw.get("physics", {}).get("dt_s")
-    out["control.dt_s"] = raw.get("control", {}).get("dt_s")
-    for k in UNCERTAINTY_KEYS:
-        out[f"uncertainty.{k}"] = raw.get("uncertainty", {}).get(k, unc_default[k])
-    for k in FRICTION_KEYS:
-        out[f"friction.{k}"] = raw.get("friction", {}).get(k)
-    out["sensors.wrist_noise_n"] = raw.get("sensors", {}).get("wrist_noise_n", 0.0)
-    for s in raw.get("stages", []):
-        if isinstance(s, dict) and isinstance(s.get("name"), str):
-            out[f"stages.{s['name']}.settle_s"] = s.get("settle_s", 0.0)
-            f = s.get("F_yd", 0.0)
-            if isinstance(f, int | float):
-                out[f"stages.{s['name']}.F_yd"] = f
-    return out
-
-
 def _num(src: str, key: str, v) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
         raise _err(src, key, f"expected a finite number, got {v!r}")
     return float(v)
 
 
-def _dispersion(src: str, key: str, spec, valid: dict[str, object]) -> Dispersion:
-    where = f"dispersions.{key!r}" if "." in key else f"dispersions.{key}"
+def _where(table: str, key: str) -> str:
+    return f"{table}.{key!r}" if "." in key or "[" in key else f"{table}.{key}"
+
+
+def _check_key(src: str, where: str, key: str, sraw: dict) -> None:
+    """A dispersible key (the scenario's or controller.<option>), else one line with the nearest valid key."""
     if key == "seed":
-        raise _err(
-            src, where, "the scenario seed is set per run by the study (each run's own seed); do not disperse it"
-        )
-    if key not in valid:
-        near = difflib.get_close_matches(key, list(valid), n=1)
-        hint = f" (did you mean {near[0]!r}?)" if near else ""
-        raise _err(src, where, f"not a dispersible scalar scenario key{hint}; valid: {', '.join(valid)}")
+        raise _err(src, where, dispersible.NOT_DISPERSIBLE["seed"])
+    if key.startswith(dispersible.CONTROLLER_PREFIX):
+        return  # checked with its values (check_values): the option's name and type per controller
+    try:
+        dispersible.check_key(sraw, key)
+    except ValueError as exc:
+        raise _err(src, where, str(exc)) from None
+
+
+def _dispersion(src: str, key: str, spec) -> Dispersion:
+    where = _where("dispersions", key)
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in DISTRIBUTIONS:
         raise _err(src, where, f"expected one distribution {{ uniform = [lo, hi] }}, {{ normal = [mean, std] }} "
                    f"or {{ choice = [v, ...] }}, got {spec!r}")  # fmt: skip
@@ -246,15 +228,14 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, a
     dtab = raw.get("dispersions", {})
     if not isinstance(dtab, dict):
         raise _err(src, "dispersions", "expected a table of dotted scenario keys")
-    valid = dispersible_keys(sraw)
-    disp = tuple(_dispersion(src, k, v, valid) for k, v in dtab.items())
+    for k in dtab:
+        _check_key(src, _where("dispersions", k), k, sraw)
+    disp = tuple(_dispersion(src, k, v) for k, v in dtab.items())
     for d in disp:
-        for v in _probe_values(d):
-            try:
-                parse_scenario(apply_overrides(sraw, {d.key: v}), str(path))
-            except ScenarioError as exc:
-                msg = str(exc).removeprefix(f"{path}: ")
-                raise _err(src, f"dispersions.{d.key!r}", f"value {v!r} gives an invalid scenario: {msg}") from None
+        try:
+            dispersible.check_values(sraw, str(path), d.key, _probe_values(d), ctrls)
+        except ValueError as exc:
+            raise _err(src, _where("dispersions", d.key), str(exc)) from None
     return Study(
         name=name,
         description=desc,

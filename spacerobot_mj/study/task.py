@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..core.tomlw import dumps
+from .keys import split_overrides, with_vectors
 from .table import flatten_metrics
 
 __all__ = ["run_scenario", "run_one", "rerun_to_dir", "warm_up", "worker_name"]
@@ -36,10 +37,14 @@ def _raw(scenario_text: str) -> dict:
 
 
 def scenario_text_with(scenario_text: str, overrides: dict) -> str:
-    """The scenario file of one run: the study's scenario with the run's dispersed values written in."""
+    """The scenario file of one run: the study's scenario with the run's dispersed scenario keys written in (a
+    vector one of them indexes with the loader's value first); controller options are not scenario keys."""
     from ..core.scenario import apply_overrides
 
-    return dumps(apply_overrides(_raw(scenario_text), overrides)) if overrides else scenario_text
+    keys, _ = split_overrides(overrides)
+    if not keys:
+        return scenario_text
+    return dumps(apply_overrides(with_vectors(_raw(scenario_text), keys), keys))
 
 
 def run_scenario(scenario_text: str, src: str, overrides: dict):
@@ -84,36 +89,37 @@ def _spatial_summary(result) -> dict:
     return out
 
 
-def _run(scenario, controller: str, seed: int) -> tuple[Any, dict]:
-    """A run of either robot: (result, its trajectory summary)."""
+def _run(scenario, controller: str, seed: int, options: dict | None = None) -> tuple[Any, dict]:
+    """A run of either robot with the controller's ``options`` (None: its defaults): (result, its trajectory
+    summary)."""
     if scenario.spatial:
         from ..core.spatial_run import run_spatial
 
-        spatial = run_spatial(scenario, controller, seed)
+        spatial = run_spatial(scenario, controller, seed, options)
         return spatial, _spatial_summary(spatial)
     from ..core.loop import run
 
-    result = run(scenario, controller, seed)
+    result = run(scenario, controller, seed, options=options)
     return result, _trajectory_summary(result)
 
 
 def run_one(scenario_text: str, src: str, overrides: dict, controller: str, seed: int) -> dict:
     """Run one study run; returns its row without the study's bookkeeping columns (run_id, sample, ...).
+    ``overrides``: the dispersed scenario keys and ``controller.<option>`` values (the controller's options).
 
     Never raises for a run that fails: an invalid parameter set, a divergence or an exception is a row with
     its ``status`` and ``message``.
     """
-    from ..core.scenario import ScenarioError
 
     t0 = time.perf_counter()
     row: dict = {"status": "ok", "message": "", "success": False}
     try:
         scenario = run_scenario(scenario_text, src, overrides)
-    except ScenarioError as exc:
+    except ValueError as exc:  # a ScenarioError, or no vector for an indexed key
         row.update(status=STATUS_INVALID, message=str(exc))
     else:
         try:
-            result, summary = _run(scenario, controller, seed)
+            result, summary = _run(scenario, controller, seed, split_overrides(overrides)[1] or None)
             metrics = result.metrics
             row.update(status=result.status, message=result.message, success=bool(metrics["success"]))
             row.update(flatten_metrics(metrics))
@@ -140,13 +146,14 @@ def rerun_to_dir(
     path = out / "scenario.toml"
     path.write_text(scenario_text_with(scenario_text, overrides), encoding="utf-8")
     scenario = load_scenario(path)
+    options = split_overrides(overrides)[1] or None
     if scenario.spatial:  # metrics.json and trajectory.npz (the spatial run writes no MCAP or video yet)
         from ..core.spatial_run import save_spatial
 
-        result, summary = _run(scenario, controller, seed)
+        result, summary = _run(scenario, controller, seed, options)
         save_spatial(result, out)
     else:
-        result = run_to_dir(scenario, controller, seed, out, mcap=mcap, video=video, progress=False)
+        result = run_to_dir(scenario, controller, seed, out, mcap=mcap, video=video, progress=False, options=options)
         summary = _trajectory_summary(result)
     metrics = result.metrics
     return {"status": result.status, "message": result.message, "success": bool(metrics["success"]),
