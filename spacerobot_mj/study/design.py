@@ -6,10 +6,14 @@ Run ``run_id = c * runs + i`` is sample ``i`` with controller ``c``: the control
 API takes, e.g. for the sensor noise), the other the random draws. ``lhs`` draws one Latin hypercube of
 ``runs`` points up front from the study seed (scipy.stats.qmc) instead. Either way a run depends on the
 study file and its index only, never on the number of workers or the order runs finish.
+
+``grid`` runs the product of the axes (``itertools.product`` in the file's axis order: the last axis varies
+fastest), sample ``i`` with the run seed above.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,9 +74,14 @@ def _units(study: Study) -> np.ndarray:
 
 def design(study: Study) -> list[RunSpec]:
     """Every run of the study, in run_id order."""
-    U = _units(study)
     seeds = [sample_seed(study.seed, i) for i in range(study.runs)]
-    samples = [{d.key: unit_to_value(d, float(u)) for d, u in zip(study.dispersions, U[i])} for i in range(study.runs)]
+    if study.grid:
+        keys = study.keys
+        samples = [dict(zip(keys, point)) for point in itertools.product(*(a.values for a in study.grid))]
+    else:
+        U = _units(study)
+        samples = [{d.key: unit_to_value(d, float(u)) for d, u in zip(study.dispersions, U[i])}
+                   for i in range(study.runs)]  # fmt: skip
     return [
         RunSpec(run_id=c * study.runs + i, sample=i, controller=name, seed=seeds[i], overrides=samples[i])
         for c, name in enumerate(study.controllers)

@@ -1,11 +1,11 @@
 """Study files: strict TOML, like the scenario loader (unknown keys are errors; format in docs/studies.md).
 
-A study is one scenario, a list of controllers, a number of runs per controller, a seed, a sampling
-scheme and the dispersions, each a key with a distribution: any dispersible scenario key, by its dotted path
-(``uncertainty.payload_mass_scale``, ``sensors.wrist_force.bias_n[0]``), or ``controller.<option>``
-(:mod:`spacerobot_mj.study.keys`). Every problem raises :class:`StudyError`, one line naming the file, the key
-and the problem. Each dispersion is checked at load against the scenario loader itself (or the controllers'
-option check): its bounds (uniform), its mean (normal) and every value (choice) must give a valid run.
+A study is one scenario, a list of controllers, a seed, a sampling scheme and what it varies: dispersions
+(a distribution per key; ``random`` and ``lhs`` sampling of ``runs`` samples) or the axes of a ``grid`` (a list of
+values per key; the run set is their product). A key is any dispersible scenario key, by its dotted path, or
+``controller.<option>`` (:mod:`spacerobot_mj.study.keys`). Every problem raises :class:`StudyError`, one line
+naming the file, the key and the problem. Each value is checked at load against the scenario loader itself
+(or the controllers' option check): a uniform's bounds, a normal's mean, every value of a choice or a grid axis.
 """
 
 from __future__ import annotations
@@ -17,21 +17,26 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ..core.scenario import ScenarioError, parse_scenario, resolve_path
 from . import keys as dispersible
 
 __all__ = [
     "StudyError",
+    "Axis",
     "Dispersion",
     "Study",
     "load_study",
     "parse_study",
     "resolved_study",
+    "SAMPLINGS",
 ]
 
-STUDY_KEYS = ("name", "description", "scenario", "controllers", "runs", "seed", "sampling", "dispersions")
-REQUIRED = ("name", "scenario", "controllers", "runs")
-SAMPLINGS = ("random", "lhs")
+STUDY_KEYS = ("name", "description", "scenario", "controllers", "runs", "seed", "sampling", "dispersions", "grid")
+REQUIRED = ("name", "scenario", "controllers")
+#: sampling -> what it samples: a design of dispersions, or the grid's product
+SAMPLINGS = ("random", "lhs", "grid")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 MAX_RUNS = 1_000_000  # per controller; a typo guard
 _NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
@@ -50,8 +55,7 @@ class Dispersion:
     """One dispersed scenario key.
 
     Attributes:
-        key: a dispersible key (:mod:`spacerobot_mj.study.keys`): a dotted scenario key, e.g.
-            ``uncertainty.payload_mass_scale``, ``sensors.wrist_force.bias_n[0]``, or ``controller.<option>``.
+        key: dotted scenario key, e.g. ``uncertainty.payload_mass_scale``.
         kind: ``uniform`` (args = (low, high)), ``normal`` (args = (mean, std)) or ``choice`` (args = values).
         args: the distribution's parameters, in the key's unit.
     """
@@ -62,6 +66,14 @@ class Dispersion:
 
 
 @dataclass(frozen=True)
+class Axis:
+    """One axis of a grid: a dispersible key and its values, in the key's unit, in file order."""
+
+    key: str
+    values: tuple
+
+
+@dataclass(frozen=True)
 class Study:
     """A loaded, validated study.
 
@@ -69,11 +81,14 @@ class Study:
         name, description: labels (name is also the default output folder's name).
         scenario_path: the scenario file; scenario_text: its text (what every run parses).
         controllers: controller names, passed through as the run API takes them.
-        runs: runs per controller; run ``c * runs + i`` is sample ``i`` with controller ``c``.
+        runs: runs per controller; run ``c * runs + i`` is sample ``i`` with controller ``c``. ``random``/``lhs``:
+            the file's ``runs``; ``grid``: the product of the axes' lengths.
         seed: the study seed; every run's seed and parameters derive from it and the sample index.
-        sampling: ``random`` or ``lhs`` (Latin hypercube, scipy.stats.qmc).
-        dispersions: the dispersed keys in file order.
+        sampling: one of :data:`SAMPLINGS`.
+        dispersions: the dispersed keys in file order (every sampling but ``grid``).
         source: the study file.
+        n_base: the file's ``runs`` (None for a grid).
+        grid: the grid's axes in file order (``grid`` only).
     """
 
     name: str
@@ -86,6 +101,8 @@ class Study:
     sampling: str
     dispersions: tuple[Dispersion, ...]
     source: str = "<study>"
+    n_base: int | None = None
+    grid: tuple[Axis, ...] = ()
 
     @property
     def n_total(self) -> int:
@@ -93,7 +110,7 @@ class Study:
 
     @property
     def keys(self) -> tuple[str, ...]:
-        return tuple(d.key for d in self.dispersions)
+        return tuple(a.key for a in self.grid) if self.grid else tuple(d.key for d in self.dispersions)
 
 
 def _num(src: str, key: str, v) -> float:
@@ -140,6 +157,28 @@ def _dispersion(src: str, key: str, spec) -> Dispersion:
     return Dispersion(key, kind, (a, b))
 
 
+def _axis(src: str, key: str, spec) -> Axis:
+    """A grid axis: a list of scalar values, or ``{ linspace = [lo, hi, n] }`` (numpy.linspace, ends included)."""
+    where = _where("grid", key)
+    if isinstance(spec, dict):
+        args = spec.get("linspace")
+        if set(spec) != {"linspace"} or not isinstance(args, list) or len(args) != 3:
+            raise _err(src, where, f"expected a list of values or {{ linspace = [lo, hi, n] }}, got {spec!r}")
+        lo, hi = (_num(src, f"{where}.linspace[{i}]", x) for i, x in enumerate(args[:2]))
+        n = args[2]
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_RUNS:
+            raise _err(src, f"{where}.linspace[2]", f"expected the number of values, an integer >= 1, got {n!r}")
+        if n > 1 and not lo < hi:
+            raise _err(src, f"{where}.linspace", f"needs lo < hi, got [{lo}, {hi}]")
+        return Axis(key, tuple(float(v) for v in np.linspace(lo, hi, n)))
+    if not isinstance(spec, list) or not spec or any(isinstance(v, dict | list) for v in spec):
+        raise _err(src, where, f"expected a non-empty list of scalar values or {{ linspace = [lo, hi, n] }}, "
+                   f"got {spec!r}")  # fmt: skip
+    if len({(type(v), v) for v in spec}) != len(spec):
+        raise _err(src, where, f"values must be distinct, got {spec!r}")
+    return Axis(key, tuple(spec))
+
+
 def _probe_values(d: Dispersion) -> tuple:
     """Values checked against the scenario loader at load time."""
     if d.kind == "uniform":
@@ -168,6 +207,12 @@ def check_controller(name: str) -> None:
         resolve(name)
     except ControllerError as exc:
         raise ValueError(str(exc)) from None
+
+
+def _int(src: str, key: str, v, lo: int, hi: int, what: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise _err(src, key, f"expected an integer {lo}..{hi} ({what}), got {v!r}")
+    return v
 
 
 def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, allow_code: bool = False) -> Study:
@@ -216,26 +261,46 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, a
             check_controller(c)
         except ValueError as exc:
             raise _err(src, f"controllers[{i}]", str(exc)) from None
-    runs = raw["runs"]
-    if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= MAX_RUNS:
-        raise _err(src, "runs", f"expected an integer 1..{MAX_RUNS} (runs per controller), got {runs!r}")
     seed = raw.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise _err(src, "seed", f"expected a non-negative integer, got {seed!r}")
     sampling = raw.get("sampling", "random")
     if sampling not in SAMPLINGS:
         raise _err(src, "sampling", f"must be one of {', '.join(SAMPLINGS)}; got {sampling!r}")
-    dtab = raw.get("dispersions", {})
-    if not isinstance(dtab, dict):
-        raise _err(src, "dispersions", "expected a table of dotted scenario keys")
-    for k in dtab:
-        _check_key(src, _where("dispersions", k), k, sraw)
-    disp = tuple(_dispersion(src, k, v) for k, v in dtab.items())
-    for d in disp:
+    grid: tuple[Axis, ...] = ()
+    disp: tuple[Dispersion, ...] = ()
+    if sampling == "grid":
+        for k in ("runs", "dispersions"):
+            if k in raw:
+                raise _err(src, k, "a grid study runs the product of its [grid] axes: no runs, no dispersions")
+        gtab = raw.get("grid")
+        if not isinstance(gtab, dict) or not gtab:
+            raise _err(src, "grid", "expected a table of axes: KEY = [values] or KEY = { linspace = [lo, hi, n] }")
+        for k in gtab:
+            _check_key(src, _where("grid", k), k, sraw)
+        grid = tuple(_axis(src, k, v) for k, v in gtab.items())
+        probes = [(_where("grid", a.key), a.key, a.values) for a in grid]
+        n_base, runs = None, math.prod(len(a.values) for a in grid)
+        if runs > MAX_RUNS:
+            raise _err(src, "grid", f"the grid has {runs} points, more than {MAX_RUNS}")
+    else:
+        if "grid" in raw:
+            raise _err(src, "grid", f"only a study with sampling = 'grid' has one, this one samples {sampling!r}")
+        dtab = raw.get("dispersions", {})
+        if not isinstance(dtab, dict):
+            raise _err(src, "dispersions", "expected a table of dotted scenario keys")
+        for k in dtab:
+            _check_key(src, _where("dispersions", k), k, sraw)
+        disp = tuple(_dispersion(src, k, v) for k, v in dtab.items())
+        probes = [(_where("dispersions", d.key), d.key, _probe_values(d)) for d in disp]
+        if "runs" not in raw:
+            raise _err(src, "runs", "missing required key")
+        n_base = runs = _int(src, "runs", raw["runs"], 1, MAX_RUNS, "the runs per controller")
+    for where, key, values in probes:
         try:
-            dispersible.check_values(sraw, str(path), d.key, _probe_values(d), ctrls)
+            dispersible.check_values(sraw, str(path), key, values, ctrls)
         except ValueError as exc:
-            raise _err(src, _where("dispersions", d.key), str(exc)) from None
+            raise _err(src, where, str(exc)) from None
     return Study(
         name=name,
         description=desc,
@@ -247,6 +312,8 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, a
         sampling=sampling,
         dispersions=disp,
         source=src,
+        n_base=n_base,
+        grid=grid,
     )
 
 
@@ -272,14 +339,19 @@ def load_study(path: str | Path, allow_code: bool = False) -> Study:
 
 def resolved_study(study: Study, scenario_file: str = "scenario.toml") -> dict:
     """The study with every default explicit and its scenario pointing at ``scenario_file`` (a copy of the
-    scenario kept beside it): what a study directory's study.toml holds, enough to rebuild any run."""
-    return {
+    scenario kept beside it): what a study directory's study.toml holds, enough to rebuild any run. A grid's
+    ``linspace`` is written as its values."""
+    out: dict = {
         "name": study.name,
         "description": study.description,
         "scenario": scenario_file,
         "controllers": list(study.controllers),
-        "runs": study.runs,
-        "seed": study.seed,
-        "sampling": study.sampling,
-        "dispersions": {d.key: {d.kind: list(d.args)} for d in study.dispersions},
     }
+    if study.n_base is not None:
+        out["runs"] = study.n_base
+    out.update(seed=study.seed, sampling=study.sampling)
+    if study.grid:
+        out["grid"] = {a.key: list(a.values) for a in study.grid}
+    else:
+        out["dispersions"] = {d.key: {d.kind: list(d.args)} for d in study.dispersions}
+    return out

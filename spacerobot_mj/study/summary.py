@@ -135,6 +135,7 @@ def summarize(rows: list[dict], study) -> dict:
         "seed": study.seed,
         "sampling": study.sampling,
         "dispersions": {d.key: {d.kind: list(d.args)} for d in study.dispersions},
+        **({"grid": {a.key: list(a.values) for a in study.grid}} if study.grid else {}),
         "worst_metric": "spec_margin = max over theta0, x, y, theta_t of spec.max_abs / tolerance (>1: spec not met)",
         "controllers": per,
     }
@@ -154,6 +155,12 @@ def summary_markdown(summary: dict) -> str:
         L.append("Dispersions: " + "; ".join(f"`{k}` {next(iter(v))} {next(iter(v.values()))}"
                                              for k, v in summary["dispersions"].items()) + ".")  # fmt: skip
         L.append("")
+    if "grid" in summary:
+
+        def values(v: list) -> str:
+            return ", ".join(_f(x, ".4g") if isinstance(x, float) else str(x) for x in v)
+
+        L += ["Grid (every combination): " + "; ".join(f"`{k}` {values(v)}" for k, v in summary["grid"].items()), ""]
     L += ["| controller | runs | success | 95 % CI | spec met | 95 % CI | statuses |", "|---|---|---|---|---|---|---|"]
     for c, s in summary["controllers"].items():
         lo, hi = s["success_ci95"]
