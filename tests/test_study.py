@@ -177,7 +177,7 @@ BAD = {
     "seed": ({"dispersions": {"seed": {"choice": [1, 2]}}}, "set per run by the study"),
     "invalid value": ({"dispersions": {"control.dt_s": {"choice": [0.0015]}}}, "integer multiple of physics.dt_s"),
     "controller": ({"controllers": ["nominal_rbf", "nope"]}, "controllers[1]: unknown controller 'nope'"),
-    "sampling": ({"sampling": "sobol"}, "sampling: must be one of random, lhs, grid"),
+    "sampling": ({"sampling": "sobol"}, "sampling: must be one of random, lhs, grid, saltelli, morris"),
     "runs": ({"runs": 0}, "runs: expected an integer"),
 }
 
@@ -339,7 +339,7 @@ def test_summary_figures():
 
     class S:
         name, runs, seed, sampling, controllers, dispersions = "s", 20, 0, "random", ("c",), ()
-        keys, grid = ("p",), ()
+        keys, grid, analysis = ("p",), (), None
         scenario_text = 'name = "x"'
         scenario_path = Path("x.toml")
         n_total = 20

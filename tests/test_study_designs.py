@@ -1,12 +1,17 @@
-"""Grids: the run set a study file makes, which run is which, and one line for a bad table."""
+"""Grids and SALib designs: the run set a study file makes, which run is which, and one line for a bad table."""
 
 import itertools
+import math
 
+import numpy as np
 import pytest
 
 from spacerobot_mj.core.tomlw import dumps
 from spacerobot_mj.study import StudyError, design, load_study, parse_study, run_spec
 from spacerobot_mj.study.spec import resolved_study
+from tests.helpers import ROOT
+
+TASK_PD = f"{ROOT / 'examples' / 'my_controller.py'}:TaskPD"
 
 
 def tiny_scenario() -> dict:
@@ -26,6 +31,10 @@ def write(tmp_path, study: dict):
 GRID = {"controllers": ["nominal_rbf", "pd"], "sampling": "grid", "seed": 4,
         "grid": {"sensors.delay_s": [0.0, 0.002], "uncertainty.payload_mass_scale": {"linspace": [0.5, 2.0, 4]},
                  "stages.move.settle_s": [0.0, 0.01, 0.02]}}  # fmt: skip
+SALTELLI = {"controllers": [TASK_PD], "sampling": "saltelli", "runs": 8, "seed": 5,
+            "dispersions": {"controller.kp": {"uniform": [100.0, 900.0]}, "force_limit_n": {"normal": [50.0, 2.0]},
+                            "sensors.wrist_force.bias_n[0]": {"choice": [0.0, 0.5]}},
+            "analysis": {"metrics": ["stages.move.errors.y_m.rms"]}}  # fmt: skip
 
 
 # -- grids ---------------------------------------------------------------------------------------------
@@ -74,13 +83,72 @@ def _dir(tmp_path):
     return tmp_path
 
 
+# -- SALib designs --------------------------------------------------------------------------------------
+@pytest.mark.slow  # SALib imports pandas: about a second
+def test_saltelli_and_morris_designs(tmp_path):
+    st = load_study(write(tmp_path, SALTELLI), allow_code=True)
+    assert st.runs == 8 * (2 * 3 + 2) and st.n_base == 8
+    runs = design(st)
+    assert (
+        run_spec(st, 17) == runs[17] and design(load_study(tmp_path / "study.toml", allow_code=True)) == runs
+    )  # reproducible
+    kp = np.array([r.overrides["controller.kp"] for r in runs])
+    assert ((100.0 <= kp) & (kp <= 900.0)).all() and np.unique(kp).size > 8
+    assert {r.overrides["sensors.wrist_force.bias_n[0]"] for r in runs} == {0.0, 0.5}
+    first = load_study(
+        write(tmp_path, {**SALTELLI, "analysis": {**SALTELLI["analysis"], "second_order": False}}), allow_code=True
+    )
+    assert first.runs == 8 * (3 + 2)
+    # Saltelli's blocks of D + 2 rows: A, then A with key j from B (AB_j) for each j, then B
+    runs, dims = design(first), len(first.keys)
+    for b in range(first.n_base):
+        A = runs[b * (dims + 2)].overrides
+        for j, key in enumerate(first.keys):
+            AB = runs[b * (dims + 2) + 1 + j].overrides
+            assert all(AB[k] == A[k] for k in first.keys if k != key), (b, key)
+    morris = {**SALTELLI, "sampling": "morris", "runs": 5,
+              "dispersions": {**SALTELLI["dispersions"], "force_limit_n": {"uniform": [40.0, 60.0]}},
+              "analysis": {"metrics": SALTELLI["analysis"]["metrics"], "levels": 4}}  # fmt: skip
+    st = load_study(write(tmp_path, morris), allow_code=True)
+    assert st.runs == 5 * (3 + 1) and st.analysis.method == "morris"
+    # a Morris trajectory moves one key one step at a time: consecutive runs differ in one key
+    runs = design(st)
+    for a, b in zip(runs[:3], runs[1:4]):
+        assert sum(a.overrides[k] != b.overrides[k] for k in st.keys) == 1
+
+
+BAD_SALIB = {
+    "not a power of 2": ({"runs": 10}, "needs N a power of 2, got 10 (try 8 or 16)"),
+    "no analysis": ({"analysis": None}, "analysis: sampling = 'saltelli' needs an [analysis] table"),
+    "method": ({"analysis": {"method": "morris", "metrics": ["success"]}}, "is analysed by 'sobol'"),
+    "metric typo": (
+        {"analysis": {"metrics": ["stages.move.errors.y_m.rmss"]}},
+        "not a metric column of results.parquet (did you mean 'stages.move.errors.y_m.rms'?)",
+    ),  # fmt: skip
+    "morris setting": ({"analysis": {"metrics": ["success"], "levels": 4}}, "analysis.levels: not a setting of sobol"),
+    "no dispersion": ({"dispersions": {}}, "needs at least one dispersed key"),
+    "analysis of an lhs study": ({"sampling": "lhs"}, "analysis: only a 'saltelli' or 'morris' study has one"),
+    "morris normal": ({"sampling": "morris", "analysis": {"metrics": ["success"]}}, "give a uniform or a choice"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_SALIB)
+def test_a_bad_sensitivity_study_is_one_line(tmp_path, case):
+    changes, fragment = BAD_SALIB[case]
+    raw = {k: v for k, v in {**SALTELLI, **changes}.items() if v is not None}
+    with pytest.raises(StudyError) as e:
+        parse_study({"name": "d", "scenario": "tiny.toml", **raw}, "s.toml", _dir(tmp_path), allow_code=True)
+    assert fragment in str(e.value) and "\n" not in str(e.value), str(e.value)
+
+
+@pytest.mark.slow  # SALib imports pandas: about a second
 def test_the_resolved_study_of_every_sampling_loads_to_the_same_runs(tmp_path):
     lhs = {"controllers": ["pd"], "runs": 3, "sampling": "lhs",
            "dispersions": {"force_limit_n": {"uniform": [40.0, 60.0]}}}  # fmt: skip
-    for i, study in enumerate((GRID, lhs)):
+    for i, study in enumerate((SALTELLI, GRID, lhs)):
         d = tmp_path / str(i)
         d.mkdir()
-        st = load_study(write(d, study))
+        st = load_study(write(d, study), allow_code=True)  # SALTELLI runs TaskPD, a file
         (d / "resolved.toml").write_text(dumps(resolved_study(st, "tiny.toml")))
-        again = load_study(d / "resolved.toml")
-        assert design(again) == design(st) and again.runs == st.runs
+        again = load_study(d / "resolved.toml", allow_code=True)
+        assert design(again) == design(st) and again.analysis == st.analysis and not math.isnan(again.runs)

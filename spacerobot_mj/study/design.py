@@ -8,7 +8,9 @@ API takes, e.g. for the sensor noise), the other the random draws. ``lhs`` draws
 study file and its index only, never on the number of workers or the order runs finish.
 
 ``grid`` runs the product of the axes (``itertools.product`` in the file's axis order: the last axis varies
-fastest), sample ``i`` with the run seed above.
+fastest); ``saltelli`` and ``morris`` draw SALib's design in the unit hypercube from the study seed
+(:func:`spacerobot_mj.study.sensitivity.unit_design`) and map it like ``lhs``. Every sampling gives sample ``i``
+the run seed above.
 """
 
 from __future__ import annotations
@@ -69,6 +71,10 @@ def _units(study: Study) -> np.ndarray:
         from scipy.stats import qmc
 
         return qmc.LatinHypercube(d=dim, seed=np.random.default_rng(study.seed)).random(n)
+    if study.sampling in ("saltelli", "morris"):
+        from .sensitivity import unit_design
+
+        return unit_design(study)
     return np.array([np.random.default_rng(_stream(study.seed, i)[1]).random(dim) for i in range(n)])
 
 

@@ -96,8 +96,8 @@ def finish(study: Study, out: Path) -> dict:
     summary = summarize(rows, study) if rows else {"study": study.name, "rows": 0, "controllers": {}}
     write_json_atomic(out / "summary.json", summary)
     if rows:
-        (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
-        plot_study(rows, study, out / "plots")
+        (out / "summary.md").write_text(summary_markdown(summary, study), encoding="utf-8")
+        plot_study(rows, study, out / "plots", summary)
     return summary
 
 

@@ -1,6 +1,7 @@
 """A study's figures (matplotlib, Agg): error histograms, success rate against each dispersed parameter with
 its 95 % Wilson interval, and the worst metric (spec margin: max |X_c - X| / tolerance) against each
-parameter; three files, one panel per error or parameter."""
+parameter; three files, one panel per error or parameter. With the summary: a bar chart of the sensitivity
+indices per analysed metric (:func:`spacerobot_mj.study.sensitivity.plot`)."""
 
 from __future__ import annotations
 
@@ -110,9 +111,10 @@ def _worst_vs(ax, rows, controllers, key):
     ax.legend(fontsize=7)
 
 
-def plot_study(rows: list[dict], study, out: Path) -> list[Path]:
+def plot_study(rows: list[dict], study, out: Path, summary: dict | None = None) -> list[Path]:
     """Write errors_hist.png, success_vs_params.png and worst_vs_params.png into ``out`` (created): one panel
-    per error column or dispersed parameter. Returns the paths written."""
+    per error column or dispersed parameter; with ``summary``, sensitivity_<metric>.png where it has indices.
+    Returns the paths written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -134,4 +136,9 @@ def plot_study(rows: list[dict], study, out: Path) -> list[Path]:
                 draw(ax, rows, study.controllers, key)
             _save(fig, out / name)
             written.append(out / name)
+    per = summary["controllers"] if summary else {}
+    if per and all("sensitivity" in s for s in per.values()):
+        from .sensitivity import plot
+
+        written += plot({c: s["sensitivity"] for c, s in per.items()}, study, out)
     return written

@@ -1,9 +1,11 @@
 """Study files: strict TOML, like the scenario loader (unknown keys are errors; format in docs/studies.md).
 
 A study is one scenario, a list of controllers, a seed, a sampling scheme and what it varies: dispersions
-(a distribution per key; ``random`` and ``lhs`` sampling of ``runs`` samples) or the axes of a ``grid`` (a list of
-values per key; the run set is their product). A key is any dispersible scenario key, by its dotted path, or
-``controller.<option>`` (:mod:`spacerobot_mj.study.keys`). Every problem raises :class:`StudyError`, one line
+(a distribution per key; ``random``, ``lhs``, ``saltelli`` and ``morris`` sampling, with ``runs`` samples or base
+samples) or the axes of a ``grid`` (a list of values per key; the run set is their product). A key is any
+dispersible scenario key, by its dotted path, or ``controller.<option>`` (:mod:`spacerobot_mj.study.keys`).
+``saltelli`` and ``morris`` studies have an ``[analysis]`` table: the global sensitivity method and the metric
+columns it analyses (:mod:`spacerobot_mj.study.sensitivity`). Every problem raises :class:`StudyError`, one line
 naming the file, the key and the problem. Each value is checked at load against the scenario loader itself
 (or the controllers' option check): a uniform's bounds, a normal's mean, every value of a choice or a grid axis.
 """
@@ -16,11 +18,16 @@ import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.scenario import ScenarioError, parse_scenario, resolve_path
 from . import keys as dispersible
+from .sensitivity import METHODS, parse_analysis
+
+if TYPE_CHECKING:
+    from .sensitivity import Analysis
 
 __all__ = [
     "StudyError",
@@ -33,10 +40,11 @@ __all__ = [
     "SAMPLINGS",
 ]
 
-STUDY_KEYS = ("name", "description", "scenario", "controllers", "runs", "seed", "sampling", "dispersions", "grid")
+STUDY_KEYS = ("name", "description", "scenario", "controllers", "runs", "seed", "sampling", "dispersions", "grid",
+              "analysis")  # fmt: skip
 REQUIRED = ("name", "scenario", "controllers")
 #: sampling -> what it samples: a design of dispersions, or the grid's product
-SAMPLINGS = ("random", "lhs", "grid")
+SAMPLINGS = ("random", "lhs", "grid", "saltelli", "morris")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 MAX_RUNS = 1_000_000  # per controller; a typo guard
 _NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
@@ -82,13 +90,15 @@ class Study:
         scenario_path: the scenario file; scenario_text: its text (what every run parses).
         controllers: controller names, passed through as the run API takes them.
         runs: runs per controller; run ``c * runs + i`` is sample ``i`` with controller ``c``. ``random``/``lhs``:
-            the file's ``runs``; ``grid``: the product of the axes' lengths.
+            the file's ``runs``; ``grid``: the product of the axes' lengths; ``saltelli``: N (2D + 2) (N (D + 2)
+            without second order) for N = the file's ``runs`` and D dispersions; ``morris``: N (D + 1).
         seed: the study seed; every run's seed and parameters derive from it and the sample index.
         sampling: one of :data:`SAMPLINGS`.
         dispersions: the dispersed keys in file order (every sampling but ``grid``).
         source: the study file.
-        n_base: the file's ``runs`` (None for a grid).
+        n_base: the file's ``runs`` (None for a grid): samples, or the base samples / trajectories of SALib.
         grid: the grid's axes in file order (``grid`` only).
+        analysis: the sensitivity analysis (``saltelli``, ``morris``), else None.
     """
 
     name: str
@@ -103,6 +113,7 @@ class Study:
     source: str = "<study>"
     n_base: int | None = None
     grid: tuple[Axis, ...] = ()
+    analysis: Analysis | None = None
 
     @property
     def n_total(self) -> int:
@@ -215,6 +226,30 @@ def _int(src: str, key: str, v, lo: int, hi: int, what: str) -> int:
     return v
 
 
+def _runs(src: str, raw: dict, sampling: str, dims: int, analysis: Analysis | None) -> tuple[int | None, int]:
+    """(the file's runs, runs per controller) of a sampling that is not a grid."""
+    if "runs" not in raw:
+        raise _err(src, "runs", "missing required key")
+    if sampling not in METHODS:
+        n = _int(src, "runs", raw["runs"], 1, MAX_RUNS, "the runs per controller")
+        return n, n
+    if dims == 0:
+        raise _err(src, "dispersions", f"sampling = {sampling!r} needs at least one dispersed key")
+    if sampling == "saltelli":
+        n = _int(src, "runs", raw["runs"], 2, MAX_RUNS, "N, the base samples of the Saltelli design")
+        if n & (n - 1):
+            lo = 1 << (n.bit_length() - 1)
+            raise _err(src, "runs", f"the Sobol' sequence of the Saltelli design needs N a power of 2, got {n} "
+                       f"(try {lo} or {2 * lo})")  # fmt: skip
+        per = n * (2 * dims + 2) if analysis is None or analysis.second_order else n * (dims + 2)
+    else:
+        n = _int(src, "runs", raw["runs"], 2, MAX_RUNS, "N, the Morris trajectories")
+        per = n * (dims + 1)
+    if per > MAX_RUNS:
+        raise _err(src, "runs", f"{n} base samples make {per} runs per controller, more than {MAX_RUNS}")
+    return n, per
+
+
 def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, allow_code: bool = False) -> Study:
     """Validate a parsed study table; scenario paths are relative to ``base_dir`` (the study file's folder)."""
     base_dir = Path(".") if base_dir is None else base_dir
@@ -243,7 +278,7 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, a
     text = path.read_text(encoding="utf-8")
     try:
         sraw = tomllib.loads(text)
-        parse_scenario(sraw, str(path))
+        scenario = parse_scenario(sraw, str(path))
     except tomllib.TOMLDecodeError as exc:
         raise _err(src, "scenario", f"{path}: TOML syntax error: {exc}") from None
     except ScenarioError as exc:
@@ -292,10 +327,17 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, a
         for k in dtab:
             _check_key(src, _where("dispersions", k), k, sraw)
         disp = tuple(_dispersion(src, k, v) for k, v in dtab.items())
+        if sampling == "morris" and any(d.kind == "normal" for d in disp):
+            bad = next(d.key for d in disp if d.kind == "normal")
+            raise _err(src, _where("dispersions", bad), "Morris levels include the quantiles 0 and 1, a normal's "
+                       "±infinity: give a uniform or a choice")  # fmt: skip
         probes = [(_where("dispersions", d.key), d.key, _probe_values(d)) for d in disp]
-        if "runs" not in raw:
-            raise _err(src, "runs", "missing required key")
-        n_base = runs = _int(src, "runs", raw["runs"], 1, MAX_RUNS, "the runs per controller")
+    try:
+        analysis = parse_analysis(raw.get("analysis"), sampling, scenario)
+    except ValueError as exc:
+        raise StudyError(f"{src}: {exc}") from None
+    if sampling != "grid":
+        n_base, runs = _runs(src, raw, sampling, len(disp), analysis)
     for where, key, values in probes:
         try:
             dispersible.check_values(sraw, str(path), key, values, ctrls)
@@ -314,6 +356,7 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, a
         source=src,
         n_base=n_base,
         grid=grid,
+        analysis=analysis,
     )
 
 
@@ -354,4 +397,8 @@ def resolved_study(study: Study, scenario_file: str = "scenario.toml") -> dict:
         out["grid"] = {a.key: list(a.values) for a in study.grid}
     else:
         out["dispersions"] = {d.key: {d.kind: list(d.args)} for d in study.dispersions}
+    a = study.analysis
+    if a is not None:
+        setting = {"second_order": a.second_order} if a.method == "sobol" else {"levels": a.levels}
+        out["analysis"] = {"method": a.method, "metrics": list(a.metrics), **setting}
     return out

@@ -7,6 +7,8 @@ With no failure in n runs the summary says so with the one-sided 95 % upper boun
 
 The worst metric of a run is its spec margin: max |X_c - X| over the spec window divided by the spec's
 tolerance, over θ0, x, y, θt (metrics.json ``spec.max_abs``; above 1 the spec is not met).
+
+A ``saltelli`` or ``morris`` study adds ``sensitivity[metric][key]`` per controller (:mod:`.sensitivity`).
 """
 
 from __future__ import annotations
@@ -125,8 +127,15 @@ def _controller_summary(rows: list[dict], keys: tuple[str, ...]) -> dict:
 def summarize(rows: list[dict], study) -> dict:
     """summary.json: the study and, per controller, its figures (see module docstring)."""
     keys = study.keys
-    per = {c: _controller_summary([r for r in rows if r["controller"] == c], keys) for c in study.controllers}
-    return {
+    per = {}
+    for c in study.controllers:
+        rc = [r for r in rows if r["controller"] == c]
+        per[c] = s = _controller_summary(rc, keys)
+        if study.analysis is not None:
+            from .sensitivity import analyze
+
+            s["sensitivity"] = analyze(study, rc)
+    out = {
         "study": study.name,
         "scenario": tomllib.loads(study.scenario_text).get("name", study.scenario_path.stem),
         "runs_per_controller": study.runs,
@@ -135,18 +144,23 @@ def summarize(rows: list[dict], study) -> dict:
         "seed": study.seed,
         "sampling": study.sampling,
         "dispersions": {d.key: {d.kind: list(d.args)} for d in study.dispersions},
-        **({"grid": {a.key: list(a.values) for a in study.grid}} if study.grid else {}),
-        "worst_metric": "spec_margin = max over theta0, x, y, theta_t of spec.max_abs / tolerance (>1: spec not met)",
-        "controllers": per,
     }
+    if study.grid:
+        out["grid"] = {a.key: list(a.values) for a in study.grid}
+    if study.analysis is not None:
+        a = study.analysis
+        out["analysis"] = {"method": a.method, "metrics": list(a.metrics), "base_runs": study.n_base}
+    out["worst_metric"] = "spec_margin = max over theta0, x, y, theta_t of spec.max_abs / tolerance (>1: spec not met)"
+    out["controllers"] = per
+    return out
 
 
 def _f(v, fmt=".3g") -> str:
     return "–" if v is None else format(v, fmt)
 
 
-def summary_markdown(summary: dict) -> str:
-    """summary.md: the same figures for people."""
+def summary_markdown(summary: dict, study=None) -> str:
+    """summary.md: the same figures for people (``study``: for the sensitivity tables' design figures)."""
     L = [f"# Study {summary['study']}", "",
          f"Scenario `{summary['scenario']}`, {summary['runs_per_controller']} runs per controller, seed "
          f"{summary['seed']}, {summary['sampling']} sampling; {summary['rows']} rows"
@@ -195,4 +209,15 @@ def summary_markdown(summary: dict) -> str:
             )
         common = "; ".join(s["in_common"]) if s["in_common"] else "nothing stands out"
         L += ["", f"In common ({s['in_common_of']}): {common}."]
+        L += _extras(s, summary, study)
     return "\n".join(L) + "\n"
+
+
+def _extras(s: dict, summary: dict, study) -> list[str]:
+    """The sensitivity indices: summary.md's lines of one controller."""
+    L: list[str] = []
+    if "sensitivity" in s and study is not None:
+        from .sensitivity import markdown
+
+        L += markdown(s["sensitivity"], study)
+    return L
