@@ -82,6 +82,12 @@ def _dispersible_keys() -> str:
     return doc_list()
 
 
+def _jam_classes() -> str:
+    from ..study.jam_map import CLASSES
+
+    return "".join(f"- `{name}`: {text}\n" for name, text in CLASSES.items())
+
+
 #: block name -> what writes it
 BLOCKS: dict[str, Callable[[], str]] = {
     "exit_codes": _exit_codes,
@@ -90,6 +96,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "state_keys": _state_keys,
     "mcap_topics": _mcap_topics,
     "dispersible_keys": _dispersible_keys,
+    "jam_classes": _jam_classes,
 }
 
 

@@ -1,7 +1,8 @@
 """A study's figures (matplotlib, Agg): error histograms, success rate against each dispersed parameter with
 its 95 % Wilson interval, and the worst metric (spec margin: max |X_c - X| / tolerance) against each
 parameter; three files, one panel per error or parameter. With the summary: a bar chart of the sensitivity
-indices per analysed metric (:func:`spacerobot_mj.study.sensitivity.plot`)."""
+indices per analysed metric (:func:`spacerobot_mj.study.sensitivity.plot`) and the jam map of a two-axis grid
+of the clearance hole (:func:`spacerobot_mj.study.jam_map.plot`)."""
 
 from __future__ import annotations
 
@@ -113,8 +114,8 @@ def _worst_vs(ax, rows, controllers, key):
 
 def plot_study(rows: list[dict], study, out: Path, summary: dict | None = None) -> list[Path]:
     """Write errors_hist.png, success_vs_params.png and worst_vs_params.png into ``out`` (created): one panel
-    per error column or dispersed parameter; with ``summary``, sensitivity_<metric>.png where it has indices.
-    Returns the paths written."""
+    per error column or dispersed parameter; with ``summary``, sensitivity_<metric>.png and jam_map.png where it
+    has their figures. Returns the paths written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -141,4 +142,9 @@ def plot_study(rows: list[dict], study, out: Path, summary: dict | None = None) 
         from .sensitivity import plot
 
         written += plot({c: s["sensitivity"] for c, s in per.items()}, study, out)
+    if per and all("map" in s for s in per.values()):
+        from .jam_map import plot as plot_map
+        from .summary import hole_of
+
+        written.append(plot_map({c: s["map"] for c, s in per.items()}, hole_of(study), out / "jam_map.png"))
     return written

@@ -8,7 +8,9 @@ With no failure in n runs the summary says so with the one-sided 95 % upper boun
 The worst metric of a run is its spec margin: max |X_c - X| over the spec window divided by the spec's
 tolerance, over θ0, x, y, θt (metrics.json ``spec.max_abs``; above 1 the spec is not met).
 
-A ``saltelli`` or ``morris`` study adds ``sensitivity[metric][key]`` per controller (:mod:`.sensitivity`).
+A ``saltelli`` or ``morris`` study adds ``sensitivity[metric][key]`` per controller (:mod:`.sensitivity`); a study
+of the clearance hole adds ``outcomes`` (the runs per class of :mod:`.jam_map`) and, for a grid of two axes, the
+``map`` of the classes over the grid.
 """
 
 from __future__ import annotations
@@ -124,10 +126,21 @@ def _controller_summary(rows: list[dict], keys: tuple[str, ...]) -> dict:
     return out
 
 
+def hole_of(study) -> dict:
+    """The [hole] of the study's scenario as the loader fills it (clearance, mu, tilt_rad, ...)."""
+    from ..core.scenario import parse_scenario
+
+    return parse_scenario(tomllib.loads(study.scenario_text), str(study.scenario_path)).hole
+
+
 def summarize(rows: list[dict], study) -> dict:
     """summary.json: the study and, per controller, its figures (see module docstring)."""
+    from . import jam_map
+
     keys = study.keys
     per = {}
+    clearance = jam_map.is_clearance(rows)
+    hole = hole_of(study) if clearance else {}
     for c in study.controllers:
         rc = [r for r in rows if r["controller"] == c]
         per[c] = s = _controller_summary(rc, keys)
@@ -135,6 +148,10 @@ def summarize(rows: list[dict], study) -> dict:
             from .sensitivity import analyze
 
             s["sensitivity"] = analyze(study, rc)
+        if clearance:
+            s["outcomes"] = jam_map.outcomes(rc, hole)
+            if len(study.grid) == 2:
+                s["map"] = jam_map.grid_map(rc, study, hole)
     out = {
         "study": study.name,
         "scenario": tomllib.loads(study.scenario_text).get("name", study.scenario_path.stem),
@@ -150,6 +167,8 @@ def summarize(rows: list[dict], study) -> dict:
     if study.analysis is not None:
         a = study.analysis
         out["analysis"] = {"method": a.method, "metrics": list(a.metrics), "base_runs": study.n_base}
+    if clearance:
+        out["outcome_classes"] = jam_map.CLASSES
     out["worst_metric"] = "spec_margin = max over theta0, x, y, theta_t of spec.max_abs / tolerance (>1: spec not met)"
     out["controllers"] = per
     return out
@@ -214,8 +233,16 @@ def summary_markdown(summary: dict, study=None) -> str:
 
 
 def _extras(s: dict, summary: dict, study) -> list[str]:
-    """The sensitivity indices: summary.md's lines of one controller."""
+    """The clearance hole's outcomes and map, the sensitivity indices: summary.md's lines of one controller."""
+    from . import jam_map
+
     L: list[str] = []
+    if "outcomes" in s:
+        o = s["outcomes"]
+        L += ["", "Outcomes (docs/jamming.md §7): " + ", ".join(f"{k} {v}" for k, v in o["classes"].items())
+              + f"; two-point contact reached in {o['two_point_reached']}."]  # fmt: skip
+    if "map" in s:
+        L += ["", "Map (² = two-point contact reached):", "", *jam_map.markdown(s["map"])]
     if "sensitivity" in s and study is not None:
         from .sensitivity import markdown
 
