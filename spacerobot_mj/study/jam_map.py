@@ -138,8 +138,9 @@ def plot(maps: dict[str, dict], hole: dict, path: Path) -> Path:
     n = len(maps)
     cols = min(4, n)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows + 0.6), squeeze=False)
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.1 + 0.25 / rows, top=1 - 0.12 / rows, wspace=0.3, hspace=0.45)
+    W, H = max(3.6 * cols, 7.5), 3.0 * rows + 1.0  # [in]: the panels, then two rows of legend below
+    fig, axes = plt.subplots(rows, cols, figsize=(W, H), squeeze=False)
+    fig.subplots_adjust(left=0.75 / W, right=1 - 0.15 / W, bottom=1.25 / H, top=1 - 0.3 / H, wspace=0.35, hspace=0.5)
     for ax in axes.flat[n:]:
         ax.set_visible(False)
     for ax, (c, m) in zip(axes.flat, maps.items()):
@@ -152,13 +153,13 @@ def plot(maps: dict[str, dict], hole: dict, path: Path) -> Path:
         ax.plot(x[ii], y[jj], "k.", ms=4)
         if m["y"] == "hole.tilt_rad":
             ax.axhline(fy * hole["clearance"] / hole["mu"], color="k", ls="--", lw=0.8)
-        ax.set_title(c, fontsize=9)
+        ax.set_title(c.rpartition("/")[2], fontsize=9)  # a file controller by its file name
         ax.set_xlabel(f"{m['x']} [{ux}]" if ux else m["x"], fontsize=8)
         ax.set_ylabel(f"{m['y']} [{uy}]" if uy else m["y"], fontsize=8)
     handles: list = [Patch(color=COLORS[k], label=k) for k in names]
     handles.append(plt.Line2D([], [], color="k", marker=".", ls="", label="two-point reached"))
     handles.append(plt.Line2D([], [], color="k", ls="--", lw=0.8, label="tilt = c/μ (wedging above)"))
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False)
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path

@@ -238,7 +238,8 @@ def plot(per_controller: dict[str, dict], study, out: Path) -> list[Path]:
                 if "error" not in ind:
                     h = [ind[k][name] if ind[k][name] is not None else np.nan for k in keys]
                     err = [ind[k][conf] or 0.0 for k in keys] if conf else None
-                    ax.bar(x - 0.4 + (j + 0.5) * w, h, w, yerr=err, capsize=2, label=f"{c}: {name}")
+                    label = f"{c.rpartition('/')[2]}: {name}"  # a file controller by its file name
+                    ax.bar(x - 0.4 + (j + 0.5) * w, h, w, yerr=err, capsize=2, label=label)
                 j += 1
         ax.set_xticks(x, keys, rotation=20, ha="right", fontsize=7)
         ax.axhline(0.0, color="k", lw=0.6)
