@@ -35,7 +35,7 @@ VOLATILE = ("wall_time_s", "worker")
 
 
 def study_file(d: Path, runs: int) -> Path:
-    from spacerobot_mj.study.tomlw import dumps
+    from spacerobot_mj.core.tomlw import dumps
 
     raw = tomllib.loads(STUDY.read_text())
     raw["runs"] = runs
