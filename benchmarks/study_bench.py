@@ -1,13 +1,18 @@
 """Study throughput: runs/min on 1 and 2 local workers, a 1000-run study of 5.1, resume after a kill, and a
-study on an external cluster with a worker killed mid-study. Writes benchmarks/study_results.json.
+study on an external cluster with a worker killed mid-study; the per-run cost against raw physics. Writes
+benchmarks/study_results.json.
 
     python benchmarks/study_bench.py                 # everything (about 15 min on 2 cores)
     python benchmarks/study_bench.py --runs 1000 --scaling-runs 60
+    python benchmarks/study_bench.py --cost-only --repeat 3   # the per-run cost alone (2 workers), 3 times
 
 The study is studies/robustness_5_1.toml (5.1, the default controller, belief errors dispersed) with its
 ``runs`` replaced. Figures: ``wall_s`` is the whole study as the CLI runs it (cluster start, warm-up, runs,
 results.parquet, summary, plots); ``runs_per_min`` counts rows over that wall time; ``steady_runs_per_min``
 counts them between the first and the last row written (the cluster's throughput once started).
+The per-run cost is the worker-seconds a row costs, workers x wall_s / rows (start-up and summary included;
+``steady``: between the first and the last row), over a raw-physics pass (``mj_step(m, d, 15000)`` from the
+keyframe, zero torques, no contact: benchmarks/run.py's reference, best of 3) timed just before the study.
 Timings depend on the machine and its load: only figures measured back to back compare.
 """
 
@@ -32,6 +37,7 @@ sys.path.insert(0, str(ROOT))
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}  # the child imports spacerobot_mj: MUJOCO_GL is set
 STUDY = ROOT / "studies" / "robustness_5_1.toml"
 VOLATILE = ("wall_time_s", "worker")
+RAW_STEPS = 15000  # the raw-physics pass: a 15 s run's physics steps at 1 ms (benchmarks/run.py)
 
 
 def study_file(d: Path, runs: int) -> Path:
@@ -70,10 +76,47 @@ def timed_study(path: Path, out: Path, *extra) -> dict:
     if r.returncode != 0:
         raise RuntimeError(f"study failed ({r.returncode}): {r.stderr[-2000:]}")
     n = len(list((out / "rows").glob("*.json")))
+    task = [r["wall_time_s"] for r in _stored(out)]
     return {"rows": n, "wall_s": wall, "runs_per_min": n / wall * 60, "steady_runs_per_min": steady(out),
-            "cpu_s": cpu, "cpu_s_per_run": cpu / n,
+            "cpu_s": cpu, "cpu_s_per_run": cpu / n, "task_s_per_run": sum(task) / len(task),
             # what 2 dedicated cores would give at this CPU cost per run (start-up and summary included)
             "cpu_bound_runs_per_min_2_cores": 2 * 60 / (cpu / n)}  # fmt: skip
+
+
+def _stored(out: Path) -> list[dict]:
+    from spacerobot_mj.study.store import RowStore
+
+    return RowStore(out).rows()
+
+
+def raw_physics_s(steps: int = RAW_STEPS) -> float:
+    """Best of 3 raw-physics passes [s]: ``mj_step(m, d, steps)`` from the keyframe, zero torques, no contact."""
+    import mujoco
+
+    from spacerobot_mj.sim import load_model
+
+    model, _ = load_model()
+    data = mujoco.MjData(model)
+    times = []
+    for _ in range(3):
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data, steps)
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def per_run_cost(path: Path, out: Path, workers: int) -> dict:
+    """A study on ``workers`` local workers, paired with a raw-physics pass timed just before it: worker-seconds per
+    row (whole command and steady) and the in-task time per row, each over raw physics."""
+    raw = raw_physics_s()
+    r = timed_study(path, out, "--workers", str(workers))
+    worker_s = workers * r["wall_s"] / r["rows"]
+    steady_s = workers * 60.0 / r["steady_runs_per_min"] if r["steady_runs_per_min"] else None
+    return {**r, "workers": workers, "raw_physics_s": raw, "worker_s_per_run": worker_s,
+            "worker_s_per_run_over_raw": worker_s / raw, "steady_worker_s_per_run": steady_s,
+            "steady_over_raw": steady_s / raw if steady_s else None,
+            "task_over_raw": r["task_s_per_run"] / raw}  # fmt: skip
 
 
 def _children_cpu() -> float:
@@ -155,15 +198,26 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=1000, help="runs of the full study")
     ap.add_argument("--scaling-runs", type=int, default=60, help="runs of the 1- and 2-worker studies")
     ap.add_argument("--skip-full", action="store_true")
+    ap.add_argument("--cost-only", action="store_true", help="only the per-run cost (2 workers, --scaling-runs runs)")
+    ap.add_argument("--repeat", type=int, default=1, help="--cost-only: measurements, each paired with raw physics")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "study_results.json"))
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="study_bench_"))
     res: dict = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                              "load_avg_at_start": os.getloadavg()}, "study": str(STUDY.relative_to(ROOT))}  # fmt: skip
     small = study_file(tmp, a.scaling_runs)
+    if a.cost_only:
+        res["per_run_cost"] = []
+        for i in range(a.repeat):
+            print(f"per-run cost {i + 1}/{a.repeat}: {a.scaling_runs} runs on 2 workers", flush=True)
+            res["per_run_cost"].append(per_run_cost(small, tmp / "cost", 2))
+            print(json.dumps(res["per_run_cost"][-1], indent=1), flush=True)
+            save(res, a.out)
+        shutil.rmtree(tmp, ignore_errors=True)
+        return
     print(f"scaling: {a.scaling_runs} runs on 1 and on 2 workers", flush=True)
     res["one_worker"] = timed_study(small, tmp / "w1", "--workers", "1")
-    res["two_workers"] = timed_study(small, tmp / "w2", "--workers", "2")
+    res["two_workers"] = per_run_cost(small, tmp / "w2", 2)
     res["speedup_2_over_1"] = res["two_workers"]["runs_per_min"] / res["one_worker"]["runs_per_min"]
     s1, s2 = res["one_worker"]["steady_runs_per_min"], res["two_workers"]["steady_runs_per_min"]
     res["steady_speedup_2_over_1"] = s2 / s1 if s1 and s2 else None
