@@ -101,3 +101,11 @@ def test_a_saltelli_study_ranks_the_option_that_matters(tmp_path):
     assert s["controller.kp"]["ST"] > 0.0 and s["force_limit_n"]["ST"] == 0.0 and s["force_limit_n"]["S1"] == 0.0
     assert (tmp_path / "out" / "plots" / "sensitivity_stages.move.errors.y_m.rms.png").stat().st_size > 0
     assert "Sobol indices" in (tmp_path / "out" / "summary.md").read_text()
+
+
+def test_the_bundled_sensitivity_study_of_5_2_disperses_what_robustness_5_2_does():
+    """sensitivity_5_2 ranks the belief errors of robustness_5_2: the same scenario, controller and ranges."""
+    sens, robust = load_study("sensitivity_5_2"), load_study("robustness_5_2")
+    assert sens.dispersions == robust.dispersions and sens.controllers == robust.controllers
+    assert sens.scenario_text == robust.scenario_text and sens.analysis.method == "sobol"
+    assert sens.runs == sens.n_base * (2 * len(sens.dispersions) + 2)
