@@ -5,10 +5,12 @@ import json
 
 import pytest
 
+from spacerobot_mj.controllers import REGISTRY
 from spacerobot_mj.core.tomlw import dumps
-from spacerobot_mj.study import design, jam_map, load_study
+from spacerobot_mj.study import StudyError, design, jam_map, load_study
 from spacerobot_mj.study.execute import finish
 from spacerobot_mj.study.store import RowStore
+from tests.helpers import ROOT
 
 HOLE = {"clearance": 0.01, "mu": 0.3, "tilt_rad": 0.0}  # c/μ = 0.0333 rad
 WEDGE_TILT = 0.04  # above c/μ
@@ -94,3 +96,18 @@ def test_a_clearance_grid_study_writes_its_map(tmp_path):
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["controllers"]["rbf_ff"]["map"] == s["map"]
     assert "| 40 | wedge² | miss |" in (tmp_path / "out" / "summary.md").read_text()
     assert (tmp_path / "out" / "plots" / "jam_map.png").stat().st_size > 0
+
+
+def test_the_bundled_jam_map_runs_taskpd_only_with_consent(monkeypatch):
+    """studies/jam_map.toml: offset 0 to past gap and chamfer by tilt 0 to past c/mu, every bundled controller and
+    TaskPD (a file: refused without allow_code, as every file controller of a study is)."""
+    monkeypatch.chdir(ROOT)  # TaskPD is named relative to the repository's root
+    with pytest.raises(StudyError, match="--allow-code"):
+        load_study("jam_map")
+    st = load_study("jam_map", allow_code=True)
+    axes = {a.key: a.values for a in st.grid}
+    gap_and_chamfer = 0.01 * 0.01 + 0.001  # [m] c x the plug's 10 mm radius, and the 1 mm chamfer
+    assert min(axes["hole.lateral_offset_m"]) == 0.0 and max(axes["hole.lateral_offset_m"]) > gap_and_chamfer
+    assert min(axes["hole.tilt_rad"]) == 0.0 and max(axes["hole.tilt_rad"]) > 0.01 / 0.3  # past c/mu: wedging
+    assert set(st.controllers) == set(REGISTRY) | {"examples/my_controller.py:TaskPD"}
+    assert st.runs == 81 and st.n_total == 81 * len(st.controllers)
