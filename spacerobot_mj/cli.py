@@ -403,7 +403,14 @@ def _cmd_study(args) -> int:
             )
             print(f"wrote {out}/metrics.json" + ("" if args.no_mcap else f", {out}/run.mcap") + f", {out}/plots/")
             if differ:
-                print(f"error: metrics differ from the stored row: {', '.join(differ[:10])}", file=sys.stderr)
+                why = [d for d in differ if " -> " in d]  # what changed since the row ran (study.execute._why)
+                cols = [d for d in differ if " -> " not in d]
+                reason = (
+                    "; why: " + "; ".join(why)
+                    if why
+                    else ("; the package versions, platform and controller source are those of the row")
+                )
+                print(f"error: metrics differ from the stored row: {', '.join(cols[:10])}{reason}", file=sys.stderr)
                 return 1
             print(f"metrics identical to row {args.rerun[1]} of {args.rerun[0]}")
             return 0

@@ -2,6 +2,7 @@
 cluster and on an external scheduler whose worker is killed mid-study; resume; rerun; summary figures;
 nothing listens beyond 127.0.0.1; Ctrl-C keeps the finished rows."""
 
+import hashlib
 import json
 import os
 import signal
@@ -9,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+import tomllib
 from pathlib import Path
 
 import psutil
@@ -410,3 +412,60 @@ def test_sigterm_keeps_the_finished_rows_and_says_how_to_continue(tmp_path):
     assert p.returncode == 130 and "Traceback" not in text, text
     assert f"{kept} of {2 * N_RUNS} rows kept in {out}" in text, text
     assert f"to continue: spacerobot-mj study {path} --out {out} --resume" in text, text
+
+
+CTRL = """import numpy as np
+
+GAIN = {gain}
+
+
+class Hold:
+    '''Joint-space PD on the starting pose: small, deterministic, a file of its own.'''
+
+    def reset(self, belief, dt):
+        self.q0 = None
+
+    def compute(self, obs, ref):
+        q = np.asarray(obs.q_theta, float)
+        self.q0 = q.copy() if self.q0 is None else self.q0
+        return GAIN * (self.q0 - q) - 2.0 * np.sqrt(GAIN) * np.asarray(obs.q_theta_dot, float)
+"""
+
+
+@pytest.mark.slow
+def test_a_file_controller_is_found_beside_the_study_kept_in_its_folder_and_rerun_from_there(tmp_path, monkeypatch):
+    """``ctrl.py:Hold`` beside the study file, the study run from another folder: the study folder keeps a copy and
+    its sha256; after the original changes, `study rerun` runs the copy and matches; when the copy itself or the
+    row's environment differs, the rerun names why."""
+    here = tmp_path / "mine"
+    here.mkdir()
+    (here / "ctrl.py").write_text(CTRL.format(gain=400.0))
+    path = write_study(here, duration=0.3, runs=2, controllers=["ctrl.py:Hold"])
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    with pytest.raises(StudyError, match="--allow-code"):
+        load_study(path)
+    res = run_study(path, elsewhere / "out", workers=1, progress=False, allow_code=True)
+    out = res.out
+    rows = RowStore(out).rows()
+    assert len(rows) == 2 and {r["controller"] for r in rows} == {"controllers/ctrl.py:Hold"}
+    assert all(r["status"] == "ok" and r["env.controller_sha256"] for r in rows), rows
+    copy = out / "controllers" / "ctrl.py"
+    held = tomllib.loads((out / "study.toml").read_text())
+    assert copy.read_text() == CTRL.format(gain=400.0)
+    assert held["controller_sha256"] == {"controllers/ctrl.py": hashlib.sha256(copy.read_bytes()).hexdigest()}
+    (here / "ctrl.py").write_text(CTRL.format(gain=900.0))  # the original moves on; the folder ran its copy
+    with pytest.raises(StudyError, match="controller file .*ctrl.py changed"):
+        run_study(path, out, resume=True, progress=False, allow_code=True)
+    _, _, differ = rerun(out, 1, out / "again", mcap=False, allow_code=True)
+    assert differ == []
+    copy.write_text(CTRL.format(gain=900.0))  # the copy edited
+    _, _, differ = rerun(out, 1, out / "edited", mcap=False, allow_code=True)
+    assert differ and differ[0].startswith("controllers/ctrl.py edited since the study ran"), differ
+    copy.write_text(CTRL.format(gain=400.0))
+    stored = RowStore(out).path(1)
+    row = json.loads(stored.read_text())
+    stored.write_text(json.dumps({**row, "env.mujoco_version": "3.9.9"}))  # as if run on another MuJoCo
+    _, _, differ = rerun(out, 1, out / "other", mcap=False, allow_code=True)
+    assert differ == [f"mujoco_version: 3.9.9 -> {row['env.mujoco_version']}"], differ

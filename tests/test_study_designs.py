@@ -2,6 +2,7 @@
 
 import itertools
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -150,5 +151,8 @@ def test_the_resolved_study_of_every_sampling_loads_to_the_same_runs(tmp_path):
         d.mkdir()
         st = load_study(write(d, study), allow_code=True)  # SALTELLI runs TaskPD, a file
         (d / "resolved.toml").write_text(dumps(resolved_study(st, "tiny.toml")))
+        for label, f in st.controller_files.items():  # the resolved study names a study folder's copies
+            (d / label.rpartition(":")[0]).parent.mkdir(exist_ok=True)
+            shutil.copyfile(f, d / label.rpartition(":")[0])
         again = load_study(d / "resolved.toml", allow_code=True)
         assert design(again) == design(st) and again.analysis == st.analysis and not math.isnan(again.runs)

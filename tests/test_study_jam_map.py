@@ -109,5 +109,5 @@ def test_the_bundled_jam_map_runs_taskpd_only_with_consent(monkeypatch):
     gap_and_chamfer = 0.01 * 0.01 + 0.001  # [m] c x the plug's 10 mm radius, and the 1 mm chamfer
     assert min(axes["hole.lateral_offset_m"]) == 0.0 and max(axes["hole.lateral_offset_m"]) > gap_and_chamfer
     assert min(axes["hole.tilt_rad"]) == 0.0 and max(axes["hole.tilt_rad"]) > 0.01 / 0.3  # past c/mu: wedging
-    assert set(st.controllers) == set(REGISTRY) | {"examples/my_controller.py:TaskPD"}
+    assert set(st.controllers) == set(REGISTRY) | {"controllers/my_controller.py:TaskPD"}
     assert st.runs == 81 and st.n_total == 81 * len(st.controllers)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import platform
 import subprocess
 from importlib import metadata
 from pathlib import Path
@@ -42,6 +43,8 @@ def _installed() -> dict:
         "package_version": _version("spacerobot-mj"),
         "mujoco_version": _version("mujoco"),
         "numpy_version": _version("numpy"),
+        "python_version": platform.python_version(),
+        "platform": platform.platform(terse=True),  # the OS and machine: floating point may differ across them
         "git_sha": (sha := _git_sha()),
         # uncommitted changes to the package's code, when it runs from a checkout (the revision is not all of it)
         "git_dirty": bool(_git("status", "--porcelain", "--", ".")) if sha else None,

@@ -100,12 +100,13 @@ def execute(
     runs: Iterable[RunSpec],
     scenario_text: str,
     src: str,
-    controllers: tuple[str, ...],
+    controllers: dict[str, str],
     key_prefix: str,
     on_row: Callable[[RunSpec, dict], None],
     local: bool = False,
 ) -> None:
     """Run every RunSpec on the client's cluster; ``on_row(spec, row)`` for each finished run as it arrives.
+    ``controllers``: each run's controller name -> what the run API loads for it (:meth:`Study.spec`).
 
     ``local``: the cluster is the embedded one (its workers ignore SIGINT, see :func:`_ignore_sigint`).
     Rows with status ``interrupted`` (the worker was interrupted mid-run) are not handed on: the run did not
@@ -117,7 +118,7 @@ def execute(
     from .task import STATUS_INTERRUPTED, run_one
 
     try:
-        client.register_plugin(WarmUp(scenario_text, src, controllers, ignore_sigint=local))
+        client.register_plugin(WarmUp(scenario_text, src, tuple(controllers.values()), ignore_sigint=local))
     except Exception as exc:  # noqa: BLE001 - whatever a worker raised: one line, the study does not start
         msg = " ".join(f"{type(exc).__name__}: {exc}".split())
         hint = "is spacerobot-mj installed there?"
@@ -125,7 +126,7 @@ def execute(
     futures = {}
     for spec in runs:
         f = client.submit(
-            run_one, scenario_text, src, spec.overrides, spec.controller, spec.seed,
+            run_one, scenario_text, src, spec.overrides, controllers[spec.controller], spec.seed,
             key=f"{key_prefix}-{spec.run_id}", pure=False,
         )  # fmt: skip
         futures[f.key] = (f, spec)

@@ -23,9 +23,9 @@ from ..core.tomlw import dumps
 from ..output.progress import StudyProgress
 from ..output.rundir import OutputExistsError, write_json_atomic
 from .design import RunSpec, design, run_spec
-from .spec import Study, StudyError, load_study, resolved_study
+from .spec import Study, StudyError, file_sha256, load_study, resolved_study
 from .store import RowStore
-from .table import VOLATILE, write_parquet
+from .table import ENV_PREFIX, VOLATILE, write_parquet
 
 __all__ = ["StudyOutcome", "run_study", "rerun", "finish", "STUDY_ARTIFACTS"]
 
@@ -39,6 +39,7 @@ STUDY_ARTIFACTS = (
     "reruns",
     "study.toml",
     "scenario.toml",
+    "controllers",
 )
 
 
@@ -63,7 +64,14 @@ def _prepare(study: Study, out: Path, resume: bool, force: bool) -> None:
                 and (out / "scenario.toml").read_text(encoding="utf-8") == study.scenario_text
             )
             if not same:
-                raise StudyError(f"{out}: --resume: it holds a different study (study.toml or scenario.toml differ)")
+                changed = [c for c, f in study.controller_files.items() if _copy_of(out, c).exists()
+                           and file_sha256(f) != file_sha256(_copy_of(out, c))]  # fmt: skip
+                why = (
+                    f"the controller file {study.controller_files[changed[0]]} changed"
+                    if changed
+                    else ("study.toml or scenario.toml differ")
+                )
+                raise StudyError(f"{out}: --resume: it holds a different study ({why}); --force starts afresh")
             return
         if not force:
             raise OutputExistsError(f"{out}: output directory is not empty; use --resume to continue or --force")
@@ -71,7 +79,15 @@ def _prepare(study: Study, out: Path, resume: bool, force: bool) -> None:
             _remove_study_files(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "scenario.toml").write_text(study.scenario_text, encoding="utf-8")
+    for c, f in study.controller_files.items():  # the code the study runs, kept with its results
+        _copy_of(out, c).parent.mkdir(exist_ok=True)
+        shutil.copyfile(f, _copy_of(out, c))
     (out / "study.toml").write_text(study_text, encoding="utf-8")
+
+
+def _copy_of(out: Path, controller: str) -> Path:
+    """The study folder's copy of a controller file (``controllers/<file>.py``)."""
+    return out / controller.rpartition(":")[0]
 
 
 def _remove_study_files(out: Path) -> None:
@@ -153,7 +169,8 @@ def run_study(
                 bar.update(row["success"] is True, row.get("spec.met") is True)
 
             prefix = f"spacerobot-mj-{study.name}-{uuid.uuid4().hex[:8]}"
-            execute(client, pending, study.scenario_text, src, study.controllers, prefix, on_row, cluster is not None)
+            specs = {c: study.spec(c, out) for c in study.controllers}  # a controller file: the folder's copy
+            execute(client, pending, study.scenario_text, src, specs, prefix, on_row, cluster is not None)
         except ClusterError as exc:
             raise StudyError(str(exc)) from None
         except (KeyboardInterrupt, Terminated):  # Ctrl-C or SIGTERM: the finished rows are in the store
@@ -194,7 +211,8 @@ def rerun(study_dir: str | Path, run_id: int, out: str | Path | None = None, mca
         raise StudyError(f"{study_dir}: {exc}") from None
     out = prepare_run_dir(Path(out or study_dir / "reruns" / str(run_id)), force)
     src = str(study_dir / "scenario.toml")
-    metrics = rerun_to_dir(study.scenario_text, src, spec.overrides, spec.controller, spec.seed, out, mcap, video)
+    metrics = rerun_to_dir(study.scenario_text, src, spec.overrides, study.spec(spec.controller, study_dir), spec.seed,
+                           out, mcap, video)  # fmt: skip
     stored_path = RowStore(study_dir).path(run_id)
     differ: list[str] = []
     if stored_path.exists():
@@ -202,9 +220,26 @@ def rerun(study_dir: str | Path, run_id: int, out: str | Path | None = None, mca
         row = _row(spec, metrics)
         keys = (set(row) | set(stored)) - set(VOLATILE)
         differ = sorted(k for k in keys if row.get(k) != stored.get(k) and not _both_nan(row.get(k), stored.get(k)))
+        if differ:
+            differ = _why(study, study_dir, row, stored) + [k for k in differ if not k.startswith(ENV_PREFIX)]
     else:
         print(f"note: run {run_id} has no stored row in {study_dir} to compare with", file=sys.stderr)
     return out, metrics, differ
+
+
+def _why(study: Study, study_dir: Path, row: dict, stored: dict) -> list[str]:
+    """What differs between a rerun and its stored row besides the numbers: a controller copy edited since the
+    study began, and the row's environment columns (package, MuJoCo, numpy and Python versions, platform, git
+    revision), each as "what: then -> now"."""
+    why = []
+    for c in study.controller_files:
+        then, now = study.recorded_sha256.get(c.rpartition(":")[0]), file_sha256(_copy_of(study_dir, c))
+        if then is not None and then != now:
+            why.append(f"{c.rpartition(':')[0]} edited since the study ran (sha256 {then[:12]} -> {now[:12]})")
+    for k in sorted(set(row) | set(stored)):
+        if k.startswith(ENV_PREFIX) and row.get(k) != stored.get(k):
+            why.append(f"{k.removeprefix(ENV_PREFIX)}: {stored.get(k)} -> {row.get(k)}")
+    return why
 
 
 def _both_nan(a, b) -> bool:

@@ -13,10 +13,11 @@ naming the file, the key and the problem. Each value is checked at load against 
 from __future__ import annotations
 
 import difflib
+import hashlib
 import math
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -41,7 +42,9 @@ __all__ = [
 ]
 
 STUDY_KEYS = ("name", "description", "scenario", "controllers", "runs", "seed", "sampling", "dispersions", "grid",
-              "analysis")  # fmt: skip
+              "analysis", "controller_sha256")  # fmt: skip
+#: where a study folder keeps a copy of each controller file its study names (``controllers/<file>.py``)
+COPIES = "controllers"
 REQUIRED = ("name", "scenario", "controllers")
 #: sampling -> what it samples: a design of dispersions, or the grid's product
 SAMPLINGS = ("random", "lhs", "grid", "saltelli", "morris")
@@ -88,7 +91,12 @@ class Study:
     Attributes:
         name, description: labels (name is also the default output folder's name).
         scenario_path: the scenario file; scenario_text: its text (what every run parses).
-        controllers: controller names, passed through as the run API takes them.
+        controllers: controller names as the rows and the summary name them: a bundled or registered name, a
+            ``module:Name``, or for a controller file ``controllers/<file>.py:Name``, the copy the study folder keeps
+            (:data:`COPIES`; the file itself is found relative to the study file, as its scenario is).
+        controller_files: the file of each controller file's name in ``controllers`` (the original when a study
+            file is loaded, the copy when a study folder's study.toml is); :meth:`spec` says which a run loads.
+        recorded_sha256: a study folder's study.toml: each copy's sha256 when the study began.
         runs: runs per controller; run ``c * runs + i`` is sample ``i`` with controller ``c``. ``random``/``lhs``:
             the file's ``runs``; ``grid``: the product of the axes' lengths; ``saltelli``: N (2D + 2) (N (D + 2)
             without second order) for N = the file's ``runs`` and D dispersions; ``morris``: N (D + 1).
@@ -114,6 +122,17 @@ class Study:
     n_base: int | None = None
     grid: tuple[Axis, ...] = ()
     analysis: Analysis | None = None
+    controller_files: dict[str, Path] = field(default_factory=dict)
+    recorded_sha256: dict[str, str] = field(default_factory=dict)
+
+    def spec(self, controller: str, folder: Path | None = None) -> str:
+        """What the run API loads for ``controller``: itself, or for a controller file the copy in the study folder
+        ``folder`` (absolute, so that a worker of another folder finds it), else the file itself."""
+        if controller not in self.controller_files:
+            return controller
+        name = controller.rpartition(":")[2]
+        path = (folder / controller.rpartition(":")[0]) if folder is not None else self.controller_files[controller]
+        return f"{Path(path).resolve()}:{name}"
 
     @property
     def n_total(self) -> int:
@@ -206,6 +225,11 @@ def _scenario_path(ref: str, study_dir: Path) -> Path:
     return resolve_path(ref)  # a bundled scenario name
 
 
+def file_sha256(path: Path) -> str:
+    """The sha256 of a file's bytes, hex."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def check_controller(name: str) -> None:
     """Raise ValueError (one line) if the controller cannot be found (a name, file.py:Name or package.module:Name,
     as ``--controller`` takes it)."""
@@ -283,19 +307,33 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, a
         raise _err(src, "scenario", f"{path}: TOML syntax error: {exc}") from None
     except ScenarioError as exc:
         raise _err(src, "scenario", str(exc)) from None
-    ctrls = raw["controllers"]
+    ctrls = list(raw["controllers"]) if isinstance(raw["controllers"], list) else raw["controllers"]
     if not isinstance(ctrls, list) or not ctrls or not all(isinstance(c, str) and c for c in ctrls):
         raise _err(src, "controllers", f"expected a non-empty list of controller names, got {ctrls!r}")
     if len(set(ctrls)) != len(ctrls):
         raise _err(src, "controllers", f"names must be unique, got {ctrls!r}")
+    files: dict[str, Path] = {}
     for i, c in enumerate(ctrls):
         if ":" in c and not allow_code:  # a study file is data: importing a controller file runs its code
             raise _err(src, f"controllers[{i}]", f"{c!r} would import and run the code of "
                        f"{c.rpartition(':')[0]}; allow it with --allow-code (allow_code=True in the API)")  # fmt: skip
+        where, _, cls = c.rpartition(":")
+        if where.endswith(".py") or "/" in where or "\\" in where:  # a file, found beside the study file
+            file = Path(where).expanduser()
+            file = file if file.is_absolute() else base_dir / file
+            label = f"{COPIES}/{file.name}:{cls}"
+            if label in files and files[label].resolve() != file.resolve():
+                raise _err(src, f"controllers[{i}]", f"{file} and {files[label]}: two controller files of one name")
+            files[label] = file
+            ctrls[i], c = label, f"{file}:{cls}"
         try:
             check_controller(c)
         except ValueError as exc:
             raise _err(src, f"controllers[{i}]", str(exc)) from None
+    load = [f"{files[c]}:{c.rpartition(':')[2]}" if c in files else c for c in ctrls]  # what the checks import
+    recorded = raw.get("controller_sha256", {})
+    if not isinstance(recorded, dict) or not all(isinstance(v, str) for v in recorded.values()):
+        raise _err(src, "controller_sha256", f"expected a table of file = sha256, got {recorded!r}")
     seed = raw.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise _err(src, "seed", f"expected a non-negative integer, got {seed!r}")
@@ -340,7 +378,7 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, a
         n_base, runs = _runs(src, raw, sampling, len(disp), analysis)
     for where, key, values in probes:
         try:
-            dispersible.check_values(sraw, str(path), key, values, ctrls)
+            dispersible.check_values(sraw, str(path), key, values, load)
         except ValueError as exc:
             raise _err(src, where, str(exc)) from None
     return Study(
@@ -357,6 +395,8 @@ def parse_study(raw: dict, src: str = "<study>", base_dir: Path | None = None, a
         n_base=n_base,
         grid=grid,
         analysis=analysis,
+        controller_files=files,
+        recorded_sha256=dict(recorded),
     )
 
 
@@ -390,6 +430,8 @@ def resolved_study(study: Study, scenario_file: str = "scenario.toml") -> dict:
         "scenario": scenario_file,
         "controllers": list(study.controllers),
     }
+    if study.controller_files:  # what each copy held when the study began (`study rerun` says if it changed since)
+        out["controller_sha256"] = {c.rpartition(":")[0]: file_sha256(p) for c, p in study.controller_files.items()}
     if study.n_base is not None:
         out["runs"] = study.n_base
     out.update(seed=study.seed, sampling=study.sampling)

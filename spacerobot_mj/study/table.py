@@ -15,7 +15,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-__all__ = ["flatten_metrics", "to_table", "write_parquet", "SKIP_METRICS", "VOLATILE"]
+__all__ = ["ENV_PREFIX", "SKIP_METRICS", "VOLATILE", "env_columns", "flatten_metrics", "to_table", "write_parquet"]
 
 #: metrics.json keys not copied as metric columns: strings or lists of records the row holds elsewhere
 #: (status, message), text, and wall time (a column of its own)
@@ -23,6 +23,21 @@ SKIP_METRICS = ("scenario", "controller", "seed", "status", "message", "success"
                 "provenance", "wall_time_s", "spec.against")  # fmt: skip
 #: the columns that may differ between two executions of the same study
 VOLATILE = ("wall_time_s", "worker")
+#: the columns of what a row ran on (``env.mujoco_version``, ...: :func:`env_columns`); `study rerun` names them
+#: when its numbers differ
+ENV_PREFIX = "env."
+
+
+def env_columns(metrics: dict) -> dict:
+    """A row's environment: the versions, platform and git revision of its metrics' provenance, and the sha256 of a
+    file or module controller's source."""
+    prov = metrics.get("provenance", {})
+    keys = ("package_version", "mujoco_version", "numpy_version", "python_version", "platform", "git_sha")
+    out = {f"{ENV_PREFIX}{k}": prov.get(k) for k in keys}
+    out[f"{ENV_PREFIX}controller_sha256"] = prov.get("controller", {}).get("source_sha256")
+    return out
+
+
 LEAD = ("run_id", "sample", "controller", "seed")
 
 

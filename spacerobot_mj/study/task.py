@@ -21,7 +21,7 @@ import numpy as np
 
 from ..core.tomlw import dumps
 from .keys import split_overrides, with_vectors
-from .table import flatten_metrics
+from .table import env_columns, flatten_metrics
 
 __all__ = ["run_scenario", "run_one", "rerun_to_dir", "warm_up", "worker_name"]
 
@@ -125,6 +125,7 @@ def run_one(scenario_text: str, src: str, overrides: dict, controller: str, seed
             row.update(flatten_metrics(metrics))
             row["criteria_failed"] = ", ".join(metrics["criteria_failed"])  # which verdicts were missed, as text
             row.update(summary)
+            row.update(env_columns(metrics))
         except Exception as exc:  # noqa: BLE001 - a run that raises is a row, the study goes on
             msg = " ".join(f"{type(exc).__name__}: {exc}".split())
             row.update(status=STATUS_ERROR, message=msg)
@@ -158,7 +159,7 @@ def rerun_to_dir(
     metrics = result.metrics
     return {"status": result.status, "message": result.message, "success": bool(metrics["success"]),
             **flatten_metrics(metrics), "criteria_failed": ", ".join(metrics["criteria_failed"]),
-            **summary}  # fmt: skip
+            **summary, **env_columns(metrics)}  # fmt: skip
 
 
 def warm_up(scenario_text: str, src: str, controllers: tuple[str, ...]) -> str:
