@@ -13,6 +13,7 @@ import time
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import psutil
 import pyarrow.parquet as pq
 import pytest
@@ -469,3 +470,36 @@ def test_a_file_controller_is_found_beside_the_study_kept_in_its_folder_and_reru
     stored.write_text(json.dumps({**row, "env.mujoco_version": "3.9.9"}))  # as if run on another MuJoCo
     _, _, differ = rerun(out, 1, out / "other", mcap=False, allow_code=True)
     assert differ == [f"mujoco_version: 3.9.9 -> {row['env.mujoco_version']}"], differ
+
+
+def _plot_rows() -> list[dict]:
+    """Two controllers 300x apart in their spec errors, one of them failing at high p."""
+    rows = []
+    for i in range(24):
+        p = 0.5 + i / 24
+        for c, scale in (("a", 1.0), ("b", 300.0)):
+            r = {"controller": c, "p": p, "success": c == "a" or p < 1.0}
+            r.update({f"spec.max_abs.{k}": scale * 1e-5 * (1 + i / 24) for k in ("theta0_rad", "x_m", "y_m")})
+            rows.append(r)
+    return rows
+
+
+def test_study_plots_a_log_histogram_with_its_tolerance_and_the_controllers_side_by_side():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from spacerobot_mj.study import plots
+
+    rows = _plot_rows()
+    fig, ax = plt.subplots()
+    plots._hist(ax, rows, ("a", "b"), "spec.max_abs.x_m")
+    assert ax.get_xscale() == "log"  # 1e-5 and 3e-3 both visible
+    assert [ln.get_xdata()[0] for ln in ax.lines] == [1e-3]  # the tolerance line
+    fig, ax = plt.subplots()
+    few = plots._success_vs(ax, rows, ("a", "b"), "p")
+    xs = [np.asarray(c.lines[0].get_xdata()) for c in ax.containers]  # one errorbar container per controller
+    assert len(xs) == 2 and np.all(xs[1] > xs[0])  # side by side, b to the right of a in every bin
+    assert few == 2 * plots.N_BINS  # 24 runs per controller in 6 bins: 4 a bin, each marked as fewer than 10
+    plt.close("all")

@@ -11,13 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .summary import spec_margin, wilson
+from .summary import SPEC_TOL, spec_margin, wilson
 
 __all__ = ["plot_study", "HIST_COLUMNS", "N_BINS"]
 
 HIST_COLUMNS = ("spec.max_abs.theta0_rad", "spec.max_abs.x_m", "spec.max_abs.y_m", "spec.max_abs.theta_t_rad",
                 "errors.force_n.max", "peak_contact_force_n")  # fmt: skip
 HIST_BINS = 30  # bins of an error histogram
+FEW = 10  # a success-rate bin of fewer runs is marked hollow, with its count: its interval is wide
 N_BINS = 6  # parameter bins of the success-rate plot (quantile bins; one per value for a choice)
 
 
@@ -53,12 +54,33 @@ def _hist_bins(x: np.ndarray) -> int:
     return HIST_BINS
 
 
+def _log_bins(x: np.ndarray, tol: float | None) -> np.ndarray | int:
+    """Log-spaced bin edges over the positive values (and the tolerance, so that its line is on the axis); the
+    linear :func:`_hist_bins` when a value is not positive, or for a column without a tolerance whose values lie
+    within a decade."""
+    if not x.size or x.min() <= 0 or (tol is None and x.max() < 10 * x.min()):  # within a decade: linear
+        return _hist_bins(x)
+    lo, hi = x.min(), max(x.max(), tol or 0.0)
+    if hi <= lo * (1 + 1e-9):
+        return np.array([lo / 1.5, lo * 1.5])
+    return np.geomspace(lo / 1.01, hi * 1.01, HIST_BINS + 1)
+
+
 def _hist(ax, rows, controllers, col):
-    for c in controllers:
-        x = _values([r for r in rows if r["controller"] == c], col)
-        x = x[np.isfinite(x)]
+    """Each controller's histogram as an outline (side by side, none hidden under another), on log-spaced bins of a
+    log axis: an error of 1e-5 and one of 1e-2 are both visible. A spec column gets its tolerance line."""
+    tol = SPEC_TOL.get(col.removeprefix("spec.max_abs.")) if col.startswith("spec.max_abs.") else None
+    xs = {c: _values([r for r in rows if r["controller"] == c], col) for c in controllers}
+    xs = {c: x[np.isfinite(x)] for c, x in xs.items()}
+    every = np.concatenate([x for x in xs.values()]) if xs else np.zeros(0)
+    bins = _log_bins(every, tol)
+    for c, x in xs.items():
         if x.size:
-            ax.hist(x, bins=_hist_bins(x), alpha=0.5, label=f"{c} (n={x.size})")
+            ax.hist(x, bins=bins, histtype="step", lw=1.4, label=f"{c} (n={x.size})")
+    if not isinstance(bins, int):
+        ax.set_xscale("log")
+    if tol is not None:
+        ax.axvline(tol, color="k", lw=0.8, ls="--", label=f"spec tolerance {tol:g}")
     ax.set_xlabel(col, fontsize=8)
     ax.set_ylabel("runs")
     ax.legend(fontsize=7)
@@ -77,7 +99,15 @@ def _bins(x: np.ndarray) -> list[tuple[float, float, np.ndarray]]:
     return out
 
 
-def _success_vs(ax, rows, controllers, key):
+def _success_vs(ax, rows, controllers, key) -> int:
+    """Success rate per parameter bin with its 95 % Wilson interval, the controllers side by side within each bin
+    (shifted by a fraction of the bin, none drawn over another). A bin of fewer than :data:`FEW` runs is a hollow
+    marker labelled with its count: its interval is wide. Returns how many such bins were drawn."""
+    x_all = _values(rows, key)
+    finite = x_all[np.isfinite(x_all)]
+    span = float(finite.max() - finite.min()) if finite.size else 0.0
+    step = (span or 1.0) / (N_BINS * (len(controllers) + 1))  # the offset between controllers in a bin
+    few = 0
     for j, c in enumerate(controllers):
         rs = [r for r in rows if r["controller"] == c]
         x = _values(rs, key)
@@ -88,15 +118,24 @@ def _success_vs(ax, rows, controllers, key):
             if n:
                 k = int(ok[m].sum())
                 lo, hi = wilson(k, n)
-                pts.append((centre, half, k / n, k / n - lo, hi - k / n))
-        if pts:
-            P = np.array(pts)
-            ax.errorbar(P[:, 0], P[:, 2], xerr=P[:, 1], yerr=P[:, 3:5].T, fmt="o", capsize=3, label=c,
-                        alpha=0.8, markersize=4 + j)  # fmt: skip
+                pts.append((centre, half, k / n, k / n - lo, hi - k / n, n))
+        if not pts:
+            continue
+        P = np.array(pts)
+        xj = P[:, 0] + (j - (len(controllers) - 1) / 2) * step
+        line = ax.errorbar(xj, P[:, 2], yerr=P[:, 3:5].T, fmt="o", capsize=3, label=c, markersize=5)
+        thin = P[:, 5] < FEW
+        if thin.any():
+            few += int(thin.sum())
+            colour = line[0].get_color()
+            ax.plot(xj[thin], P[thin, 2], "o", markersize=5, color=colour, markerfacecolor="white", zorder=4)
+            for xx, yy, n in zip(xj[thin], P[thin, 2], P[thin, 5]):
+                ax.annotate(f"n={int(n)}", (xx, yy), textcoords="offset points", xytext=(3, 4), fontsize=6)
     ax.set_xlabel(key, fontsize=8)
     ax.set_ylabel("success rate, 95 % CI")
     ax.set_ylim(-0.05, 1.05)
     ax.legend(fontsize=7)
+    return few
 
 
 def _worst_vs(ax, rows, controllers, key):
@@ -133,8 +172,10 @@ def plot_study(rows: list[dict], study, out: Path, summary: dict | None = None) 
     for name, draw in (("success_vs_params.png", _success_vs), ("worst_vs_params.png", _worst_vs)):
         if keys:
             fig, axes = _grid(len(keys))
-            for ax, key in zip(axes, keys):
-                draw(ax, rows, study.controllers, key)
+            few = sum(draw(ax, rows, study.controllers, key) or 0 for ax, key in zip(axes, keys))
+            if few:
+                fig.text(0.99, 0.999, f"hollow: a bin of fewer than {FEW} runs ({few} here), its interval wide",
+                         fontsize=7, ha="right", va="top")  # fmt: skip
             _save(fig, out / name)
             written.append(out / name)
     per = summary["controllers"] if summary else {}
