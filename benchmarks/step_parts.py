@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 
 from spacerobot_mj.controllers.base import impedance_kernel
-from spacerobot_mj.controllers.model_based import model_based_torque_kernel
+from spacerobot_mj.controllers.model_based import contact_wrench_kernel, model_based_torque_kernel
 from spacerobot_mj.core.loop import Episode
 from spacerobot_mj.core.scenario import load_scenario
 from spacerobot_mj.model.task import task_model_kernel
@@ -53,16 +53,19 @@ def main() -> None:
         "impedance_kernel": lambda: impedance_kernel(
             inner.admittance.rec, kin.buf, obs.wrist_force, ref.X_d, ref.X_d_dot, ref.X_d_ddot, ref.axis, ref.F_yd
         ),
-        "model_based_torque_kernel": lambda: model_based_torque_kernel(
+        "contact_wrench_kernel (+ the tip compliance)": lambda: contact_wrench_kernel(
             inner._law,
-            inner.network.rec,
-            kin.buf,
+            inner._comp,
             inner.admittance.rec,
+            kin.buf,
             obs.wrist_force,
             obs.wrist_torque,
             kin.params.tool_length,
             ref.holding,
         ),  # fmt: skip
+        "model_based_torque_kernel": lambda: model_based_torque_kernel(
+            inner._law, inner.network.rec, kin.buf, inner.admittance.rec
+        ),
         "controller compute (default, all of it)": lambda: ctrl.compute(obs, ref),
         "controller state()": lambda: ctrl.state(),
     }

@@ -17,7 +17,13 @@ from spacerobot_mj.controllers.base import (
     Admittance,
     impedance_kernel,
 )
-from spacerobot_mj.controllers.model_based import MODEL_BASED_LAW, model_based_torque_kernel
+from spacerobot_mj.controllers.compliance import TipCompliance, tip_compliance_kernel
+from spacerobot_mj.controllers.model_based import (
+    MODEL_BASED_LAW,
+    NO_COMPLIANCE,
+    contact_wrench_kernel,
+    model_based_torque_kernel,
+)
 from spacerobot_mj.controllers.rbf import NO_NETWORK, RBF_LAW, RBFNetwork, rbf_law_kernel
 from spacerobot_mj.model.task import LAYOUT
 
@@ -105,13 +111,27 @@ def wrench_reference(fw, m_w, theta_Bt, L_t):
     return np.array([0.0, f[0], f[1], -(m_w + (r[0] * f[1] - r[1] * f[0]))])
 
 
+def contact_wrench_reference(g, F_prev, kin, fw, m_w, L_t, holding, n):
+    """(the fed-forward contact wrench, the low-passes' state): W_extra plus the wrist wrench in X; its component
+    along n, F_n = n W, and the rest, W - F_n n, each through its first-order low-pass."""
+    W = g["W_extra"].copy()
+    if g["wrist_feedforward"] and holding:
+        W = W + wrench_reference(fw, m_w, kin[0]["X"][3], L_t)
+    if g["ff_alpha"] >= 1.0 and g["ff_alpha_lat"] >= 1.0:
+        return W, None
+    F_n = n @ W
+    W_lat = W - F_n * n
+    if F_prev is not None:
+        F_n = (1.0 - g["ff_alpha"]) * F_prev[0] + g["ff_alpha"] * F_n
+        W_lat = (1.0 - g["ff_alpha_lat"]) * F_prev[1] + g["ff_alpha_lat"] * W_lat
+    return W_lat + F_n * n, (F_n, W_lat)
+
+
 def model_based_reference(g, net, kin, imp, fw, m_w, L_t, holding):
     """(tau_theta, tau_X, S, f_hat, W_hat after, V) of the model-based inner law (docs/controllers.md)."""
     k, a = kin[0], imp[0]
     K_P, K_D = g["omega"] ** 2, 2.0 * g["zeta"] * g["omega"]
-    W = g["W_extra"].copy()
-    if g["wrist_feedforward"] and holding:
-        W = W + wrench_reference(fw, m_w, k["X"][3], L_t)
+    W, _ = contact_wrench_reference(g, None, kin, fw, m_w, L_t, holding, a["n"])
     acc = a["X_c_ddot"] + K_D * (a["X_c_dot"] - k["X_dot"]) + K_P * (a["X_c"] - k["X"])
     tau_X = k["M_X"] @ acc + k["c_X"] + W  # eq. 9, inverted
     S, f_hat, W_new, V = np.zeros(4), np.zeros(4), None, 0.0
@@ -189,9 +209,11 @@ def test_model_based_torque_kernel_matches_the_reference(adaptive, wrist, force_
         g["scale"] = [1e-2, 1e-1, 2.0, 0.1, 0.1]
         g["adaptive"], g["wrist_feedforward"], g["force_feedforward"] = adaptive, wrist, force_ff
         g["W_extra"] = rng.normal(0.0, 0.5, 4)
+        g["ff_alpha"] = g["ff_alpha_lat"] = 1.0
         fw, m_w, L_t = rng.normal(0.0, 10.0, 2), rng.normal(0.0, 1.0), 0.1
         want = model_based_reference(g.copy(), net, kin, imp, fw, m_w, L_t, holding)
-        V = model_based_torque_kernel(law, net.rec if adaptive else NO_NETWORK, kin, imp, fw, m_w, L_t, holding)
+        contact_wrench_kernel(law, NO_COMPLIANCE, imp, kin, fw, m_w, L_t, holding)
+        V = model_based_torque_kernel(law, net.rec if adaptive else NO_NETWORK, kin, imp)
         _close(g["tau"], want[0], "tau_theta = J^T tau_X (eq. 9)")
         _close(g["tau_X"], want[1], "tau_X")
         if adaptive:
@@ -229,3 +251,100 @@ def test_impedance_kernel_matches_the_reference(mode):
         _close(adm.x, want[3], "admittance state (eq. 6)", ACC_REL_TOL)
         _close(F_meas, want[4], "F_meas")
         x = want[3]
+
+
+def test_contact_wrench_kernel_low_pass_matches_the_reference():
+    """The fed-forward wrench through its first-order low-pass, over a run of steps (the filter's state carries)."""
+    rng = np.random.default_rng(23)
+    law = np.zeros(1, dtype=MODEL_BASED_LAW)
+    g = law[0]
+    g["wrist_feedforward"], g["ff_alpha"], g["ff_alpha_lat"] = True, 0.39, 0.49
+    F_prev = None
+    for i in range(N_STATES):
+        kin, imp = random_kin(rng), random_imp(rng, mode=2)
+        imp["n"] = [0.0, 0.0, -1.0 if i % 3 else 1.0, 0.0]
+        g["W_extra"] = rng.normal(0.0, 0.5, 4)
+        fw, m_w, holding = rng.normal(0.0, 10.0, 2), rng.normal(0.0, 1.0), bool(rng.integers(2))
+        want, F_prev = contact_wrench_reference(g.copy(), F_prev, kin, fw, m_w, 0.1, holding, imp["n"][0])
+        contact_wrench_kernel(law, NO_COMPLIANCE, imp, kin, fw, m_w, 0.1, holding)
+        _close(g["W"], want, "W through its low-passes along and across n")
+
+
+def tip_compliance_reference(c: TipCompliance, x, F_det, active, mode, n, W, X_c, X_c_dot, X_c_ddot, M_X, dt):
+    """(X_c, X_c_dot, X_c_ddot, x after, F_det after, active after) of the selective compliance about the tip
+    (docs/controllers.md): M_c s'' + B s' + K s = -F, F = G^T W, solved for s'' at the new step; the switch on a
+    first-order low-pass of F."""
+    if mode == 0 or not c.enabled or n[1] != 0.0 or n[3] != 0.0:
+        return X_c, X_c_dot, X_c_ddot, np.zeros((3, 2)), np.zeros(2), False
+    th = X_c[3]
+    G = np.array([[0.0, 0.0], [1.0, c.centre_m * math.cos(th)], [0.0, -c.centre_m * math.sin(th)], [0.0, 1.0]])
+    F = G.T @ W  # [F_x, M_P]: the generalized forces of the two channels by virtual work
+    if not active:
+        a_det = dt / (dt + 1.0 / (2.0 * math.pi * c.detect_hz))
+        F_det = F_det + a_det * (F - F_det)
+        active = bool(abs(F_det[0]) > c.F_on or abs(F_det[1]) > c.M_on)
+        if not active:
+            return X_c, X_c_dot, X_c_ddot, x, F_det, False
+    M = G.T @ M_X @ G if c.model_inertia else np.diag([c.M_x, c.M_theta])
+    B, K = np.diag([c.B_x, c.B_theta]), np.diag([c.K_x, c.K_theta])
+    s, s_dot = x[0], x[1]
+    s_ddot = np.linalg.solve(M + B * dt + K * dt**2, -F - B @ s_dot - K @ (s + dt * s_dot))
+    s_dot = s_dot + dt * s_ddot
+    s = s + dt * s_dot
+    return X_c + G @ s, X_c_dot + G @ s_dot, X_c_ddot + G @ s_ddot, np.array([s, s_dot, s_ddot]), F_det, True
+
+
+@pytest.mark.parametrize("model_inertia", [False, True])
+@pytest.mark.parametrize("n", [[0.0, 0.0, -1.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.6, -0.8, 0.0]])
+def test_tip_compliance_kernel_matches_the_reference(n, model_inertia):
+    """Over a run of steps: off below the thresholds, switched on by a lasting lateral force or moment, off again
+    (and reset) when the impedance switches off; never on for a task axis with a lateral component."""
+    rng = np.random.default_rng(24)
+    n = np.array(n)
+    c = TipCompliance(model_inertia=model_inertia)
+    comp = c.rec
+    c.set_dt(1e-3)
+    x, F_det, active = np.zeros((3, 2)), np.zeros(2), False
+    for i in range(N_STATES):
+        mode = 0 if 120 <= i < 130 else 2
+        kin, imp = random_kin(rng), random_imp(rng, mode)
+        imp["n"] = n
+        a = imp[0]
+        scale = 0.5 if i < 30 else 8.0  # below the thresholds first, then above
+        W = np.array([0.0, *rng.normal(scale, scale, 2), rng.normal(0.04 * scale, 0.04 * scale)])
+        want = tip_compliance_reference(c, x, F_det, active, mode, n, W, a["X_c"].copy(), a["X_c_dot"].copy(),
+                                        a["X_c_ddot"].copy(), kin[0]["M_X"], 1e-3)  # fmt: skip
+        tip_compliance_kernel(comp, imp, kin, W)
+        _close(a["X_c"], want[0], "X_c with the tip compliance")
+        _close(a["X_c_dot"], want[1], "X_c_dot")
+        _close(a["X_c_ddot"], want[2], "X_c_ddot", ACC_REL_TOL)
+        _close(comp["x"][0], want[3], "compliance state", ACC_REL_TOL)
+        _close(comp["F_det"][0], want[4], "the switch's low-passed forces")
+        assert bool(comp["active"][0]) == want[5], f"step {i}: active {comp['active'][0]}, reference {want[5]}"
+        x, F_det, active = want[3], want[4], want[5]
+        if i == 29:
+            assert not active, "switched on below the thresholds"
+    assert active == (n[1] == 0.0), "on at the end exactly when n has no lateral component"
+
+
+def test_tip_compliance_turns_about_the_nose_centre():
+    """A rotation s_phi about P = B_t - L_c u moves B_t by L_c (cos theta, -sin theta) s_phi (Liu & Chen 2023, eq. 4:
+    u = (sin theta, cos theta)); and a wall force through P (a normal force on the round nose) turns nothing."""
+    c = TipCompliance(centre_m=0.01, F_on=0.0, M_on=0.0)
+    comp = c.rec
+    c.set_dt(1e-3)
+    imp = Admittance().rec
+    imp["mode"], imp["n"] = 2, [0.0, 0.0, -1.0, 0.0]
+    th = math.pi + 0.02
+    imp["X_c"] = [0.0, 1.178, 0.0, th]
+    u = np.array([math.sin(th), math.cos(th)])
+    f = np.array([3.0, -2.0])  # a force on the plug through P: moment about B_t = (P - B_t) x f
+    r = -c.centre_m * u
+    m_cw = -(r[0] * f[1] - r[1] * f[0])  # clockwise moment about B_t (X's theta channel)
+    W = np.array([0.0, f[0], f[1], m_cw])
+    tip_compliance_kernel(comp, imp, random_kin(np.random.default_rng(25)), W)
+    assert comp["active"][0]
+    assert abs(comp["x"][0][0][1]) < 1e-15, "a force through the nose centre must not turn the plug"
+    s_x = comp["x"][0][0][0]
+    assert s_x < 0.0  # the gripper pushes +x on the plug: the reference yields -x
+    _close(imp["X_c"][0][1], 1.178 + s_x, "x_Bt shifted by s_x alone")

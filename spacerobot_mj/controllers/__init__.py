@@ -14,6 +14,7 @@ from collections.abc import Callable
 from typing import Any
 
 from .base import Admittance, ImpedanceController
+from .compliance import TipCompliance
 from .estimation import EstimatedController, SensorEstimator
 from .interface import STATE_KEYS, Controller, Observation, Reference
 from .loading import (
@@ -24,7 +25,7 @@ from .loading import (
     load_controller,
     register_controller,
 )
-from .model_based import ModelBasedController
+from .model_based import ModelBasedController, _compliance_from
 from .ppc import PPCController
 from .rbf import RBFController, RBFNetwork
 
@@ -46,6 +47,7 @@ __all__ = [
     "DEFAULT_CONTROLLER",
     "EstimatedController",
     "SensorEstimator",
+    "TipCompliance",
     "load_controller",
     "register_controller",
 ]
@@ -91,8 +93,13 @@ def _computed_torque(**kw: Any) -> ImpedanceController:
 _computed_torque.needs_truth = True  # type: ignore[attr-defined]  # the oracle: handed the true parameters
 
 
+#: The fed-forward wrench's low-pass once the sensor pre-stage has seen real sensors, along n and across it [Hz]
+#: (docs/controllers.md).
+ENGAGED_WRIST_LOWPASS_HZ = (100.0, 150.0)
+
+
 def _nominal_rbf(force_integral: float = 200.0, estimator: dict | None = None, actuators: dict | None = None,
-                 **kw: Any) -> EstimatedController:  # fmt: skip
+                 compliance: dict | None = None, **kw: Any) -> EstimatedController:  # fmt: skip
     # Drives the robot knows to lag (the `actuators` option): the plug's inertial wrench is taken out of the wrist
     # feedforward from the first step, as the pre-stage does once it sees real sensors (docs/controllers.md).
     # Sensors the robot knows to be late (the estimator's `delay_s`): the same. Rate sensors (gyro-like, no
@@ -101,11 +108,16 @@ def _nominal_rbf(force_integral: float = 200.0, estimator: dict | None = None, a
     if drive_lag_s(actuators or {}) > 0.0 or est.delay_s > 0.0:
         kw.setdefault("delay_compensation", True)
     # Gamma 500: effective extra P gain Gamma |Phi|^2 stays near K_P (2000+ chatters; docs/controllers.md).
+    # The selective compliance about the tip (controllers/compliance.py): on unless `compliance = {enabled = false}`.
+    kw["compliance"] = _compliance_from(compliance or {})
     ctrl = ModelBasedController(name="nominal_rbf", **_network(kw, default={"gamma": 500.0, "sigma": 0.01}))
     ctrl.admittance.force_integral = force_integral  # static-force integral (docs/controllers.md)
     # The sensor pre-stage (controllers/estimation.py): a pass-through with ideal sensors; once it sees real
     # ones, the plug's inertial wrench is taken out of the wrist feedforward (unless delay_compensation is set).
-    engage = {} if "delay_compensation" in kw else {"delay_compensation": True}
+    engage: dict[str, Any] = {} if "delay_compensation" in kw else {"delay_compensation": True}
+    for key, f in zip(("wrist_lowpass_hz", "wrist_lowpass_lateral_hz"), ENGAGED_WRIST_LOWPASS_HZ):
+        if key not in kw:
+            engage[key] = f
     return EstimatedController(ctrl, est, engage=engage)
 
 
@@ -170,11 +182,13 @@ _NET = _kw("network", None, dict)
 _FI = _kw("force_integral", 200.0, float)
 _EST = _kw("estimator", None, dict)
 _ACT = _kw("actuators", None, dict)
+_COMP = _kw("compliance", None, dict)
+_NOMINAL_OPTIONS = {"network": _NET, "force_integral": _FI, "estimator": _EST, "actuators": _ACT, "compliance": _COMP}
 #: name -> (factory, one-line description), in the order `spacerobot-mj list` shows them.
 _BUNDLED = {
     "nominal_rbf": (
-        _bundled(ModelBasedController, _nominal_rbf, network=_NET, force_integral=_FI, estimator=_EST, actuators=_ACT),
-        "default: nominal-model computed torque + adaptive RBF residual + wrist feedforward",
+        _bundled(ModelBasedController, _nominal_rbf, **_NOMINAL_OPTIONS),
+        "default: nominal-model computed torque + adaptive RBF residual + wrist feedforward + tip compliance",
     ),
     "rbf": (
         _bundled(RBFController, _rbf),

@@ -12,13 +12,22 @@ of the plug's inertial wrench. tau_theta = J_Bt^T tau_X.
 
 - ``computed_torque`` (oracle): the true parameter set, no adaptation: the upper bound.
 - ``nominal_rbf`` (default): the believed (uncertain) parameters plus the paper's adaptive
-  networks (eq. 14-16) on the residual, with inputs scaled to the basis (docs/controllers.md).
+  networks (eq. 14-16) on the residual, with inputs scaled to the basis (docs/controllers.md), and the
+  selective compliance about the tip (:mod:`.compliance`) in contact.
+
+The fed-forward wrench may pass first-order low-passes, its component along the task axis n at
+``wrist_lowpass_hz`` and the rest at ``wrist_lowpass_lateral_hz`` (off by default; the sensor pre-stage switches them
+on once it sees real sensors, docs/controllers.md). Why: fed forward raw through a delayed sensor, the wrench closes
+a loop of gain one around a stiff contact (the arm pushes what it felt, a few steps late), whose modes at the delay's
+frequencies (~300 Hz at 2 ms) ripple the axial contact force by 1.5 N rms (5.2, jammed); and across n, with a heavier
+believed plug than the real one, the plug-inertia compensation over-subtracts, a delayed acceleration feedback of gain
+near one that rings at ~100 Hz (5.3 after the grasp: 75 N rms lateral wrist force at a 2x payload belief).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -27,13 +36,16 @@ from ..model.dynamics import payload_motion_kernel
 from ..model.kinematics import mul_acc_kernel, mul_kernel, mul_t_kernel
 from ..model.params import RobotParams
 from .base import ImpedanceController, Kinematics, wrench_in_X, wrist_force_in_carrier
+from .compliance import TipCompliance, tip_compliance_kernel
 from .interface import Observation, Reference
 from .rbf import NO_NETWORK, RBFNetwork, network_inputs, quadratic_form, rbf_output_kernel, rbf_update_kernel
 
 __all__ = [
     "MODEL_BASED_LAW",
     "ModelBasedController",
+    "NO_COMPLIANCE",
     "computed_torque_kernel",
+    "contact_wrench_kernel",
     "model_based_torque_kernel",
     "nominal_rbf_kernel",
 ]
@@ -57,6 +69,10 @@ class ModelBasedController(ImpedanceController):
         lam: S = (X_c_dot - X_dot) + lam (X_c - X) drives the network [1/s].
         input_scale: divides the network inputs [X_delta, X_delta_dot, X_r, X_r_dot, X_r_ddot]
             so that they span the Gaussians' range [m or rad, /s, ..., /s²].
+        compliance: the selective compliance about the tip (:class:`~.compliance.TipCompliance`, or a table of
+            its fields), or None (stiff across n).
+        wrist_lowpass_hz: first-order low-pass of the fed-forward wrench's component along n [Hz]; 0 = none.
+        wrist_lowpass_lateral_hz: the same for the rest of it (across n) [Hz]; 0 = none.
     """
 
     omega: float = 25.0
@@ -66,9 +82,14 @@ class ModelBasedController(ImpedanceController):
     network: RBFNetwork | None = None
     lam: float = 10.0
     input_scale: tuple[float, ...] = (1e-2, 1e-1, 2.0, 0.1, 0.1)
+    compliance: TipCompliance | None = None
+    wrist_lowpass_hz: float = 0.0
+    wrist_lowpass_lateral_hz: float = 0.0
     name: str = "computed_torque"
 
     def __post_init__(self) -> None:
+        if isinstance(self.compliance, dict):
+            self.compliance = _compliance_from(self.compliance)
         super().__post_init__()
         self.V = 0.0
         self._prev: np.ndarray | None = None
@@ -77,7 +98,14 @@ class ModelBasedController(ImpedanceController):
         self._W_extra = self._law["W_extra"][0]
         self._W_extra_set = False  # W_extra holds a nonzero estimate (else it is zero: not rewritten each step)
         self._tau = self._law["tau"][0]  # the kernel's output torque (a view: field access is costly per step)
+        self._comp = self.compliance.rec if self.compliance is not None else NO_COMPLIANCE.copy()
+        self._s_tip = self._comp["x"][0][0]  # [s_x, s_theta]: a view, the same object every step (state())
         self._pack_gains()
+
+    def __setattr__(self, name: str, value: object) -> None:
+        object.__setattr__(self, name, value)
+        if name.startswith("wrist_lowpass") and "_law" in self.__dict__:  # set mid-run by the pre-stage's engage
+            self._pack_gains()
 
     def _pack_gains(self) -> None:
         law = self._law
@@ -86,11 +114,20 @@ class ModelBasedController(ImpedanceController):
         law["scale"] = self.input_scale
         law["adaptive"] = self.network is not None
         law["wrist_feedforward"], law["force_feedforward"] = self.wrist_feedforward, self.force_feedforward
+        dt = float(law["dt"][0])
+        law["ff_alpha"] = _low_pass_coefficient(self.wrist_lowpass_hz, dt)
+        law["ff_alpha_lat"] = _low_pass_coefficient(self.wrist_lowpass_lateral_hz, dt)
+        if self.compliance is not None:
+            self.compliance.pack()
+            self.compliance.set_dt(dt)
 
     def reset(self, belief: RobotParams | None = None, dt: float | None = None) -> None:
         super().reset(belief, dt)
         self._pack_gains()
         self._prev = None
+        self._law["W_started"] = False
+        if self.compliance is not None:
+            self.compliance.reset()
         if self.network is not None:
             self.network.reset()
 
@@ -106,8 +143,11 @@ class ModelBasedController(ImpedanceController):
                 self._W_extra_set = False
             self._prev = None
         net = self.network.rec if self.network is not None else NO_NETWORK
-        self.V = model_based_torque_kernel(self._law, net, kin.buf, self.admittance.rec, obs.wrist_force,
-                                           obs.wrist_torque, kin.params.tool_length, ref.holding)  # fmt: skip
+        # The compliance is about the plug's tip: only while X is the tip (docs/controllers.md).
+        comp = self._comp if ref.tracked == "plug_tip" else NO_COMPLIANCE
+        contact_wrench_kernel(self._law, comp, self.admittance.rec, kin.buf, obs.wrist_force, obs.wrist_torque,
+                              kin.params.tool_length, ref.holding)  # fmt: skip
+        self.V = model_based_torque_kernel(self._law, net, kin.buf, self.admittance.rec)
         return self._tau.copy()
 
     def _payload_inertia(self, kin: Kinematics, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -130,6 +170,9 @@ class ModelBasedController(ImpedanceController):
 
     def state(self) -> dict[str, float | np.ndarray]:
         out = super().state()
+        if self.compliance is not None:
+            out["s_tip"] = self._s_tip
+            out["compliant"] = float(self._comp["active"][0])
         if self.network is not None:
             out["S"] = self.S
             out["W_norm"] = self._weight_norms()
@@ -151,6 +194,12 @@ MODEL_BASED_LAW = np.dtype(
         ("wrist_feedforward", np.bool_),  # add the measured wrist wrench (eq. 28 reading)
         ("force_feedforward", np.bool_),  # add n F_yd (eq. 28 reading)
         ("W_extra", _F, (4,)),  # added to the wrist wrench: minus the plug's inertial wrench (oracle) [N, N·m]
+        ("ff_alpha", _F),  # low-pass coefficient of the wrench's component along n, dt / (dt + 1/(2 pi f)); 1: none
+        ("ff_alpha_lat", _F),  # the same across n
+        ("W_started", np.bool_),  # the low-passes have their first sample
+        ("F_n_f", _F),  # the low-passed component along n [N]
+        ("W_lat_f", _F, (4,)),  # the low-passed rest [N, N·m]
+        ("W", _F, (4,)),  # the contact wrench this step, as fed forward and seen by the compliance [N, N·m]
         ("tau_X", _F, (4,)),  # task-space force [N, N·m]
         ("S", _F, (4,)),  # the networks' error signal
         ("f_hat", _F, (4,)),  # the networks' output (eq. 15) [m/s² or rad/s²]
@@ -194,26 +243,72 @@ def nominal_rbf_kernel(law: np.ndarray, net: np.ndarray, kin: np.ndarray, imp: n
 
 
 @njit
-def model_based_torque_kernel(law: np.ndarray, net: np.ndarray, kin: np.ndarray, imp: np.ndarray, fw: np.ndarray,
-                              m_w: float, L_t: float, holding: bool) -> float:  # fmt: skip
-    """The whole inner law into ``law`` (:data:`MODEL_BASED_LAW`): tau_X and tau_theta = J_Bt^T tau_X
-    (Liu & Chen 2023, eq. 9); returns V (0 without the network).
+def contact_wrench_kernel(law: np.ndarray, comp: np.ndarray, imp: np.ndarray, kin: np.ndarray, fw: np.ndarray,
+                          m_w: float, L_t: float, holding: bool) -> None:  # fmt: skip
+    """The sensed contact wrench into ``law`` (:data:`MODEL_BASED_LAW`) W, then the selective compliance about the
+    tip on the compliant reference of ``imp`` (:func:`~.compliance.tip_compliance_kernel`, ``comp``).
 
-    W = the wrist wrench (force ``fw`` [N] in the wrist frame, moment ``m_w`` [N·m] about the wrist, tool
-    length ``L_t`` [m]) in X if the plug is held and ``wrist_feedforward`` (the eq. 28 reading), plus W_extra;
-    computed torque, with the adaptive residual if ``adaptive``; plus n F_yd if ``force_feedforward`` and the
-    impedance is on (eq. 28 read as a force feedforward).
+    W = W_extra, plus the wrist wrench (force ``fw`` [N] in the wrist frame, moment ``m_w`` [N·m] about the wrist,
+    tool length ``L_t`` [m]) in X if the plug is held and ``wrist_feedforward`` (the eq. 28 reading). With a
+    low-pass on (ff_alpha or ff_alpha_lat < 1), W is split into its component along n, F_n = n·W, and the rest,
+    W_lat = W - F_n n; each passes a first-order low-pass (F_f += ff_alpha (F_n - F_f), W_lat,f += ff_alpha_lat
+    (W_lat - W_lat,f), from the first sample) and W = W_lat,f + F_f n.
     """
-    g, k, r = law[0], kin[0], imp[0]
+    g, k = law[0], kin[0]
     W = g.W_extra.copy()
     if g.wrist_feedforward and holding:
         W += wrench_in_X(wrist_force_in_carrier(fw, k.X[3]), m_w, k.X[3], L_t)
+    if g.ff_alpha < 1.0 or g.ff_alpha_lat < 1.0:
+        n = imp[0].n
+        F_n = W[0] * n[0] + W[1] * n[1] + W[2] * n[2] + W[3] * n[3]
+        W_lat = W - F_n * n
+        if g.W_started:
+            g.F_n_f += g.ff_alpha * (F_n - g.F_n_f)
+            g.W_lat_f[:] += g.ff_alpha_lat * (W_lat - g.W_lat_f)
+        else:
+            g.F_n_f = F_n
+            g.W_lat_f[:] = W_lat
+            g.W_started = True
+        W = g.W_lat_f + g.F_n_f * n
+    g.W[:] = W
+    tip_compliance_kernel(comp, imp, kin, g.W)
+
+
+@njit
+def model_based_torque_kernel(law: np.ndarray, net: np.ndarray, kin: np.ndarray, imp: np.ndarray) -> float:
+    """The whole inner law into ``law`` (:data:`MODEL_BASED_LAW`): tau_X and tau_theta = J_Bt^T tau_X
+    (Liu & Chen 2023, eq. 9); returns V (0 without the network).
+
+    With W the contact wrench of this step (:func:`contact_wrench_kernel`): computed torque, with the adaptive
+    residual if ``adaptive``; plus n F_yd if ``force_feedforward`` and the impedance is on (eq. 28 read as a force
+    feedforward).
+    """
+    g, k, r = law[0], kin[0], imp[0]
     V = 0.0
     if g.adaptive:
-        V = nominal_rbf_kernel(law, net, kin, imp, W)
+        V = nominal_rbf_kernel(law, net, kin, imp, g.W)
     else:
-        computed_torque_kernel(law, kin, imp, W)
+        computed_torque_kernel(law, kin, imp, g.W)
     if g.force_feedforward and r.mode != 0:
         g.tau_X[:] += r.n * r.F_yd
     mul_t_kernel(k.J, g.tau_X, g.tau)  # Liu & Chen 2023, eq. 9
     return V
+
+
+def _low_pass_coefficient(f_hz: float, dt: float) -> float:
+    """dt / (dt + 1 / (2 pi f)), the first-order low-pass of cut-off ``f_hz`` [Hz] at period ``dt`` [s]; 1 = none."""
+    f = float(f_hz)
+    return dt / (dt + 1.0 / (2.0 * math.pi * f)) if f > 0.0 and math.isfinite(dt) else 1.0
+
+
+#: A disabled compliance record: what a controller without the compliance passes to :func:`contact_wrench_kernel`.
+NO_COMPLIANCE = TipCompliance(enabled=False).rec
+
+
+def _compliance_from(options: dict) -> TipCompliance:
+    """A :class:`~.compliance.TipCompliance` from a table of its fields (unknown keys: a one-line error)."""
+    valid = tuple(f.name for f in fields(TipCompliance) if f.init)
+    bad = [k for k in options if k not in valid]
+    if bad:
+        raise ValueError(f"compliance: unknown option {bad[0]!r}; valid: {', '.join(valid)}")
+    return TipCompliance(**options)
