@@ -39,6 +39,7 @@ from .trajectory import Trajectory
 __all__ = [
     "CRITERIA",
     "compute_metrics",
+    "contact_sequence",
     "stick_slip",
     "SPEC_ANGLE_RAD",
     "SPEC_POSITION_M",
@@ -57,6 +58,7 @@ FLOOR_TOL_N = 0.1  # [controllers] bar: within 0.1 N of the floor / setpoint
 STUCK_SPEED_M_S = 1e-3  # engaged and slower than this along the hole axis: stuck (sim/friction.BREAKAWAY_SPEED_M_S)
 REST_SPEED_M_S = 1e-4  # a stuck plug slower than this is at rest: the creep bar of docs/contact.md [m/s]
 SLIP_SPEED_M_S = 2e-3  # a stick ends in a slip only once the plug slides faster than this (hysteresis) [m/s]
+CONTACT_WINDOW_S = 0.01  # the clearance hole's contact sequence: the highest state within this window [s]
 
 
 def _stat(x: np.ndarray, with_mean: bool = False) -> dict:
@@ -246,6 +248,7 @@ def compute_metrics(traj: Trajectory, scenario: Scenario) -> dict:
         **_torques_and_momentum(T),
         **events,
         "contact_states": _contact_states(T),
+        "contact_sequence": _contact_sequence(T),
         "wall_time_s": meta.get("wall_time_s"),
         "events": [{"t": t_, "level": lv, "text": tx} for t_, lv, tx in traj.events],
         "sensing": {
@@ -403,3 +406,25 @@ def _contact_states(T: dict) -> dict | None:
         return None
     cs = T["contact_state"]
     return {name: float(np.mean(cs == i)) for i, name in enumerate(CONTACT_STATES)}
+
+
+def contact_sequence(t: np.ndarray, cs: np.ndarray, window_s: float = CONTACT_WINDOW_S) -> list[list]:
+    """The clearance hole's contact states in the order they came, ``[[t_start [s], name], ...]``, of the states
+    through a running maximum over ``window_s`` (centred): a plug that touches a wall on and off within a few
+    steps (it chatters) is in one-point contact for that while, and a two-point touch of a step or two shows as
+    two-point contact. The raw per-step channel is ``contact_state``."""
+    if t.size == 0:
+        return []
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    half = max(int(round(0.5 * window_s / dt)), 0)
+    padded = np.r_[np.zeros(half, dtype=cs.dtype), cs, np.zeros(half, dtype=cs.dtype)]
+    held = np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1).max(axis=1)
+    starts = np.r_[0, np.flatnonzero(np.diff(held)) + 1]
+    return [[round(float(t[i]), 6), CONTACT_STATES[int(held[i])]] for i in starts]
+
+
+def _contact_sequence(T: dict) -> list[list] | None:
+    """The clearance hole: :func:`contact_sequence` of the per-step ``contact_state``; None in the pad hole."""
+    if "contact_state" not in T or not T["t"].size:
+        return None
+    return contact_sequence(T["t"], T["contact_state"].astype(int))

@@ -20,7 +20,7 @@ __all__ = ["ENV_PREFIX", "SKIP_METRICS", "VOLATILE", "env_columns", "flatten_met
 #: metrics.json keys not copied as metric columns: strings or lists of records the row holds elsewhere
 #: (status, message), text, and wall time (a column of its own)
 SKIP_METRICS = ("scenario", "controller", "seed", "status", "message", "success", "success_criterion", "events",
-                "provenance", "wall_time_s", "spec.against")  # fmt: skip
+                "contact_sequence", "provenance", "wall_time_s", "spec.against")  # fmt: skip
 #: the columns that may differ between two executions of the same study
 VOLATILE = ("wall_time_s", "worker")
 #: the columns of what a row ran on (``env.mujoco_version``, ...: :func:`env_columns`); `study rerun` names them
