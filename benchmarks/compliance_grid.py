@@ -10,13 +10,15 @@ does not know. One run per case, sequentially (one simulation process at a time)
 - ``ok``: success (target depth, force limit, no divergence), the plug *inside* the hole at the end (the centre of its
   round nose within the radial gap of the hole's axis, plus the contact penetration: not beside the hole, which the
   depth alone would also count), and the peak contact force <= 3 F_yd;
-- ``peak``: the same but the peak contact force above 3 F_yd;
+- ``peak``: the same but the peak contact force above 3 F_yd (perhaps above the force limit, briefly: the
+  scenario's ``force_limit`` criterion then fails while the status stays ``ok``);
 - ``beside``: at depth, but not between the walls;
 - ``jammed`` / ``wedged``: the run ended as ``jammed`` (the contact force above the force limit for 50 ms) or stuck
   short of the depth; ``wedged`` when it was held in two-point contact at a tilt above c/mu (wedging possible,
   Whitney 1982: the line through the contacts inside both friction cones), ``jammed`` otherwise (one-point contact,
   or two-point below c/mu); the contact state at the stall is kept;
-- ``stalled``: short of the depth without a jam (too slow).
+- ``stalled``: short of the depth without a jam, inside the mouth; ``missed``: never entered (tip depth under
+  1 mm at the end: the nose rests on the mouth's edge or the face beside it, beyond the chamfer's capture).
 
 Writes ``--out`` (JSON: every case's metrics) and prints the markdown table of docs/jamming.md §7; ``--map`` draws the
 jam map (matplotlib). ``--table FILE.json`` prints the table of an earlier run without running anything.
@@ -39,6 +41,7 @@ NOSE_R_M = 0.010  # radius of the plug's round nose [m]
 INSIDE_TOL_M = 2e-5  # contact penetration allowed beyond the radial gap [m]
 F_YD_N = 10.0  # the insertion force of the scenario [N]
 PEAK_FACTOR = 3.0  # the bar: peak contact force <= 3 F_yd
+MISSED_DEPTH_MM = 1.0  # a stall with the tip less deep than this never entered the hole [mm]
 OFFSETS_MM = (0.0, 0.15, 0.3, 0.45, 0.6, 0.75, 0.9)
 TILTS_MRAD = (0.0, 4.0, 8.0, 12.0, 16.0, 20.0)
 
@@ -87,13 +90,15 @@ def classify(m: dict, T, hole: dict) -> dict:
         if m["status"] == "jammed" or state == 3:
             out["class"] = "wedged" if wedge else "jammed"
         else:
-            out["class"] = "stalled"
+            out["class"] = "missed" if out["final_depth_mm"] < MISSED_DEPTH_MM else "stalled"
         out["stall_state"] = ("free", "one-point", "two-point", "two-point")[state]
         out["stall_tilt_mrad"] = 1e3 * tilt
     elif not inside:
         out["class"] = "beside"
-    elif not m["success"] or peak > PEAK_FACTOR * F_YD_N:
-        out["class"] = "peak" if m["success"] else "failed (" + ", ".join(m["criteria_failed"]) + ")"
+    elif not m["success"] and m["criteria_failed"] != ["force_limit"]:
+        out["class"] = "failed (" + ", ".join(m["criteria_failed"]) + ")"
+    elif peak > PEAK_FACTOR * F_YD_N:  # in at depth, but a contact force peak above 3 F_yd (or the force limit)
+        out["class"] = "peak"
     else:
         out["class"] = "ok"
     return out
@@ -145,7 +150,8 @@ def jam_map(rows: list[dict], path: Path, title: str) -> None:
     import matplotlib.pyplot as plt
 
     style = {"ok": ("o", "tab:green"), "peak": ("s", "tab:orange"), "beside": ("D", "tab:purple"),
-             "jammed": ("x", "tab:red"), "wedged": ("X", "black"), "stalled": ("v", "tab:blue")}  # fmt: skip
+             "jammed": ("x", "tab:red"), "wedged": ("X", "black"), "stalled": ("v", "tab:blue"),
+             "missed": ("^", "tab:grey")}  # fmt: skip
     fig, ax = plt.subplots(figsize=(7, 5))
     for cls, (mk, col) in style.items():
         pts = [r for r in rows if r["class"] == cls]

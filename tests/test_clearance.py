@@ -121,15 +121,66 @@ def test_robot_plug_jams_above_the_line_and_slides_below():
 @pytest.mark.slow
 def test_the_robot_inserts_into_the_clearance_hole_and_jams_when_the_grasp_is_off():
     """insertion_clearance (misalignment inside the 0.1 mm gap): the default controller completes it, momentum
-    conserved; 0.15 mm off-centre: the plug lands on the chamfer, touches one wall and the default controller,
-    which holds x against the guiding contact force, jams (docs/jamming.md)."""
+    conserved; 0.15 mm off-centre: the plug lands on the chamfer, touches one wall, and the default's law with its
+    compliance switched off, which holds x against the guiding contact force, jams (docs/jamming.md)."""
     import spacerobot_mj as sr
 
     r = sr.run(sr.load_scenario("insertion_clearance"))
     assert r.status == "ok" and r.metrics["success"], r.message
     assert r.metrics["linear_momentum_drift"] <= 1e-9
     assert set(r.metrics["contact_states"]) == {"free", "one-point", "two-point", "jammed"}
-    bad = sr.run(sr.load_scenario("insertion_clearance_misaligned"))
+    stiff = {"compliance": {"enabled": False}}
+    bad = sr.run(sr.load_scenario("insertion_clearance_misaligned"), options=stiff)
     assert bad.status == "force_limit" and not bad.metrics["success"], bad.message
     assert bad.metrics["contact_states"]["one-point"] > 0.0
     assert np.isin(bad.trajectory["contact_state"], [0, 1, 2, 3]).all()
+
+
+#: The plug inside the hole at the end: the centre of its round nose (10 mm behind the tip on its axis) within the
+#: radial gap of the hole's axis, plus the contact penetration [m] (depth alone also counts a plug beside the hole).
+NOSE_R_M, INSIDE_TOL_M, HOLE_X_M = 0.010, 2e-5, 1.178
+#: [compliant-insertion]'s bar on the clearance hole: peak contact force <= 3 F_yd, F_yd = 10 N [N].
+PEAK_BAR_N = 30.0
+#: The plug in line at the end: its tilt from the hole's axis within what the clearance lets a 40 mm engaged
+#: cylinder lean, (D - d) / 40 mm = 5.1 mrad, plus 1 mrad [rad] (it starts 20 mrad off in the tilted scenario).
+IN_LINE_RAD = 6e-3
+
+
+def _inside(r) -> bool:
+    X = r.trajectory["X"][-1]
+    gap = 0.5 * (th.hole_width(0.02, 0.01) - 0.02)
+    return abs(X[1] - NOSE_R_M * np.sin(X[3]) - HOLE_X_M) <= gap + INSIDE_TOL_M
+
+
+@pytest.mark.slow
+def test_the_default_guides_the_plug_in_off_its_grasp():
+    """The default's compliance about the tip ([compliant-insertion]): 0.15 mm off-centre it completes the
+    insertion inside the walls; 20 mrad tilted (insertion_clearance_tilted) the plug lands on the chamfer, meets
+    the opposite wall (two-point contact, recorded in contact_sequence), turns into line and goes in."""
+    import spacerobot_mj as sr
+
+    for name in ("insertion_clearance_misaligned", "insertion_clearance_tilted"):
+        r = sr.run(sr.load_scenario(name))
+        m = r.metrics
+        assert r.status == "ok" and m["success"], (name, r.message, m["criteria_failed"])
+        assert m["placement"]["in_hole"] and _inside(r), f"{name}: the plug ended beside the hole"
+        assert m["peak_contact_force_n"] <= PEAK_BAR_N, (name, m["peak_contact_force_n"])
+        seq = [state for _, state in m["contact_sequence"]]
+        assert "jammed" not in seq, name
+        if name.endswith("tilted"):
+            assert seq[0] == "free" and seq.index("one-point") < seq.index("two-point"), seq[:5]  # chamfer first
+            assert abs(r.trajectory["X"][-1][3] - np.pi) <= IN_LINE_RAD
+
+
+def test_contact_sequence_holds_each_state_over_its_window():
+    """Chatter (a touch on and off within steps) is one contact, a short two-point touch shows, equal states merge."""
+    from spacerobot_mj.core.metrics import contact_sequence
+
+    t = np.arange(200) * 1e-3
+    cs = np.zeros(200, dtype=int)
+    cs[50:100:3] = 1  # one-point contact, chattering every third step
+    cs[120:122] = 2  # a two-point touch of two steps
+    cs[160:200] = 3
+    seq = contact_sequence(t, cs, window_s=0.01)
+    assert [s for _, s in seq] == ["free", "one-point", "free", "two-point", "free", "jammed"]
+    assert seq[1][0] == pytest.approx(0.045) and seq[3][0] == pytest.approx(0.115)
