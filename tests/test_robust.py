@@ -16,6 +16,7 @@ from spacerobot_mj.controllers import EstimatedController, SensorEstimator, load
 from spacerobot_mj.controllers.estimation import EVIDENCE_STEPS
 from spacerobot_mj.controllers.interface import Observation
 from spacerobot_mj.core.scenario import parse_scenario, resolve_path
+from spacerobot_mj.model.params import TABLE1
 
 DT = 1e-3
 
@@ -123,7 +124,7 @@ class _Inner:
     """A stand-in controller: records what it was given."""
 
     def __init__(self):
-        self.delay_compensation, self.dt, self.seen = False, None, []
+        self.delay_compensation, self.dt, self.seen, self.changed = False, None, [], 0
 
     def reset(self, belief=None, dt=None):
         self.dt = dt
@@ -134,6 +135,9 @@ class _Inner:
 
     def state(self):
         return {}
+
+    def options_changed(self):
+        self.changed += 1
 
 
 def test_engage_switches_the_inner_option_on_evidence_only():
@@ -151,6 +155,8 @@ def test_engage_switches_the_inner_option_on_evidence_only():
             ctrl.compute(_obs(k * DT, q[k], qd[k]), None)
         assert inner.seen == expect
         assert ctrl.state()["engaged"] == float(expect[-1])
+        assert inner.changed == int(expect[-1])  # told once, when the options are set
+        inner.changed = 0
     default = load_controller("nominal_rbf").controller
     assert default.engage == {"delay_compensation": True} and default.inner.delay_compensation is False
     assert load_controller("nominal_rbf", {"delay_compensation": False}).controller.engage == {}
@@ -197,3 +203,15 @@ def test_default_controller_meets_the_spec_with_realistic_sensors():
     assert np.asarray(T["controller.rate_observed"])[-1].tolist() == [0.0, 1.0, 1.0, 1.0]  # theta0: gyro
     assert np.asarray(T["controller.engaged"])[-1] == 1.0  # the plug's inertia out of the wrist feedforward
     assert np.asarray(T["controller.lateral_filtered"])[-1] == 0.0
+
+
+def test_engaged_low_passes_reach_the_compiled_law():
+    """The pre-stage sets ``wrist_lowpass_hz`` mid-run; ``options_changed()`` repacks it into the kernel's record
+    (a plain attribute write alone would leave the law unfiltered)."""
+    inner = load_controller("nominal_rbf").controller.inner
+    inner.reset(TABLE1, DT)
+    assert inner._law["ff_alpha"][0] == 1.0 and inner._law["ff_alpha_lat"][0] == 1.0  # off until engaged
+    inner.wrist_lowpass_hz, inner.wrist_lowpass_lateral_hz = ENGAGED_WRIST_LOWPASS_HZ
+    inner.options_changed()
+    for key, f in zip(("ff_alpha", "ff_alpha_lat"), ENGAGED_WRIST_LOWPASS_HZ):
+        assert inner._law[key][0] == pytest.approx(DT / (DT + 1.0 / (2.0 * math.pi * f)), rel=1e-15)

@@ -176,11 +176,11 @@ class SensorEstimator:
 class EstimatedController:
     """A controller behind a :class:`SensorEstimator`: compute(obs, ref) = inner.compute(estimate(obs), ref).
 
-    ``engage``: attributes of the inner controller set (``setattr``) from the step on which the estimator has
-    seen real sensors (:attr:`SensorEstimator.real_sensors`) and restored by ``reset``; with ideal sensors they
-    are never set. ``reset`` and ``state`` reach the inner controller (its state plus ``rate_observed``, the
-    channels whose rate the observer gives, ``lateral_filtered`` and ``engaged``, 0/1); any other attribute is
-    the inner controller's.
+    ``engage``: attributes of the inner controller set (``setattr``, then its ``options_changed()`` if it has one)
+    from the step on which the estimator has seen real sensors (:attr:`SensorEstimator.real_sensors`) and restored
+    by ``reset`` (which repacks them); with ideal sensors they are never set. ``reset`` and ``state`` reach the
+    inner controller (its state plus ``rate_observed``, the channels whose rate the observer gives,
+    ``lateral_filtered`` and ``engaged``, 0/1); any other attribute is the inner controller's.
     """
 
     def __init__(self, inner: Any, estimator: SensorEstimator, engage: dict[str, Any] | None = None,
@@ -207,6 +207,8 @@ class EstimatedController:
         if self.engage and not self.engaged and not self.estimator.passthrough and self.estimator.real_sensors:
             for k, v in self.engage.items():
                 setattr(self.inner, k, v)
+            if hasattr(self.inner, "options_changed"):  # options that live in a compiled record are repacked
+                self.inner.options_changed()
             self.engaged = True
         return self.inner.compute(est, ref)
 

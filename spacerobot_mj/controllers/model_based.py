@@ -102,10 +102,9 @@ class ModelBasedController(ImpedanceController):
         self._s_tip = self._comp["x"][0][0]  # [s_x, s_theta]: a view, the same object every step (state())
         self._pack_gains()
 
-    def __setattr__(self, name: str, value: object) -> None:
-        object.__setattr__(self, name, value)
-        if name.startswith("wrist_lowpass") and "_law" in self.__dict__:  # set mid-run by the pre-stage's engage
-            self._pack_gains()
+    def options_changed(self) -> None:
+        """Repack the gains after options were set mid-run (the sensor pre-stage's ``engage``)."""
+        self._pack_gains()
 
     def _pack_gains(self) -> None:
         law = self._law
