@@ -47,6 +47,7 @@ TILTS_MRAD = (0.0, 4.0, 8.0, 12.0, 16.0, 20.0)
 
 
 def scenario(offset_m: float, tilt_rad: float, base: str = "insertion_clearance"):
+    """The base scenario with the plug held ``offset_m`` [m] and ``tilt_rad`` [rad] off its grasp; and its [hole]."""
     from spacerobot_mj.scenario import parse_scenario, resolve_path
 
     raw = tomllib.loads(resolve_path(base).read_text())
@@ -105,6 +106,7 @@ def classify(m: dict, T, hole: dict) -> dict:
 
 
 def run_case(offset_mm: float, tilt_mrad: float, controller: str | None) -> dict:
+    """One case, run and classified: offset [mm], tilt [mrad]; ``controller`` None for the scenario's."""
     import spacerobot_mj as sr
 
     sc, hole = scenario(offset_mm * 1e-3, tilt_mrad * 1e-3)
@@ -117,6 +119,7 @@ def run_case(offset_mm: float, tilt_mrad: float, controller: str | None) -> dict
 
 
 def cell(r: dict) -> str:
+    """A case as a table cell: its peak contact force [N] if ``ok`` (² if two-point), else its class and peak."""
     if r["class"] == "ok":
         return f"{r['peak_contact_force_n']:.1f}" + ("²" if r["two_point_reached"] else "")
     return f"**{r['class']}** {r['peak_contact_force_n']:.0f}"
@@ -144,6 +147,7 @@ def table(rows: list[dict]) -> str:
 
 
 def jam_map(rows: list[dict], path: Path, title: str) -> None:
+    """The jam map: every case at (offset, tilt), marked by its class, the issue's range dashed; a PNG at ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -173,6 +177,7 @@ def jam_map(rows: list[dict], path: Path, title: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--controller", default=None, help="a controller name or file.py:Name (default: the scenario's)")
     ap.add_argument("--offsets", default=",".join(f"{o:g}" for o in OFFSETS_MM), help="lateral offsets [mm]")

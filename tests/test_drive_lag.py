@@ -13,8 +13,11 @@ import tomllib
 import pytest
 
 import spacerobot_mj as sr
-from spacerobot_mj.controllers import ControllerError, drive_lag_s, load_controller
+from spacerobot_mj.controllers import ENGAGED_WRIST_LOWPASS_HZ, ControllerError, drive_lag_s, load_controller
 from spacerobot_mj.core.scenario import parse_scenario, resolve_path
+
+#: What the pre-stage switches on besides the compensation once it sees real sensors (docs/controllers.md).
+LOW_PASSES = dict(zip(("wrist_lowpass_hz", "wrist_lowpass_lateral_hz"), ENGAGED_WRIST_LOWPASS_HZ))
 
 LAG_TOL = 1e-15  # delay + 1 / (2 pi f): one rounding of each term
 
@@ -51,10 +54,10 @@ def test_the_controllers_datasheets_name_the_simulated_drives_figures():
 
 def test_told_lag_engages_the_compensation_at_construction_only_if_it_lags():
     told = load_controller("nominal_rbf", {"actuators": {"preset": "realistic"}}).controller
-    assert told.inner.delay_compensation is True and told.engage == {}
+    assert told.inner.delay_compensation is True and told.engage == LOW_PASSES
     for quiet in ({}, {"actuators": {}}, {"actuators": {"preset": "ideal", "resolution_nm": 0.01}}):
         c = load_controller("nominal_rbf", quiet).controller
-        assert c.inner.delay_compensation is False and c.engage == {"delay_compensation": True}, quiet
+        assert c.inner.delay_compensation is False and c.engage == {"delay_compensation": True, **LOW_PASSES}, quiet
     explicit = load_controller("nominal_rbf", {"actuators": {"delay_s": 0.001}, "delay_compensation": False})
     assert explicit.controller.inner.delay_compensation is False  # an explicit setting wins
 
@@ -78,9 +81,9 @@ def test_told_drives_meet_the_spec_with_realistic_actuators():
 
 def test_told_sensor_delay_engages_the_compensation_at_construction():
     told = load_controller("nominal_rbf", {"estimator": {"delay_s": 0.002}}).controller
-    assert told.inner.delay_compensation is True and told.engage == {} and told.estimator.delay_s == 0.002
+    assert told.inner.delay_compensation is True and told.engage == LOW_PASSES and told.estimator.delay_s == 0.002
     quiet = load_controller("nominal_rbf", {"estimator": {"delay_s": 0.0}}).controller
-    assert quiet.inner.delay_compensation is False and quiet.engage == {"delay_compensation": True}
+    assert quiet.inner.delay_compensation is False and quiet.engage == {"delay_compensation": True, **LOW_PASSES}
     explicit = load_controller("nominal_rbf", {"estimator": {"delay_s": 0.002}, "delay_compensation": False})
     assert explicit.controller.inner.delay_compensation is False  # an explicit setting wins
 

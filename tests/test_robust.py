@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import spacerobot_mj as sr
-from spacerobot_mj.controllers import EstimatedController, SensorEstimator, load_controller
+from spacerobot_mj.controllers import ENGAGED_WRIST_LOWPASS_HZ, EstimatedController, SensorEstimator, load_controller
 from spacerobot_mj.controllers.estimation import EVIDENCE_STEPS
 from spacerobot_mj.controllers.interface import Observation
 from spacerobot_mj.core.scenario import parse_scenario, resolve_path
@@ -158,8 +158,11 @@ def test_engage_switches_the_inner_option_on_evidence_only():
         assert inner.changed == int(expect[-1])  # told once, when the options are set
         inner.changed = 0
     default = load_controller("nominal_rbf").controller
-    assert default.engage == {"delay_compensation": True} and default.inner.delay_compensation is False
-    assert load_controller("nominal_rbf", {"delay_compensation": False}).controller.engage == {}
+    low_passes = dict(zip(("wrist_lowpass_hz", "wrist_lowpass_lateral_hz"), ENGAGED_WRIST_LOWPASS_HZ))
+    assert default.engage == {"delay_compensation": True, **low_passes} and default.inner.delay_compensation is False
+    assert load_controller("nominal_rbf", {"delay_compensation": False}).controller.engage == low_passes
+    off = {"delay_compensation": False, "wrist_lowpass_hz": 0.0, "wrist_lowpass_lateral_hz": 0.0}
+    assert load_controller("nominal_rbf", off).controller.engage == {}
 
 
 def test_known_delay_predicts_the_angles_forward():

@@ -4,24 +4,26 @@ The paper's impedance (Liu & Chen 2023, eq. 6-7) acts along the task axis n only
 desired force F_yd. Across n the bundled model-based law is stiff, and because it feeds the sensed wrist wrench
 forward it also cancels the contact's lateral force and moment: a plug that lands on a chamfer off the hole's axis
 is held at the believed x until the normal force, and with it the friction, reaches the force limit
-(docs/jamming.md, section 7). This outer loop adds, in the two channels of X = [theta0, x_Bt, y_Bt, theta_Bt]
-across the insertion axis, the lateral position x_Bt and the plug's angle theta_Bt (a rotation about the tip B_t:
-x_Bt and y_Bt stay), an admittance with zero desired lateral force and zero desired moment about the tip
-(docs/controllers.md, "Selective compliance about the tip"):
+(docs/jamming.md, section 7). This outer loop adds, in the two channels across n, an admittance with zero desired
+lateral force and zero desired moment about the plug's nose (docs/controllers.md, "Selective compliance about the
+tip"). With s = (s_x, s_phi), a translation along the carrier's x and a rotation about P = B_t - L_c u (u = (sin
+theta_Bt, cos theta_Bt) the plug's axis, Liu & Chen 2023, eq. 4; L_c the nose radius):
 
-    M_j s_j'' + B_j s_j' + K_j s_j = F_j,d - W_j = -W_j,    j in {x_Bt, theta_Bt},
-    X_c,j = X_d,j + s_j   (and its derivatives),
+    G = [(0, 1, 0, 0), (0, L_c cos theta_Bt, -L_c sin theta_Bt, 1)]   (the columns: dX/ds),
+    F = G^T W                                                        (virtual work),
+    M_c s'' + B s' + K s = F_d - F = -F,
+    X_c = X_d + n s_n + G s   (and its derivatives; s_n the axial admittance of eq. 6-7),
 
 W the sensed contact wrench as a generalized force in X (the force the gripper exerts on the plug at B_t, in the
 carrier frame, and its clockwise moment about B_t): the same wrench the inner law feeds forward. The inner law
-tracks X_c and cancels W, so what the contact sees is the admittance: the chamfer's lateral force moves the plug
-sideways, the walls' couple turns it about its tip, and the insertion axis keeps the paper's force tracking.
+tracks X_c and cancels W, so what the contact meets is the admittance: the chamfer's lateral force moves the plug
+sideways, the walls' couple turns it about its nose, and the insertion axis keeps the paper's force tracking.
 
-*Selection.* The law is off (s = 0, X_c,j = X_d,j) until, in an impedance stage, the sensed contact wrench
-exceeds a threshold across n: |W_x| > ``F_on`` or |W_theta| > ``M_on``. From that step on it stays on until the
-impedance is switched off (a new phase of the task resets it). In free space and in the paper's pad hole (5.1-5.3,
-where the pads clamp the plug symmetrically) the threshold is never reached, so those tasks run the stiff law bit
-for bit; a clearance-hole contact off the axis reaches it within a few milliseconds.
+*Selection.* The law is off (s = 0, X_c = X_d across n: the stiff law, bit for bit) until, in an impedance stage,
+F through a 10 Hz first-order low-pass exceeds a threshold: |F_x| > ``F_on`` or |M_P| > ``M_on``. From that step on
+it stays on until the impedance is switched off. In free space and in the paper's pad hole (5.1-5.3, where the pads
+clamp the plug from both sides) the threshold is not reached; a clearance-hole contact off the axis reaches it
+within a few tens of milliseconds, and the low-pass keeps a vibration or an impact from switching it on.
 
 Integrated implicitly at the control period, as the axial admittance (:func:`~.base.admittance_kernel`).
 """
@@ -37,7 +39,7 @@ from ..model._jit import njit
 
 __all__ = ["TIP_COMPLIANCE", "TipCompliance", "tip_compliance_kernel", "COMPLIANT_CHANNELS"]
 
-#: The channels of X the compliance acts on: x_Bt (lateral) and theta_Bt (rotation about the tip B_t).
+#: The channels of X the compliance moves: x_Bt (the translation, and the rotation about P) and theta_Bt.
 COMPLIANT_CHANNELS = (1, 3)
 _F = np.float64
 
@@ -57,7 +59,7 @@ TIP_COMPLIANCE = np.dtype(
         ("model_inertia", np.bool_),  # M_c = G^T M_X G (the robot's own inertia), else diag(M)
         ("enabled", np.bool_),  # the law may switch on at all
         ("active", np.bool_),  # it is on (since the threshold was crossed in this impedance phase)
-        ("x", _F, (3, 2)),  # state: rows s, s_dot, s_ddot; columns x [m, m/s, m/s²], theta [rad, /s, /s²]
+        ("x", _F, (3, 2)),  # state: rows s, s_dot, s_ddot; columns s_x [m, m/s, m/s²], s_phi [rad, /s, /s²]
     ]
 )
 
@@ -79,7 +81,7 @@ class TipCompliance:
         M_on: sensed moment about P that switches the law on [N·m].
         detect_hz: the switch looks at F_x and M_P through a first-order low-pass of this cut-off [Hz]: a contact that
             pushes the plug sideways lasts, a vibration or an impact does not.
-        enabled: False keeps X_c,x = X_d,x and X_c,theta = X_d,theta always (the stiff law).
+        enabled: False keeps X_c = X_d across n always (the stiff law).
         rec: all of it as one :data:`TIP_COMPLIANCE` record (the kernel's view; kept in step with the fields).
     """
 
@@ -132,11 +134,12 @@ class TipCompliance:
 
     @property
     def active(self) -> bool:
+        """True while the law is on (switched on in this impedance phase)."""
         return bool(self.rec["active"][0])
 
     @property
     def s(self) -> np.ndarray:
-        """[s_x [m], s_theta [rad]]: the shift of X_c from X_d (a view)."""
+        """[s_x [m], s_phi [rad]]: X_c - X_d = G s across n (a view)."""
         return self.rec["x"][0][0]
 
     def gains(self) -> np.ndarray:

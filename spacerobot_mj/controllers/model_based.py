@@ -99,7 +99,7 @@ class ModelBasedController(ImpedanceController):
         self._W_extra_set = False  # W_extra holds a nonzero estimate (else it is zero: not rewritten each step)
         self._tau = self._law["tau"][0]  # the kernel's output torque (a view: field access is costly per step)
         self._comp = self.compliance.rec if self.compliance is not None else NO_COMPLIANCE.copy()
-        self._s_tip = self._comp["x"][0][0]  # [s_x, s_theta]: a view, the same object every step (state())
+        self._s_tip = self._comp["x"][0][0]  # [s_x, s_phi]: a view, the same object every step (state())
         self._pack_gains()
 
     def options_changed(self) -> None:
