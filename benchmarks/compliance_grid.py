@@ -48,7 +48,7 @@ TILTS_MRAD = (0.0, 4.0, 8.0, 12.0, 16.0, 20.0)
 
 def scenario(offset_m: float, tilt_rad: float, base: str = "insertion_clearance"):
     """The base scenario with the plug held ``offset_m`` [m] and ``tilt_rad`` [rad] off its grasp; and its [hole]."""
-    from spacerobot_mj.scenario import parse_scenario, resolve_path
+    from spacerobot_mj.core.scenario import parse_scenario, resolve_path
 
     raw = tomllib.loads(resolve_path(base).read_text())
     raw["hole"]["lateral_offset_m"] = offset_m
@@ -58,7 +58,7 @@ def scenario(offset_m: float, tilt_rad: float, base: str = "insertion_clearance"
 
 def classify(m: dict, T, hole: dict) -> dict:
     """The case's class and the numbers it is judged by (module docstring)."""
-    from spacerobot_mj.sim.jamming_theory import hole_width
+    from spacerobot_mj.rigs.jamming_theory import hole_width
 
     D = hole_width(PLUG_D_M, hole["clearance"])
     gap = 0.5 * (D - PLUG_D_M)
