@@ -300,6 +300,22 @@ def test_in_the_hole_means_between_the_walls_below_the_mouth_within_the_tilt_lim
     assert h.inside(depth, lateral, tilt).tolist() == [True, False, True, False, False, True, False]
 
 
+def test_a_round_nose_is_in_the_hole_while_only_its_tip_is_below_the_mouth():
+    """A capsule's nose entering off the axis (the tilted grasp of insertion_clearance_tilted: the tip 2 mm off at
+    5 mm depth, the nose's side on the chamfer) is in the hole; a flat end there would be on the wall; a tip 12 mm
+    off is beside the hole either way. Far below the mouth the nose changes nothing."""
+    flat = HoleOpening(half_width_m=0.0101, chamfer_m=0.001, depth_m=0.1, plug_radius_m=0.01)
+    round_ = HoleOpening(half_width_m=0.0101, chamfer_m=0.001, depth_m=0.1, plug_radius_m=0.01, nose_radius_m=0.01)
+    depth = np.array([0.005, 0.001, 0.05, 0.05])
+    lateral = np.array([0.002, 0.012, 0.0012, 0.0])
+    zero = np.zeros(4)
+    assert round_.inside(depth, lateral, zero).tolist() == [True, False, False, True]
+    assert flat.inside(depth, lateral, zero).tolist() == [False, False, False, True]
+    # the narrowest room at 5 mm depth is at the chamfer's foot, 1 mm below the mouth: D/2 minus the nose's half
+    # width 4 mm above the tip, sqrt(r² - (r - 4 mm)²) = 8 mm (at the mouth: 11.1 - 8.66 mm, more)
+    assert round_.gap(np.array([0.005]))[0] == pytest.approx(0.0101 - math.sqrt(0.01**2 - 0.006**2), abs=1e-12)
+
+
 # -- each recorded channel where it belongs ------------------------------------------------------------------
 
 

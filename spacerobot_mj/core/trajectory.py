@@ -71,7 +71,12 @@ CHANNELS: dict[str, tuple[int, str, str]] = {
     "F_meas_sensed": (1, "N", "the sensed wrist force, rotated like F_meas, along n"),
     "plug_lateral": (1, "m", "the tip's lateral offset from the hole axis (the mouth frame's x)"),
     "plug_tilt": (1, "rad", "the plug axis's tilt from the hole axis, clockwise"),
-    "in_hole": (1, "-", "1 while the tip is in the hole: below the mouth, between the walls, within the tilt limit"),
+    "in_hole": (
+        1,
+        "-",
+        "1 while the tip is in the hole: below the mouth, between the walls (with the room the chamfer and "
+        "a round nose leave near the mouth, sim/hole.py), within the tilt limit",
+    ),
     "F_lock": (1, "N", "the hole lock's force on the plug along n (its static holds; 0 unlocked)"),
     "F_resist": (1, "N", "the hole's whole resistance on the plug along n: contact (pads, walls) and the lock"),
 }

@@ -211,16 +211,18 @@ def hole_opening(model: mujoco.MjModel, plant: PlantSpec) -> HoleOpening:
     """The room the hole leaves the plug (:class:`~.hole.HoleOpening`): the walls' inner faces of the MJCF's pad
     hole, or the clearance hole's D/2 = r/(1 - c) and chamfer (:mod:`.clearance`)."""
     G = mujoco.mjtObj.mjOBJ_GEOM
-    r = float(model.geom_size[_id(model, G, "plug", "geom", model.ngeom), 0])
+    plug = _id(model, G, "plug", "geom", model.ngeom)
+    r = float(model.geom_size[plug, 0])
+    nose = r if int(model.geom_type[plug]) == int(mujoco.mjtGeom.mjGEOM_CAPSULE) else 0.0  # a capsule's round end
     S = mujoco.mjtObj.mjOBJ_SITE
     mouth = model.site_pos[_id(model, S, "hole_mouth", "site", model.nsite)]
     bottom = model.site_pos[_id(model, S, "hole_bottom", "site", model.nsite)]
     depth = float(np.linalg.norm(bottom - mouth))
     if plant.variant == "clearance" and plant.hole is not None:
-        return HoleOpening(r / (1.0 - plant.hole.clearance), plant.hole.chamfer_m, depth, r)
+        return HoleOpening(r / (1.0 - plant.hole.clearance), plant.hole.chamfer_m, depth, r, nose)
     wall = _id(model, G, "hole_wall_left", "geom", model.ngeom)
     half = abs(float(model.geom_pos[wall, 0] - mouth[0])) - float(model.geom_size[wall, 0])
-    return HoleOpening(half, 0.0, depth, r)
+    return HoleOpening(half, 0.0, depth, r, nose)
 
 
 def load_plant_model(plant: PlantSpec) -> tuple[mujoco.MjModel, ModelIndex]:
