@@ -1,7 +1,7 @@
 """The clearance hole's capture range: a grid of grasp misalignments, one run each, classified (docs/jamming.md §7).
 
     python benchmarks/compliance_grid.py [--controller NAME] [--offsets MM,..] [--tilts MRAD,..] [--signs]
-                                         [--out FILE.json] [--map FILE.png] [--table]
+                                         [--random N [--seed S]] [--out FILE.json] [--map FILE.png] [--table]
 
 Each case is ``scenarios/insertion_clearance.toml`` (c = 0.01, mu = 0.3, 1 mm chamfer, capsule plug, F_yd = 10 N)
 with ``[hole] lateral_offset_m`` and ``tilt_rad`` set: the plug held off its nominal grasp, which the controller
@@ -20,6 +20,10 @@ does not know. One run per case, sequentially (one simulation process at a time)
 - ``stalled``: short of the depth without a jam, inside the mouth; ``missed``: never entered (tip depth under
   1 mm at the end: the nose rests on the mouth's edge or the face beside it, beyond the chamfer's capture).
 
+``--random N`` runs N misalignments drawn uniformly from the issue's range instead (offset -0.9..0.9 mm, tilt
+-20..20 mrad; ``random.Random(seed)``, offset then tilt per case, rounded to 1 µm and 0.01 mrad): cases chosen
+independently of the grid.
+
 Writes ``--out`` (JSON: every case's metrics) and prints the markdown table of docs/jamming.md §7; ``--map`` draws the
 jam map (matplotlib). ``--table FILE.json`` prints the table of an earlier run without running anything.
 """
@@ -29,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import random
 import time
 import tomllib
 from pathlib import Path
@@ -44,6 +49,7 @@ PEAK_FACTOR = 3.0  # the bar: peak contact force <= 3 F_yd
 MISSED_DEPTH_MM = 1.0  # a stall with the tip less deep than this never entered the hole [mm]
 OFFSETS_MM = (0.0, 0.15, 0.3, 0.45, 0.6, 0.75, 0.9)
 TILTS_MRAD = (0.0, 4.0, 8.0, 12.0, 16.0, 20.0)
+RANGE_MM, RANGE_MRAD = 0.9, 20.0  # [compliant-insertion]'s range: offsets to 0.9 of the 1 mm chamfer, tilts to 20 mrad
 
 
 def scenario(offset_m: float, tilt_rad: float, base: str = "insertion_clearance"):
@@ -183,6 +189,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--offsets", default=",".join(f"{o:g}" for o in OFFSETS_MM), help="lateral offsets [mm]")
     ap.add_argument("--tilts", default=",".join(f"{t:g}" for t in TILTS_MRAD), help="tilts [mrad]")
     ap.add_argument("--signs", action="store_true", help="also every sign combination (-offset, -tilt)")
+    ap.add_argument("--random", type=int, default=0, help="N random cases inside the range instead of the grid")
+    ap.add_argument("--seed", type=int, default=0, help="the seed of --random")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/compliance_grid.json"))
     ap.add_argument("--map", type=Path, default=None, help="draw the jam map to this PNG")
     ap.add_argument("--table", type=Path, default=None, help="print the table of an earlier --out and stop")
@@ -196,7 +204,11 @@ def main(argv: list[str] | None = None) -> None:
     offs = [float(v) for v in a.offsets.split(",")]
     tilts = [float(v) for v in a.tilts.split(",")]
     cases = [(o, t) for o in offs for t in tilts]
-    if a.signs:
+    if a.random:
+        rng = random.Random(a.seed)
+        cases = [(round(rng.uniform(-RANGE_MM, RANGE_MM), 3), round(rng.uniform(-RANGE_MRAD, RANGE_MRAD), 2))
+                 for _ in range(a.random)]  # fmt: skip
+    if a.signs and not a.random:
         cases += [(so * o, st * t) for o in offs for t in tilts for so, st in ((-1, 1), (1, -1), (-1, -1))
                   if (so * o, st * t) not in cases]  # fmt: skip
         cases = list(dict.fromkeys((o + 0.0, t + 0.0) for o, t in cases))
