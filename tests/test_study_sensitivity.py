@@ -97,7 +97,8 @@ def test_a_saltelli_study_ranks_the_option_that_matters(tmp_path):
     table = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
     assert len({r["controller.kp"] for r in table}) > 8 and len({r["force_limit_n"] for r in table}) > 8
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
-    s = summary["controllers"][TASK_PD]["sensitivity"]["stages.move.errors.y_m.rms"]
+    # the row label of a controller file is its copy in the study's folder (docs/studies.md)
+    s = summary["controllers"]["controllers/my_controller.py:TaskPD"]["sensitivity"]["stages.move.errors.y_m.rms"]
     assert s["controller.kp"]["ST"] > 0.0 and s["force_limit_n"]["ST"] == 0.0 and s["force_limit_n"]["S1"] == 0.0
     assert (tmp_path / "out" / "plots" / "sensitivity_stages.move.errors.y_m.rms.png").stat().st_size > 0
     assert "Sobol indices" in (tmp_path / "out" / "summary.md").read_text()
