@@ -1,6 +1,8 @@
 """Grids and SALib designs: the run set a study file makes, which run is which, and one line for a bad table."""
 
+import importlib
 import itertools
+import logging
 import math
 import shutil
 
@@ -8,7 +10,8 @@ import numpy as np
 import pytest
 
 from spacerobot_mj.core.tomlw import dumps
-from spacerobot_mj.study import StudyError, design, load_study, parse_study, run_spec
+from spacerobot_mj.study import StudyError, design, engine, load_study, parse_study, run_spec
+from spacerobot_mj.study.design import iter_design
 from spacerobot_mj.study.spec import resolved_study
 from tests.helpers import ROOT
 
@@ -55,6 +58,51 @@ def test_a_grid_is_the_product_of_its_axes_crossed_with_the_controllers(tmp_path
     again = tmp_path / "r" / "study.toml"
     again.write_text(dumps(resolved_study(st, "tiny.toml")))
     assert design(load_study(again)) == runs
+
+
+def test_a_huge_study_builds_a_run_only_when_it_is_taken(tmp_path, monkeypatch):
+    """A million samples (the most a study takes) for two controllers: one run is rebuilt alone, and the runs
+    come sample by sample (sample i for each controller, then sample i + 1), each the run its id names. Built
+    eagerly, either would first draw every sample (2 min, measured before)."""
+    disp = {"force_limit_n": {"uniform": [40.0, 60.0]}}
+    st = load_study(write(tmp_path, {"controllers": ["nominal_rbf", "pd"], "sampling": "random", "runs": 10**6,
+                                     "seed": 9, "dispersions": disp}))  # fmt: skip
+    n = st.runs
+    module = importlib.import_module("spacerobot_mj.study.design")  # the module (the package's design is its function)
+    calls = []
+    seed = module.sample_seed
+    monkeypatch.setattr(module, "sample_seed", lambda *a: calls.append(a) or seed(*a))
+    first = list(itertools.islice(iter_design(st), 4))
+    assert len(calls) == 2  # two samples drawn, not a million
+    assert [r.run_id for r in first] == [0, n, 1, n + 1]
+    assert all(run_spec(st, r.run_id) == r for r in first)
+    last = run_spec(st, 2 * n - 1)
+    assert last.controller == "pd" and last.sample == n - 1 and 40.0 <= last.overrides["force_limit_n"] <= 60.0
+    skipped = list(itertools.islice(iter_design(st, skip={0, n, 1}), 2))
+    assert [r.run_id for r in skipped] == [n + 1, 2]
+
+
+def test_a_study_keeps_a_window_of_runs_in_flight(tmp_path, monkeypatch):
+    """With a window of 2, run k arrives when min(2 + k, N) runs have been handed to the cluster: a refill per
+    finished run, never all N at once, and every run comes back."""
+    monkeypatch.setattr(engine, "MIN_IN_FLIGHT", 2)
+    monkeypatch.setattr(engine, "IN_FLIGHT_PER_THREAD", 1)
+    st = load_study(write(tmp_path, {"controllers": ["pd"], "sampling": "random", "runs": 5, "seed": 3,
+                                     "dispersions": {"force_limit_n": {"uniform": [40.0, 60.0]}}}))  # fmt: skip
+    from distributed import Client, LocalCluster
+
+    submitted, seen = [], []
+    with (
+        LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
+                     silence_logs=logging.ERROR) as cluster,
+        Client(cluster) as client,
+    ):  # fmt: skip
+        submit = client.submit
+        monkeypatch.setattr(client, "submit", lambda *a, **k: submitted.append(k["key"]) or submit(*a, **k))
+        engine.execute(client, iter_design(st), st.scenario_text, str(tmp_path / "tiny.toml"), {"pd": "pd"}, "w",
+                       lambda spec, row: seen.append((spec.run_id, row["status"], len(submitted))))  # fmt: skip
+    assert sorted(r for r, _, _ in seen) == list(range(5)) and {s for _, s, _ in seen} == {"ok"}
+    assert [k for _, _, k in seen] == [min(2 + k, 5) for k in range(1, 6)]
 
 
 BAD_GRIDS = {

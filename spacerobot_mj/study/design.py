@@ -15,14 +15,14 @@ the run seed above.
 
 from __future__ import annotations
 
-import itertools
+from collections.abc import Container, Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
 from .spec import Dispersion, Study
 
-__all__ = ["RunSpec", "design", "run_spec", "sample_seed", "unit_to_value"]
+__all__ = ["RunSpec", "design", "iter_design", "run_spec", "sample_seed", "unit_to_value"]
 
 _U_EPS = 1e-12  # a normal's quantile is clipped to [eps, 1 - eps]: u = 0 would map to -inf
 
@@ -63,40 +63,70 @@ def unit_to_value(d: Dispersion, u: float):
 
 
 def _units(study: Study) -> np.ndarray:
-    """Quantiles, one row per sample, one column per dispersion."""
-    n, dim = study.runs, len(study.dispersions)
-    if dim == 0:
-        return np.zeros((n, 0))
+    """The quantiles drawn up front (lhs, saltelli, morris), one row per sample, one column per dispersion."""
     if study.sampling == "lhs":
         from scipy.stats import qmc
 
-        return qmc.LatinHypercube(d=dim, seed=np.random.default_rng(study.seed)).random(n)
-    if study.sampling in ("saltelli", "morris"):
-        from .sensitivity import unit_design
+        return qmc.LatinHypercube(d=len(study.dispersions), seed=np.random.default_rng(study.seed)).random(study.runs)
+    from .sensitivity import unit_design
 
-        return unit_design(study)
-    return np.array([np.random.default_rng(_stream(study.seed, i)[1]).random(dim) for i in range(n)])
+    return unit_design(study)
+
+
+def _grid_point(study: Study, i: int) -> dict:
+    """Sample ``i`` of a grid: ``itertools.product``'s ``i``-th point (the last axis varies fastest)."""
+    point = []
+    for axis in reversed(study.grid):
+        i, k = divmod(i, len(axis.values))
+        point.append(axis.values[k])
+    return dict(zip(study.keys, reversed(point)))
+
+
+def _sample(study: Study, i: int, U: np.ndarray | None) -> dict:
+    """Sample ``i``'s dispersed parameters; ``U``: the study's quantile matrix where it has one (lhs, saltelli,
+    morris), else None (a grid, or random sampling: row ``i``'s own stream)."""
+    if study.grid:
+        return _grid_point(study, i)
+    if U is None:
+        u = np.random.default_rng(_stream(study.seed, i)[1]).random(len(study.dispersions))
+    else:
+        u = U[i]
+    return {d.key: unit_to_value(d, float(x)) for d, x in zip(study.dispersions, u)}
+
+
+def _matrix(study: Study) -> np.ndarray | None:
+    """The quantile matrix drawn up front, or None where each sample has its own stream (or is a grid point)."""
+    if study.grid or study.sampling == "random" or not study.dispersions:
+        return None
+    return _units(study)
+
+
+def iter_design(study: Study, skip: Container[int] = ()) -> Iterator[RunSpec]:
+    """Every run of the study, built as it is taken (a study of a million runs is not held in memory), sample by
+    sample: sample ``i``'s run for each controller, then sample ``i + 1``'s (a study stopped early has compared
+    the controllers on the same samples). Run ids in ``skip`` (a resumed study's finished rows) are left out.
+    The same runs as :func:`design`."""
+    U = _matrix(study)
+    for i in range(study.runs):
+        ids = [c * study.runs + i for c in range(len(study.controllers))]
+        if all(r in skip for r in ids):
+            continue
+        seed, overrides = sample_seed(study.seed, i), _sample(study, i, U)
+        for c, name in enumerate(study.controllers):
+            if ids[c] not in skip:
+                yield RunSpec(run_id=ids[c], sample=i, controller=name, seed=seed, overrides=overrides)
 
 
 def design(study: Study) -> list[RunSpec]:
     """Every run of the study, in run_id order."""
-    seeds = [sample_seed(study.seed, i) for i in range(study.runs)]
-    if study.grid:
-        keys = study.keys
-        samples = [dict(zip(keys, point)) for point in itertools.product(*(a.values for a in study.grid))]
-    else:
-        U = _units(study)
-        samples = [{d.key: unit_to_value(d, float(u)) for d, u in zip(study.dispersions, U[i])}
-                   for i in range(study.runs)]  # fmt: skip
-    return [
-        RunSpec(run_id=c * study.runs + i, sample=i, controller=name, seed=seeds[i], overrides=samples[i])
-        for c, name in enumerate(study.controllers)
-        for i in range(study.runs)
-    ]
+    return sorted(iter_design(study), key=lambda r: r.run_id)
 
 
 def run_spec(study: Study, run_id: int) -> RunSpec:
-    """One run, rebuilt from the study file and its id."""
+    """One run, rebuilt from the study file and its id (without building the others)."""
     if not 0 <= run_id < study.n_total:
         raise IndexError(f"run_id {run_id} is outside the study's 0..{study.n_total - 1}")
-    return design(study)[run_id]
+    c, i = divmod(run_id, study.runs)
+    overrides = _sample(study, i, _matrix(study))
+    return RunSpec(run_id=run_id, sample=i, controller=study.controllers[c], seed=sample_seed(study.seed, i),
+                   overrides=overrides)  # fmt: skip

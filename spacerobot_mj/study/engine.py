@@ -5,7 +5,8 @@ kernels and numpy hold the GIL for most of a run, so threads would serialise), b
 dashboard. ``scheduler="tcp://HOST:PORT"`` uses an existing cluster instead. Every worker warms the
 kernels once (a worker plugin, so a worker restarted after a crash warms too) before its first task.
 
-Runs are submitted as tasks with one key each and consumed in completion order; nothing reproducible
+Runs are submitted as tasks with one key each, a window of them in flight (refilled as each finishes), and
+consumed in completion order; nothing reproducible
 depends on that order. A worker that dies is restarted by its nanny and the scheduler reruns its tasks
 elsewhere (``distributed.scheduler.allowed-failures`` bounds how often); a run that kills every worker it
 lands on becomes a row with status ``worker_died``.
@@ -13,6 +14,7 @@ lands on becomes a row with status ``worker_died``.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import signal
@@ -28,6 +30,8 @@ __all__ = ["ClusterError", "WarmUp", "execute", "make_client", "THREAD_ENV"]
 #: BLAS/OpenMP pools pinned to one thread per worker: two workers on two cores each spawning threads are slower
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
 STATUS_WORKER_DIED = "worker_died"
+#: runs in flight: at least this many, or this many per worker thread of the cluster
+MIN_IN_FLIGHT, IN_FLIGHT_PER_THREAD = 256, 4
 
 
 class ClusterError(RuntimeError):
@@ -123,24 +127,42 @@ def execute(
         msg = " ".join(f"{type(exc).__name__}: {exc}".split())
         hint = "is spacerobot-mj installed there?"
         raise ClusterError(f"the cluster's workers cannot run a study ({msg}); {hint}") from None
-    futures = {}
-    for spec in runs:
+
+    def submit(spec: RunSpec):
         f = client.submit(
             run_one, scenario_text, src, spec.overrides, controllers[spec.controller], spec.seed,
             key=f"{key_prefix}-{spec.run_id}", pure=False,
         )  # fmt: skip
         futures[f.key] = (f, spec)
+        return f
+
+    # A window of runs in flight, refilled as each finishes: a study of a million runs neither builds every
+    # run's spec nor hands the scheduler a million tasks at once; the workers never wait for work.
+    specs = iter(runs)
+    futures: dict = {}
+    window = max(MIN_IN_FLIGHT, IN_FLIGHT_PER_THREAD * _threads(client))
+    done = as_completed([submit(s) for s in itertools.islice(specs, window)])
     try:
-        for f in as_completed([f for f, _ in futures.values()]):
+        for f in done:
             _, spec = futures.pop(f.key)
             try:
                 row = f.result()
             except KilledWorker as exc:
                 row = {"status": STATUS_WORKER_DIED, "message": " ".join(str(exc).split()), "success": False}
             f.release()
+            for nxt in itertools.islice(specs, 1):
+                done.add(submit(nxt))
             if row.get("status") == STATUS_INTERRUPTED:
                 continue
             on_row(spec, row)
     finally:
         if futures:
             client.cancel([f for f, _ in futures.values()], force=True)
+
+
+def _threads(client) -> int:
+    """The cluster's worker threads now (at least 1)."""
+    try:
+        return max(1, sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()))
+    except Exception:  # noqa: BLE001 - an info call that fails only sizes the window
+        return 1

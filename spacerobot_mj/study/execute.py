@@ -22,7 +22,7 @@ from ..core.interrupts import Terminated
 from ..core.tomlw import dumps
 from ..output.progress import StudyProgress
 from ..output.rundir import OutputExistsError, write_json_atomic
-from .design import RunSpec, design, run_spec
+from .design import RunSpec, iter_design, run_spec
 from .spec import Study, StudyError, file_sha256, load_study, resolved_study
 from .store import RowStore
 from .table import ENV_PREFIX, VOLATILE, write_parquet
@@ -145,13 +145,13 @@ def run_study(
     store.create()
     store.clean_partial()
     done = store.done()
-    pending = [s for s in design(study) if s.run_id not in done]
+    n_pending = study.n_total - len(done)
     before = store.rows() if done else []
     failed_before = sum(1 for r in before if r["success"] is not True)
     missed_before = sum(1 for r in before if r.get("spec.met") is not True)
     bar = StudyProgress(study.n_total, len(done), failed_before, enabled=progress, spec_missed_already=missed_before)
     src = str(out / "scenario.toml")
-    if pending:
+    if n_pending:
         own = client is None
         cluster = None
         if own:
@@ -170,7 +170,9 @@ def run_study(
 
             prefix = f"spacerobot-mj-{study.name}-{uuid.uuid4().hex[:8]}"
             specs = {c: study.spec(c, out) for c in study.controllers}  # a controller file: the folder's copy
-            execute(client, pending, study.scenario_text, src, specs, prefix, on_row, cluster is not None)
+            execute(
+                client, iter_design(study, done), study.scenario_text, src, specs, prefix, on_row, cluster is not None
+            )
         except ClusterError as exc:
             raise StudyError(str(exc)) from None
         except (KeyboardInterrupt, Terminated):  # Ctrl-C or SIGTERM: the finished rows are in the store
@@ -190,7 +192,7 @@ def run_study(
                 if cluster is not None:
                     cluster.close()
     summary = finish(study, out)
-    return StudyOutcome(out, summary["rows"], len(pending), time.perf_counter() - t0, summary)
+    return StudyOutcome(out, summary["rows"], n_pending, time.perf_counter() - t0, summary)
 
 
 def rerun(study_dir: str | Path, run_id: int, out: str | Path | None = None, mcap: bool = True,
