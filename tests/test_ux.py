@@ -569,3 +569,24 @@ def test_compare_and_report_number_their_runs(tmp_path, capsys):
     compare(load_scenario(hold_file(tmp_path)), ["nominal_rbf", "pd"], tmp_path / "cmp", count=(3, 7))
     err = capsys.readouterr().err
     assert "run 4/7 hold/nominal_rbf" in err and "run 5/7 hold/pd" in err and "run 6/7" not in err
+
+
+def test_a_study_logs_its_start_first_row_tenths_and_a_line_a_minute(monkeypatch):
+    """Off a terminal (a log file): a line at the start, at the first row (its rate and ETA), each tenth, at the
+    end, and one at least every LOG_EVERY_S between them, so a million-run study never goes quiet for hours."""
+    from spacerobot_mj.output import progress
+
+    now = [100.0]
+    monkeypatch.setattr(progress.time, "perf_counter", lambda: now[0])
+    out = io.StringIO()
+    bar = progress.StudyProgress(1_000_000, 0, stream=out)
+    assert out.getvalue().splitlines() == [f"[{' ' * 25}] 0/1000000 runs, 0 failed, 0 missed the spec, 0 runs/min, "
+                                           "elapsed 0m00s, ETA ?"]  # fmt: skip
+    for k in range(1, 301):  # a row every 0.5 s: 300 rows in 150 s
+        now[0] += 0.5
+        bar.update(k % 3 != 0, True)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 1 + 1 + 2  # the start, the first row, then a line a minute (no tenth in 300 rows)
+    assert lines[1].startswith("[") and " 1/1000000 runs, 0 failed," in lines[1] and "120 runs/min" in lines[1]
+    assert " 121/1000000 runs, 40 failed," in lines[2] and "ETA 138h52m" in lines[2]  # 60 s after the first
+    assert " 241/1000000 runs, 80 failed," in lines[3]

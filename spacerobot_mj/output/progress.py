@@ -1,6 +1,7 @@
 """Progress lines on stderr: a run's (:class:`RunProgress`, a sink) and a study's (:class:`StudyProgress`: runs
-done, failures, rate and ETA). On a terminal the line is redrawn in place; otherwise (a log file, CI) a line is
-printed each time another tenth is done."""
+done, failures, rate and ETA). On a terminal the line is redrawn in place; otherwise (a log file, CI) a run prints
+a line each tenth, and a study at its start, at its first row (the first rate and ETA), each tenth, and at least
+every :data:`LOG_EVERY_S` seconds in between (a million-run study's tenth may be hours away)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from typing import Any
 __all__ = ["RunProgress", "StudyProgress"]
 
 WIDTH = 25  # characters of a study's bar
+LOG_EVERY_S = 60.0  # off a terminal, a study's line at least this often (while rows arrive)
 
 
 class _Line:
@@ -75,6 +77,9 @@ class StudyProgress:
         self.t0 = time.perf_counter()
         self._line = _Line(stream, enabled)
         self.every = max(1, (total - already) // 10)
+        self.last_draw = self.t0
+        if not self._line.tty and total > already:
+            self._line.draw(self.line())  # the study has started: the counts it starts from
 
     def line(self) -> str:
         el = time.perf_counter() - self.t0
@@ -90,8 +95,11 @@ class StudyProgress:
         self.new += 1
         self.failed += 0 if success else 1
         self.spec_missed += 0 if spec_met else 1
-        if self._line.tty or self.new % self.every == 0 or self.done == self.total:
+        now = time.perf_counter()
+        due = self.new == 1 or self.new % self.every == 0 or self.done == self.total
+        if self._line.tty or due or now - self.last_draw >= LOG_EVERY_S:
             self._line.draw(self.line())
+            self.last_draw = now
 
     def close(self) -> None:
         self._line.close()
