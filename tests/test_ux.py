@@ -494,6 +494,8 @@ def test_layout_titles_for_lichtblick_error_plots_preloading_and_the_20ms_topic(
     values = [p["value"] for cfg in panels.values() for p in cfg.get("paths", []) if p["value"].startswith("/")]
     assert values and all(v.startswith("/state_50hz.") for v in values)  # no high-frequency warning (< 60 Hz)
     assert any(".e_c." in v for v in values) and "/state_50hz.e_F" in values  # X_c − X and the force error
+    # what decides a run: the net contact force against the limit, the hole's resistance, the tip in the hole
+    assert {f"/state_50hz.{f}" for f in ("contact_norm", "force_limit", "F_resist", "in_hole")} <= set(values)
     assert panels["3D!robot"]["scene"]["transforms"]["enablePreloading"] is True
 
 

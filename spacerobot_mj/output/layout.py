@@ -8,7 +8,8 @@ panel framed on the task (the display frame is the hole, orthographic, top-down:
 large, the approach comes in from the upper right), the events (``/log``), and the plots, all read from
 ``/state_50hz`` (every 20 ms: the viewers warn about topics above 60 Hz): pose errors X_d - X and the compliant
 tracking errors X_c - X with the paper's 1e-3 spec, split by unit (m, rad); the force along the hole axis and its
-error; the contact (state and stage, the net contact force beside the force limit, the wrist torque); joint torques;
+error; the contact (stage, contact state and whether the tip is in the hole; the net contact force beside the force
+limit, the axial contact force and the hole's whole resistance, pads and lock; the wrist torque); joint torques;
 RBF weight norms. ``layout.json`` adds the camera (``/camera``, runs with ``--video``); ``layout_no_camera.json``
 puts an overview of the whole robot in its place. Every legend sits left of its plot (none floats over the data),
 every y axis is labelled with its unit.
@@ -100,7 +101,7 @@ def _plots() -> dict[str, dict[str, Any]]:
         _path("F_virtual", "F_virt", COLORS[2]),
     ]
     contact = [_path("contact_norm", "|F|", COLORS[1], 1.5), _path("force_limit", "limit", "#000000", 2),
-               _path("F_contact", "axial", COLORS[0])]  # fmt: skip
+               _path("F_contact", "axial", COLORS[0]), _path("F_resist", "resist", COLORS[2])]  # fmt: skip
     return {
         "Plot!error_x": _plot("X_d − X position", "m", _pose_error("e", POSITION, False)),
         "Plot!error_theta": _plot("X_d − X angle", "rad", _pose_error("e", ANGLE, False)),
@@ -171,9 +172,15 @@ def _panels(camera: bool) -> dict[str, dict[str, Any]]:
                         "enabled": True,
                         "timestampMethod": "receiveTime",
                     },
+                    {  # what the target depth counts on ([verdicts]): 1 while the tip is between the walls
+                        "value": f"{PLOT_TOPIC}.in_hole",
+                        "label": "in hole",
+                        "enabled": True,
+                        "timestampMethod": "receiveTime",
+                    },
                 ],
             },
-            "stage and contact state (clearance hole)",
+            "stage, contact state (clearance hole), tip in the hole",
         ),
         **_plots(),
     }
