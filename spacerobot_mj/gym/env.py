@@ -35,6 +35,19 @@ __all__ = ["SpaceRobotEnv", "make_env", "with_sensors"]
 _SEED_MAX = 2**31 - 1  # seeds drawn for unseeded resets lie in [0, this)
 
 
+def episode_seed(env: Any, seed: int | None) -> int:
+    """The run seed of a reset of ``env`` (this module's or the spatial environment): ``seed`` if given; else the
+    scenario's own on the first reset (the CLI run), and a draw from the environment's ``np_random`` after it."""
+    if seed is not None:
+        run_seed = int(seed)
+    elif env._first_reset:
+        run_seed = env.scenario.seed
+    else:
+        run_seed = int(env.np_random.integers(_SEED_MAX))
+    env._first_reset = False
+    return run_seed
+
+
 def _live_view() -> Any:
     """The live view of ``render_mode="human"``: 127.0.0.1:8765, or a free port if that one is taken; its URL on
     stderr."""
@@ -133,13 +146,7 @@ class SpaceRobotEnv(gymnasium.Env):
         """A new run. ``seed`` is the run's seed (the sensor noise): the same seed, the same episode. Without one,
         the first episode takes the scenario's seed (the CLI run) and later ones a seed drawn from ``np_random``."""
         super().reset(seed=seed)
-        if seed is not None:
-            run_seed = int(seed)
-        elif self._first_reset:
-            run_seed = self.scenario.seed
-        else:
-            run_seed = int(self.np_random.integers(_SEED_MAX))
-        self._first_reset = False
+        run_seed = episode_seed(self, seed)
         self._end_episode()
         sinks: list = []
         if self.live_view is not None:  # the episode streamed as a paced run's (spacerobot_mj.output.live)

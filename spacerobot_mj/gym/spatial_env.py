@@ -28,13 +28,13 @@ from gymnasium import spaces
 from ..core.scenario import Scenario, load_scenario
 from ..core.spatial_run import SpatialEpisode
 from ..sim.spatial_recorder import rotation_log
+from .env import episode_seed
 
 __all__ = ["SPATIAL_ACTION_MODES", "SpatialRobotEnv"]
 
 SPATIAL_ACTION_MODES = ("residual", "torque")
 SPEC_M = 1e-3  # [m, rad] the error scale of the reward: the paper's accuracy
 _OBS = 37
-_SEED_MAX = 2**31 - 1
 
 
 class SpatialRobotEnv(gymnasium.Env):
@@ -71,13 +71,7 @@ class SpatialRobotEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        if seed is not None:
-            run_seed = int(seed)
-        elif self._first_reset:
-            run_seed = self.scenario.seed
-        else:
-            run_seed = int(self.np_random.integers(_SEED_MAX))
-        self._first_reset = False
+        run_seed = episode_seed(self, seed)
         ep = SpatialEpisode(self.scenario, self._controller, run_seed, self._options or None)
         self._episode = ep
         self._compute = ep.controller.controller.compute
