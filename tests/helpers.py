@@ -1,10 +1,13 @@
 """Helpers shared by the test files: small scenarios built in code (the bundled files are tested as they are) and
 their TOML text, the environment of the CLI child processes, and the comparison of two metrics.json dictionaries."""
 
+import ast
 import json
 import math
 import os
 import signal
+import subprocess
+import sys
 from pathlib import Path
 
 from spacerobot_mj.core.trajectory import to_jsonable
@@ -15,6 +18,14 @@ ROOT = Path(__file__).resolve().parents[1]
 #: in os.environ: importing spacerobot_mj sets it).
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 VOLATILE = ("wall_time_s",)  # the only metrics.json key that differs between two executions of one run
+
+
+def imported(code: str, packages: tuple[str, ...] = ("mujoco",)) -> list[str]:
+    """The modules of ``packages`` (top-level names) that a fresh interpreter holds after running ``code``."""
+    probe = f"{code}\nimport sys\nprint(sorted(m for m in sys.modules if m.split('.')[0] in {packages!r}))"
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=ENV)
+    assert r.returncode == 0, r.stderr
+    return ast.literal_eval(r.stdout.strip().splitlines()[-1])
 
 
 def default_sigint() -> None:

@@ -2,8 +2,6 @@
 
 import math
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,6 +14,7 @@ from spacerobot_mj.core.sensing import (
     SensorSuite,
     parse_sensing,
 )
+from tests.helpers import imported
 
 DT = 0.001  # control period of the bundled scenarios [s]
 N_STATS = 20000  # samples for the statistics tests (the figure the requirement names)
@@ -336,12 +335,7 @@ def test_valid_keys_are_listed():
 
 
 def test_does_not_import_mujoco():
-    code = (
-        "import sys, spacerobot_mj.core.sensing; "
-        "bad = [m for m in sys.modules if m == 'mujoco' or m.startswith('mujoco.')]; sys.exit(1 if bad else 0)"
-    )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    assert imported("import spacerobot_mj.core.sensing") == []
 
 
 def test_models_check_the_delay_against_their_own_control_period():

@@ -1,8 +1,5 @@
 """The spatial robot's controllers on the Pinocchio model (no MuJoCo) and what they reach on 5.1-5.3."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -13,6 +10,7 @@ from spacerobot_mj.controllers.spatial_loading import load_spatial_controller
 from spacerobot_mj.core.scenario import load_scenario
 from spacerobot_mj.model.spatial import SpatialModel
 from spacerobot_mj.model.spatial_params import SPATIAL_TABLE1
+from tests.helpers import imported
 
 ROUND_OFF = 1e-10  # two evaluations of the same quantities, relative to their scale
 SPATIAL = ("spatial_insertion_constant_friction", "spatial_insertion_friction_jump", "spatial_extraction")
@@ -61,12 +59,7 @@ def test_spatial_controllers_are_named_and_checked():
 
 @pytest.mark.slow
 def test_the_spatial_controllers_do_not_import_mujoco():
-    code = (
-        "import sys, spacerobot_mj.controllers.spatial, spacerobot_mj.controllers.spatial_loading; "
-        "bad = [m for m in sys.modules if m.split('.')[0] == 'mujoco']; print(bad); sys.exit(1 if bad else 0)"
-    )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    assert imported("import spacerobot_mj.controllers.spatial, spacerobot_mj.controllers.spatial_loading") == []
 
 
 @pytest.mark.slow

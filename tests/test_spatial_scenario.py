@@ -1,12 +1,10 @@
 """The scenario key that selects the robot, and the three bundled spatial scenarios (docs/scenarios.md)."""
 
-import subprocess
-import sys
-
 import pytest
 
 from spacerobot_mj.core.scenario import ScenarioError, apply_overrides, load_scenario, parse_scenario
 from spacerobot_mj.model.spatial_params import SPATIAL_TABLE1
+from tests.helpers import imported
 
 SPATIAL = ("spatial_insertion_constant_friction", "spatial_insertion_friction_jump", "spatial_extraction")
 PLANAR_OF = {name: name.removeprefix("spatial_") for name in SPATIAL}
@@ -53,11 +51,5 @@ def test_what_the_spatial_robot_does_not_take_is_refused_at_load(override, messa
 
 @pytest.mark.slow
 def test_parsing_a_spatial_scenario_loads_neither_mujoco_nor_pinocchio():
-    code = (
-        "import sys; from spacerobot_mj.core.scenario import load_scenario; "
-        "s = load_scenario('spatial_extraction'); s.spatial_belief; "
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('mujoco', 'pinocchio')]; print(bad); "
-        "sys.exit(1 if bad else 0)"
-    )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    code = "from spacerobot_mj.core.scenario import load_scenario\nload_scenario('spatial_extraction').spatial_belief"
+    assert imported(code, ("mujoco", "pinocchio")) == []
