@@ -159,8 +159,8 @@ def _live_view(args):
 
 
 def _cmd_run_spatial(args, scenario, options: dict) -> int:
-    """``run`` on a spatial scenario (docs/spatial_model.md): metrics.json, scenario.toml, trajectory.npz and run.mcap
-    (/tf, /scene, /log); no video or plots yet."""
+    """``run`` on a spatial scenario (docs/spatial_model.md): metrics.json, scenario.toml, trajectory.npz, plots/,
+    run.mcap (/tf, /scene, /log) and with ``--video`` video.mp4, all written from the recorded rows after the run."""
     from .controllers.loading import ControllerError
     from .controllers.spatial_loading import load_spatial_controller
     from .core.spatial_run import run_spatial, save_spatial
@@ -168,9 +168,11 @@ def _cmd_run_spatial(args, scenario, options: dict) -> int:
 
     if args.camera is not None and not args.video:
         raise _BadInput(f"--camera {args.camera} picks the video's camera: add --video (or drop --camera)")
-    if args.video or args.live:
-        what = "video" if args.video else "live view"
-        raise _BadInput(f"{scenario.source}: the spatial robot has no {what} yet (docs/spatial_model.md)")
+    if args.live:
+        raise _BadInput(f"{scenario.source}: the spatial robot has no live view yet (docs/spatial_model.md)")
+    camera = args.camera or "tracking"
+    if args.video:
+        _check_camera(camera, scenario.variant, spatial=True)
     if args.out and args.no_output:
         raise _BadInput(f"--no-output writes nothing: drop --out {args.out} (or --no-output)")
     spec = args.controller or scenario.controller
@@ -186,8 +188,8 @@ def _cmd_run_spatial(args, scenario, options: dict) -> int:
     m = result.metrics
     print(_spatial_summary(m))
     if out is not None:
-        save_spatial(result, out, mcap=not args.no_mcap)
-        print(f"wrote {out}/metrics.json, scenario.toml, trajectory.npz" + ("" if args.no_mcap else ", run.mcap"))
+        save_spatial(result, out, mcap=not args.no_mcap, video=args.video, camera=camera, plots=True)
+        print(_wrote(out))
     if result.status in ("force_limit", "diverged", "controller_error"):
         print(f"error: {result.message}", file=sys.stderr)
         return EXIT_DIVERGED
@@ -289,10 +291,18 @@ class _BadInput(ValueError):
     pass
 
 
-def _check_camera(name: str, variant: str) -> None:
-    from .sim.mjcf import camera_names
+def _check_camera(name: str, variant: str, spatial: bool = False) -> None:
+    if spatial:
+        import mujoco
 
-    names = camera_names(variant)
+        from .sim.spatial_model import load_spatial_model
+
+        m = load_spatial_model(variant)[0]
+        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(m.ncam)]
+    else:
+        from .sim.mjcf import camera_names
+
+        names = camera_names(variant)
     if name not in names:
         raise _BadInput(f"unknown camera {name!r}; the scene has: {', '.join(names)}")
 
@@ -305,14 +315,13 @@ def _cmd_compare(args) -> int:
     from .rigs.compare import compare
 
     scenario = load_scenario(args.scenario)
-    if scenario.spatial:
-        raise _BadInput(f"{scenario.source}: compare does not run the spatial robot yet: run each controller with "
-                        "'spacerobot-mj run SCENARIO --controller NAME' (docs/spatial_model.md)")  # fmt: skip
     names = [c.strip() for c in args.controllers.split(",")]
     if not any(names):
         raise _BadInput("--controllers: give at least one controller")
     if not all(names):
         raise _BadInput(f"--controllers {args.controllers!r}: an empty name (a doubled or trailing comma)")
+    if scenario.spatial:
+        return _compare_spatial(args, scenario, names)
     for c in names:
         ctrl, _, mode = c.partition("@")
         build_controller(scenario, ctrl)
@@ -324,6 +333,25 @@ def _cmd_compare(args) -> int:
     print(table["markdown"])
     print(f"wrote {out}/comparison.md, {out}/comparison.json")
     return EXIT_DIVERGED if any(r["status"] in STOPPED for r in table["runs"].values()) else 0
+
+
+def _compare_spatial(args, scenario, names: list[str]) -> int:
+    """``compare`` on a spatial scenario (:mod:`spacerobot_mj.rigs.spatial_compare`)."""
+    from .controllers.spatial_loading import load_spatial_controller
+    from .output.rundir import prepare_run_dir
+    from .rigs.spatial_compare import spatial_compare
+
+    for c in names:
+        if "@" in c:
+            raise _BadInput(f"{c}: the spatial controllers have no '@' impedance reading (docs/spatial_model.md)")
+        load_spatial_controller(c)  # an unknown name fails here, before any run
+    seed = "" if args.seed is None else f"-seed{args.seed}"
+    out = prepare_run_dir(Path(args.out or f"runs/compare-{scenario.name}{seed}"), args.force)
+    table = spatial_compare(scenario, names, out, seed=args.seed, mcap=not args.no_mcap)
+    print(table["markdown"])
+    print(f"wrote {out}/comparison.md, {out}/comparison.json")
+    return EXIT_DIVERGED if any(r["status"] in ("force_limit", "diverged", "controller_error")
+                                for r in table["runs"].values()) else 0  # fmt: skip
 
 
 def _cmd_list(args) -> int:
@@ -375,11 +403,15 @@ def _cmd_friction(args) -> int:
 
 
 def _cmd_render(args) -> int:
+    from .core.scenario import load_scenario
     from .output.video import render_saved_run
 
-    _check_camera(args.camera, "insertion")
     if not (Path(args.run_dir) / "trajectory.npz").exists():
         raise _BadInput(f"{args.run_dir}: no trajectory.npz; is this a run directory written by 'spacerobot-mj run'?")
+    toml = Path(args.run_dir) / "scenario.toml"
+    sc = load_scenario(toml) if toml.exists() else None
+    spatial = sc is not None and sc.spatial
+    _check_camera(args.camera, sc.variant if sc is not None and spatial else "insertion", spatial=spatial)
     path = render_saved_run(Path(args.run_dir), fps=args.fps, camera=args.camera)
     print(f"wrote {path}")
     return 0

@@ -203,9 +203,13 @@ def run_spatial(scenario: Scenario, controller: Any = None, seed: int | None = N
     return ep.result
 
 
-def save_spatial(result: SpatialRunResult, out: Path, mcap: bool = False) -> list[Path]:
-    """metrics.json, scenario.toml and trajectory.npz of a spatial run into ``out`` (each written whole), and with
-    ``mcap`` run.mcap (``/tf`` and ``/scene`` in 3-D, ``/log``: :mod:`spacerobot_mj.output.spatial_mcap`)."""
+def save_spatial(result: SpatialRunResult, out: Path, mcap: bool = False, video: bool = False,
+                 camera: str = "tracking", plots: bool = False) -> list[Path]:  # fmt: skip
+    """metrics.json, scenario.toml and trajectory.npz of a spatial run into ``out`` (each written whole); with
+    ``mcap`` run.mcap (``/tf`` and ``/scene`` in 3-D, ``/log``: :mod:`spacerobot_mj.output.spatial_mcap`), with
+    ``video`` video.mp4 (the MJCF camera ``camera`` replayed from the recorded qpos:
+    :func:`~spacerobot_mj.output.video.render_qpos`), with ``plots`` plots/ (:mod:`spacerobot_mj.output.spatial_plots`).
+    The sinks are fed by the recorded rows after the run: data flows one way."""
     from ..core.tomlw import dumps
     from ..output.files import write_atomic, write_json_atomic
     from .scenario import apply_overrides
@@ -232,4 +236,14 @@ def save_spatial(result: SpatialRunResult, out: Path, mcap: bool = False) -> lis
         from ..output.spatial_mcap import write_spatial_mcap
 
         files.append(write_spatial_mcap(result, out / "run.mcap"))
+    if video:
+        from ..output.video import render_qpos
+
+        A = result.arrays
+        write_atomic(out / "video.mp4", lambda p: render_qpos(sc, A["qpos"], A["t"], p, camera=camera))
+        files.append(out / "video.mp4")
+    if plots:
+        from ..output.spatial_plots import plot_spatial_run
+
+        files += plot_spatial_run(result.arrays, out / "plots", sc, result.status)
     return files

@@ -20,7 +20,9 @@ import mujoco
 
 from .camera import Camera
 
-__all__ = ["VideoRecorder", "annexb_nal_types", "burn_in", "caption_at"]
+__all__ = [
+    "VideoRecorder", "annexb_nal_types", "burn_in", "caption_at", "render_qpos", "render_saved_run", "scenario_model",
+]  # fmt: skip
 
 
 class VideoRecorder:
@@ -177,11 +179,11 @@ def annexb_nal_types(data: bytes) -> list[int]:
 def render_saved_run(
     run_dir: Path | str, fps: int = 30, width: int = 640, height: int = 480, camera: str = "tracking"
 ) -> Path:
-    """Render ``run_dir/video.mp4`` again from ``trajectory.npz`` and ``scenario.toml`` of a run."""
+    """Render ``run_dir/video.mp4`` again from ``trajectory.npz`` and ``scenario.toml`` of a run (planar or
+    spatial: the scenario's ``model`` picks the MJCF)."""
     import numpy as np
 
     from ..core.scenario import load_scenario
-    from ..sim.mjcf import load_plant_model
 
     run_dir = Path(run_dir)
     for f in ("trajectory.npz", "scenario.toml"):
@@ -189,14 +191,34 @@ def render_saved_run(
             raise FileNotFoundError(f"{run_dir}: no {f}; is this a run directory written by 'spacerobot-mj run'?")
     scenario = load_scenario(run_dir / "scenario.toml")
     traj = np.load(run_dir / "trajectory.npz")
-    qpos, t = traj["qpos"], traj["t"]
-    model, _ = load_plant_model(scenario.plant)
+    return render_qpos(scenario, traj["qpos"], traj["t"], run_dir / "video.mp4", fps, width, height, camera)
+
+
+def scenario_model(scenario) -> mujoco.MjModel:
+    """The ground-truth MjModel a scenario runs on: the planar plant's, or the spatial robot's variant."""
+    if getattr(scenario, "spatial", False):
+        from ..sim.spatial_model import load_spatial_model
+
+        return load_spatial_model(scenario.variant)[0]
+    from ..sim.mjcf import load_plant_model
+
+    return load_plant_model(scenario.plant)[0]
+
+
+def render_qpos(scenario, qpos, t, path: Path, fps: int = 30, width: int = 640, height: int = 480,
+                camera: str = "tracking") -> Path:  # fmt: skip
+    """``path`` (an MP4) from the recorded ``qpos`` rows at times ``t`` [s] of a run of ``scenario``: one frame
+    every ``1 / fps`` s of the run, each from the row nearest in time (``mj_forward``: the tracking camera follows
+    the centre of mass), captioned with the time and the stage."""
+    import numpy as np
+
+    model = scenario_model(scenario)
     data = mujoco.MjData(model)
-    with VideoRecorder(model, run_dir / "video.mp4", width=width, height=height, fps=fps, camera=camera) as rec:
-        n = int(np.floor(t[-1] * fps + 1e-9)) + 1
+    with VideoRecorder(model, path, width=width, height=height, fps=fps, camera=camera) as rec:
+        n = int(np.floor(t[-1] * fps + 1e-9)) + 1 if len(t) else 0
         for j in range(n):
             k = min(int(round(j / fps / scenario.control_dt_s)), len(t) - 1)
             data.qpos[:] = qpos[k]
             mujoco.mj_forward(model, data)  # cameras (trackcom) need more than mj_kinematics
             rec.frame(data, caption_at(scenario, j / fps))
-    return run_dir / "video.mp4"
+    return Path(path)
