@@ -91,3 +91,56 @@ def test_the_network_learns_against_the_error():
     ctrl.compute(obs, ref)
     f = ctrl.state()["f_hat"]
     assert f[4] < 0 and abs(f[4]) > 10 * max(abs(f[3]), abs(f[5]))  # y: X ahead of X_c by 2 mm
+
+
+KERNEL_ROUND_OFF = 1e-12  # the compiled law against its numpy path: the same operations, other summation orders
+
+
+def _random_rotation(rng) -> np.ndarray:
+    import pinocchio as pin
+
+    return pin.exp3(rng.normal(size=3) * rng.choice([1e-7, 0.3, 2.0]))
+
+
+def test_the_compiled_law_is_its_numpy_path():
+    """SpatialImpedance(compiled=True) against compiled=False on one random sequence of observations and references
+    (every impedance mode, held plug or not, both tracked frames, mode switches restarting the admittance)."""
+    from spacerobot_mj.controllers.spatial_kernel import log3, solve_kernel
+
+    rng = np.random.default_rng(7)
+    fast, ref_ctrl = SpatialImpedance(compiled=True), SpatialImpedance(compiled=False)
+    assert fast.compiled and not ref_ctrl.compiled and not SpatialImpedance(law="pd").compiled
+    for c in (fast, ref_ctrl):
+        c.reset(SPATIAL_TABLE1, 0.001)
+    modes = ["off", "measured", "measured", "virtual", "measured", "off"]
+    for k in range(60):
+        quat = rng.normal(size=4)
+        obs = SpatialObservation(t=k * 1e-3, carrier_quat=quat / np.linalg.norm(quat), carrier_rate=rng.normal(size=3),
+                                 q_arm=rng.uniform(-1.5, 1.5, 6), qd_arm=rng.normal(size=6),
+                                 wrist_force=rng.normal(size=3) * 10, wrist_torque=rng.normal(size=3))  # fmt: skip
+        n = rng.normal(size=3)
+        ref = SpatialReference(R0_d=_random_rotation(rng), omega0_d=rng.normal(size=3), alpha0_d=rng.normal(size=3),
+                               p_d=rng.normal(size=3), v_d=rng.normal(size=3), a_d=rng.normal(size=3),
+                               R_d=_random_rotation(rng), w_d=rng.normal(size=3), dw_d=rng.normal(size=3),
+                               F_yd=float(rng.normal() * 10), axis=n / np.linalg.norm(n), impedance=modes[k // 10],
+                               holding=bool(k % 3), tracked=("plug_tip", "gripper")[k % 2])  # fmt: skip
+        a, b = fast.compute(obs, ref), ref_ctrl.compute(obs, ref)
+        assert np.abs(a - b).max() <= KERNEL_ROUND_OFF * np.abs(b).max(), k
+        sa, sb = fast.state(), ref_ctrl.state()
+        assert abs(sa["s"] - sb["s"]) <= KERNEL_ROUND_OFF * max(abs(sb["s"]), 1e-9), k
+        assert abs(sa["F_meas"] - sb["F_meas"]) <= KERNEL_ROUND_OFF * max(abs(sb["F_meas"]), 1.0)
+        assert np.abs(sa["e"] - sb["e"]).max() <= KERNEL_ROUND_OFF * max(np.abs(sb["e"]).max(), 1.0)
+    A, y, x = rng.normal(size=(6, 6)), rng.normal(size=6), np.empty(6)
+    solve_kernel(A, y, x)
+    assert np.abs(x - np.linalg.solve(A, y)).max() <= KERNEL_ROUND_OFF * np.abs(x).max()
+    out = np.empty(3)
+    for _ in range(20):
+        R = _random_rotation(rng)
+        log3(R, out)
+        assert np.abs(out - pin_log3(R)).max() <= KERNEL_ROUND_OFF
+
+
+def pin_log3(R: np.ndarray) -> np.ndarray:
+    import pinocchio as pin
+
+    return pin.log3(R)

@@ -33,6 +33,7 @@ from ..model.spatial import SpatialModel
 from ..model.spatial_params import SpatialRobotParams
 from .base import IMPEDANCE_MODES, STUCK_FORCE_N, STUCK_SPEED_M_S
 from .spatial_interface import SpatialObservation, SpatialReference
+from .spatial_kernel import spatial_impedance_kernel
 
 __all__ = ["ADMITTANCE", "NETWORK", "SpatialImpedance", "nominal", "nominal_rbf", "pd", "wrist_wrench_in_carrier"]
 
@@ -73,13 +74,17 @@ class SpatialImpedance:
         lam: S = X_delta_dot + lam X_delta drives the network [1/s] (X_delta = X_c - X, Liu & Chen 2023, eq. 11).
         input_scale: divides the network inputs [X_delta, X_delta_dot, X_r, X_r_dot, X_r_ddot] (the planar
             default's: they span the Gaussians).
+        compiled: law "model" without a network runs as one compiled kernel
+            (:func:`~spacerobot_mj.controllers.spatial_kernel.spatial_impedance_kernel`); False runs the numpy
+            path it is tested against (the same torques to round-off).
     """
 
     def __init__(self, omega: float = 25.0, zeta: float = 1.0, law: str = "model",
                  pd_gains: tuple[float, float, float] = (5.0, 10.0, 10.0), wrist_feedforward: bool = True,
                  admittance: dict | None = None, name: str = "spatial_nominal",
                  rotation_scale: float = 0.01, network: dict | None = None, lam: float = 10.0,
-                 input_scale: tuple[float, ...] = (1e-2, 1e-1, 2.0, 0.1, 0.1)) -> None:  # fmt: skip
+                 input_scale: tuple[float, ...] = (1e-2, 1e-1, 2.0, 0.1, 0.1),
+                 compiled: bool = True) -> None:  # fmt: skip
         if law not in ("model", "pd"):
             raise ValueError(f"law must be 'model' or 'pd', got {law!r}")
         bad = sorted(set(admittance or {}) - set(ADMITTANCE))
@@ -96,6 +101,7 @@ class SpatialImpedance:
         if self.input_scale.shape != (5,) or (self.input_scale <= 0).any():
             raise ValueError(f"input_scale must be 5 positive numbers, got {input_scale!r}")
         self.wrist_feedforward = bool(wrist_feedforward)
+        self.compiled = bool(compiled) and law == "model" and network is None
         self.gains = {**ADMITTANCE, **{k: float(v) for k, v in (admittance or {}).items()}}
         self._models: dict[tuple[bool, str], SpatialModel] = {}
         self._state: dict[str, Any] = {}
@@ -118,6 +124,7 @@ class SpatialImpedance:
         tip = np.array(belief.plug.pos) + np.array([0.0, belief.tool_length, 0.0])
         self._wrist_in_task = {"plug_tip": -tip, "gripper": np.zeros(3)}  # the wrist from the tracked point [m]
         self._zero = np.zeros(3)
+        self._gain_row = np.array([self.gains[k] for k in ADMITTANCE])
         return dict(self.gains)
 
     def state(self) -> Mapping[str, Any]:
@@ -130,6 +137,8 @@ class SpatialImpedance:
                                                                   obs.qd_arm)  # fmt: skip
         T = model.tip_in_carrier
         R, p = T.rotation, T.translation - self._o1
+        if self.compiled:
+            return self._compute_compiled(model, R, p, obs, ref)
         J = model.J_rel
         twist = J @ obs.qd_arm
         R0 = model.R0
@@ -160,6 +169,25 @@ class SpatialImpedance:
         self._state = {"s": float(s[0]), "F_meas": F_meas, "e": e}  # the gains: declared once by reset()
         if self.network is not None and self.law == "model":
             self._state.update(f_hat=self._f_hat, S=self._S, W_norm=np.linalg.norm(self._W, axis=1))
+        return tau
+
+    def _compute_compiled(self, model: SpatialModel, R: np.ndarray, p: np.ndarray, obs: SpatialObservation,
+                          ref: SpatialReference) -> np.ndarray:  # fmt: skip
+        """:meth:`compute`'s numpy path (law "model", no network) as one kernel call (same state, same torques)."""
+        mode = IMPEDANCE_MODES.index(ref.impedance)
+        if mode != self._mode:
+            self._x[:] = 0.0
+            self._mode = mode
+        tau, e = np.empty(9), np.empty(9)
+        offset = self._wrist_in_task[ref.tracked] if ref.holding else self._zero
+        K_P, K_D = self.omega**2, 2.0 * self.zeta * self.omega
+        s, F_meas = spatial_impedance_kernel(
+            model.M_theta, model.c_theta, model.J_rel, model.dJ_rel_qd, model.R0, R, p, obs.carrier_rate,
+            obs.qd_arm, obs.wrist_force, obs.wrist_torque, offset, ref.R0_d, ref.omega0_d, ref.alpha0_d, ref.p_d,
+            ref.v_d, ref.a_d, ref.R_d, ref.w_d, ref.dw_d, ref.axis, float(ref.F_yd), mode, self._gain_row, self._x,
+            self.dt, K_P, K_D, self.wrist_feedforward, tau, e,
+        )  # fmt: skip
+        self._state = {"s": s, "F_meas": F_meas, "e": e}
         return tau
 
     # -- the adaptive residual ----------------------------------------------------------------
