@@ -144,3 +144,18 @@ def pin_log3(R: np.ndarray) -> np.ndarray:
     import pinocchio as pin
 
     return pin.log3(R)
+
+
+def test_the_compiled_reduction_is_its_numpy_reference():
+    from spacerobot_mj.model.spatial import reduce_kernel, reduce_reference
+
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        A = rng.normal(size=(12, 12))
+        Mu = np.triu(A @ A.T + 12 * np.eye(12)) + np.tril(rng.normal(size=(12, 12)), -1)  # garbage below: unread
+        Mu[:3, :3] = np.triu(np.eye(3) * 28.6)
+        c = rng.normal(size=12)
+        M, Mt, ct = np.empty((12, 12)), np.empty((9, 9)), np.empty(9)
+        reduce_kernel(Mu, c, M, Mt, ct)
+        for x, y in zip((M, Mt, ct), reduce_reference(Mu, c)):
+            assert np.abs(x - y).max() <= KERNEL_ROUND_OFF * np.abs(y).max()

@@ -41,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ._jit import njit
 from .spatial_params import ARM_JOINTS, SPATIAL_TABLE1, SpatialRobotParams
 
 __all__ = [
@@ -103,6 +104,46 @@ def _symmetric(M_upper: np.ndarray) -> np.ndarray:
     M = M_upper.copy()
     M[_LOWER] = M.T[_LOWER]
     return M
+
+
+@njit
+def reduce_kernel(M_upper, c, M, M_theta, c_theta) -> None:  # pragma: no cover - compiled
+    """The free-floating reduction of :meth:`SpatialModel.update_task` at zero linear momentum: M (12x12) the full
+    mass matrix from CRBA's upper triangle, M_theta = M22 - M21 M12 / m, c_theta = c2 - M21 c1 / m (M11 = m I3; Liu &
+    Chen 2023, eq. 2-3). Writes M, M_theta (9x9), c_theta (9); :func:`reduce_reference` is its numpy reference."""
+    n = M_upper.shape[0]
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = M_upper[i, j] if i <= j else M_upper[j, i]
+    inv_m = 1.0 / M[0, 0]
+    for i in range(n - 3):
+        for j in range(n - 3):
+            acc = M[3 + i, 0] * M[0, 3 + j] + M[3 + i, 1] * M[1, 3 + j] + M[3 + i, 2] * M[2, 3 + j]
+            M_theta[i, j] = M[3 + i, 3 + j] - inv_m * acc
+        c_theta[i] = c[3 + i] - inv_m * (M[3 + i, 0] * c[0] + M[3 + i, 1] * c[1] + M[3 + i, 2] * c[2])
+
+
+def reduce_reference(M_upper: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`reduce_kernel` in numpy: (M, M_theta, c_theta)."""
+    M = _symmetric(M_upper)
+    inv_m = 1.0 / M[0, 0]
+    M21 = M[3:, 0:3]
+    return M, M[3:, 3:] - inv_m * (M21 @ M[0:3, 3:]), c[3:] - inv_m * (M21 @ c[0:3])
+
+
+@njit
+def _sensed_state(quat_wxyz, omega_body, q_arm, qd_arm, x, v) -> None:  # pragma: no cover - compiled
+    """Pinocchio's (q, v) of a sensed state, base position and velocity 0, the quaternion normalised."""
+    x[3], x[4], x[5], x[6] = quat_wxyz[1], quat_wxyz[2], quat_wxyz[3], quat_wxyz[0]
+    s = 1.0 / np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
+    for i in range(3, 7):
+        x[i] *= s
+    for i in range(6):
+        x[7 + i] = q_arm[i]
+        v[6 + i] = qd_arm[i]
+    for i in range(3):
+        v[i] = 0.0
+        v[3 + i] = omega_body[i]
 
 
 def skew(w: np.ndarray) -> np.ndarray:
@@ -255,23 +296,15 @@ class SpatialModel:
         v_com,0, and a base velocity adds R0 v_b to every point, so v_b = -R0^T v_com,0; M11 = m_tot I3, so the
         reduction of the module docstring needs no solve."""
         model, data = self.model, self.data
-        x = self._q
-        x[3], x[4], x[5], x[6] = quat_wxyz[1], quat_wxyz[2], quat_wxyz[3], quat_wxyz[0]
-        x[3:7] /= np.sqrt(x[3:7] @ x[3:7])
-        x[7:] = q_arm
-        v = self._v
-        v[0:3] = 0.0
-        v[3:6] = omega_body
-        v[6:] = qd_arm
+        x, v = self._q, self._v
+        _sensed_state(quat_wxyz, omega_body, q_arm, qd_arm, x, v)
         pin.centerOfMass(model, data, x, v)
         self.R0 = R0 = data.oMi[1].rotation.copy()
         v[0:3] = -(R0.T @ data.vcom[0])
-        M = _symmetric(pin.crba(model, data, x))
-        c = pin.nonLinearEffects(model, data, x, v)
-        inv_m = 1.0 / M[0, 0]
-        M21 = M[3:, 0:3]
-        self.M_theta = M[3:, 3:] - inv_m * (M21 @ M[0:3, 3:])
-        self.c_theta = c[3:] - inv_m * (M21 @ c[0:3])
+        M, self.M_theta, self.c_theta = np.empty((NV, NV)), np.empty((NV - 3, NV - 3)), np.empty(NV - 3)
+        M_upper = pin.crba(model, data, x)
+        c = pin.nonLinearEffects(model, data, x, v)  # leaves CRBA's data.M as it is
+        reduce_kernel(M_upper, c, M, self.M_theta, self.c_theta)
         self.q, self.v, self.M, self.c = x, v, M, c
         self._relative(x[7:], v[6:])
         self.tip_in_carrier = self._data_rel.oMf[self._task]
