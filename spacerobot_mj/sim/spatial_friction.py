@@ -128,6 +128,8 @@ class SpatialFrictionFixture:
         self._pad_sensors = np.asarray(ix.sensor_pads, dtype=int)
         self._tip_y = int(ix.sensor_tip_in_mouth) + 1  # the mouth frame's y of the tip
         self._noslip_iterations = int(model.opt.noslip_iterations)
+        self._opt, self._forcerange = model.opt, model.actuator_forcerange  # views of the model (stable)
+        self._noslip: bool | None = None  # the switch as last written
         if self._noslip_iterations <= 0:
             raise ValueError("static holds need noslip: set <option noslip_iterations> > 0 in the scene")
         if open_stop_m is None:
@@ -149,6 +151,7 @@ class SpatialFrictionFixture:
         self._cap = float("nan")
         self._closure = float("nan")
         self.locked = False
+        self._noslip = None
         self._set_noslip(False)
 
     def reset(self, data: mujoco.MjData) -> None:
@@ -188,7 +191,9 @@ class SpatialFrictionFixture:
         return None
 
     def _set_noslip(self, on: bool) -> None:
-        self.model.opt.noslip_iterations = self._noslip_iterations if on else 0
+        if on is not self._noslip:  # written where it changes (and after a reset)
+            self._opt.noslip_iterations = self._noslip_iterations if on else 0
+            self._noslip = on
 
     def _apply(self, depth: float, data: mujoco.MjData, t: float) -> None:
         """Write the clamps' soft stop (closure over the nose) and their cap N = target / (n mu), the cap's closure
@@ -203,7 +208,7 @@ class SpatialFrictionFixture:
         cap = self.target_n * (CLAMP_OPEN_FRACTION + (1.0 - CLAMP_OPEN_FRACTION) * x) / (self.n_pads * self.mu)
         if cap != self._cap:
             self._cap = cap
-            self.model.actuator_forcerange[self._act, 1] = cap
+            self._forcerange[self._act, 1] = cap
         self._set_noslip(self._static_limit() is not None)
 
     def update(self, data: mujoco.MjData, t: float) -> FrictionState:

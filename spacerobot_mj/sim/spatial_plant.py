@@ -59,6 +59,12 @@ class SpatialPlant:
         self.ctrl_hi = m.actuator_ctrlrange[ix.act_robot, 1].copy()
         self.substeps, self.dt = sc.substeps, sc.control_dt_s
         self._limit2 = sc.force_limit_n**2
+        act = ix.act_robot
+        contiguous = bool(np.array_equal(act, np.arange(act[0], act[0] + act.size)))
+        self._act = slice(int(act[0]), int(act[0]) + act.size) if contiguous else act
+        self._ctrl, self._sd = self.data.ctrl, self.data.sensordata  # views of the one MjData (stable)
+        self._warnings = self.data.warning.number
+        self._contact = int(ix.sensor_contact)
         self.events: list[tuple[float, str, str]] = []
         self.reset()
 
@@ -111,15 +117,16 @@ class SpatialPlant:
         k, t = self.k, self.time
         if not np.isfinite(tau_cmd).all():
             raise PhysicsError(f"controller returned non-finite torque at step {k}, t = {t:.3f} s")
-        tau = np.clip(tau_cmd, self.ctrl_lo, self.ctrl_hi)
+        tau = np.minimum(np.maximum(tau_cmd, self.ctrl_lo), self.ctrl_hi)  # np.clip's values, a third of its cost
         self._saturated = self._saturated + 1 if (tau != tau_cmd).any() else 0
-        self.data.ctrl[self.ix.act_robot] = tau
+        self._ctrl[self._act] = tau
         fr = self.fixture.update(self.data, t)
         self.fixture_state = fr
         for e in fr.events:
             self.event("INFO", e, t)
-        c = self.ix.sensor_contact
-        f2 = float(np.sum(self.data.sensordata[c + 1 : c + 4] ** 2))
+        sd, c = self._sd, self._contact
+        fx, fy, fz = float(sd[c + 1]), float(sd[c + 2]), float(sd[c + 3])
+        f2 = fx * fx + fy * fy + fz * fz  # the sum of squares in numpy's order
         self._over = self._over + 1 if f2 > self._limit2 else 0
         return tau
 
@@ -169,7 +176,7 @@ class SpatialPlant:
 
     # -- internals ---------------------------------------------------------------------------
     def _check(self, k: int, t: float) -> None:
-        w = self.data.warning.number
+        w = self._warnings
         if w.any():
             name = mujoco.mjtWarning(int(np.flatnonzero(w)[0])).name
             raise PhysicsError(f"simulation diverged: MuJoCo warning {name} at step {k}, t = {t:.3f} s")
