@@ -144,6 +144,36 @@ def model_calls(n: int) -> tuple[float, float]:
     return best(analytic, 5) / n * 1e6, best(mj, 5) / n * 1e6
 
 
+SPATIAL_SCENARIO = "spatial_insertion_constant_friction"
+
+
+def spatial_run_row(repeat: int) -> dict:
+    """The spatial 5.1 run ([spatial]: within 6x) against the raw physics of its own model: ``mj_step(m, d, N)`` of
+    the spatial insertion model (four pads, RK4 at 1 ms) from the scenario's initial state, zero torques, no contact,
+    timed just before each run as :func:`full_run` pairs them: ``over_raw`` is the median of the paired ratios
+    (benchmarks/spatial_run.py times the same two, best over best)."""
+    from spacerobot_mj.core.spatial_run import run_spatial
+    from spacerobot_mj.sim.spatial_plant import SpatialPlant
+
+    sc = load_scenario(SPATIAL_SCENARIO)
+    steps = round(sc.duration_s / sc.control_dt_s)
+    plant = SpatialPlant(sc)
+    run_spatial(sc)  # warm-up: the compiled kernels
+    raws, runs = [], []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        plant.reset()
+        mujoco.mj_step(plant.model, plant.data, steps)
+        raws.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        r = run_spatial(sc)
+        runs.append(time.perf_counter() - t)
+        assert r.status == "ok", r.message
+    ratios = [b / a for a, b in zip(raws, runs)]
+    return {"scenario": SPATIAL_SCENARIO, "steps": steps, "raw_physics_s": min(raws), "run_s": min(runs),
+            "over_raw": float(np.median(ratios))}  # fmt: skip
+
+
 def video_fps(frames: int, repeat: int = 3) -> float:
     """Render + encode frames per second at 640x480, best of ``repeat`` (llvmpipe and x264 share 2 cores)."""
     model, _ = load_model()
@@ -197,12 +227,14 @@ def main() -> None:
         "mujoco_call_us": m_us,
         "model_over_mujoco": a_us / m_us,
         "video_fps": video_fps(150),
+        "spatial": spatial_run_row(repeat),
         "per_controller": per,
         "cpu": os.cpu_count(),
         "mujoco": mujoco.__version__,
     }
     (HERE / "results.json").write_text(json.dumps(res, indent=2) + "\n")
     nd = per[DEFAULT_CONTROLLER]["no_mcap_s"]
+    sp = res["spatial"]
     lines = [
         f"Measured by `python benchmarks/run.py` ({SCENARIO}, {steps} steps of 1 ms, RK4, control at 1 kHz; "
         f"{os.cpu_count()} cores). Best of {repeat} runs; the MCAP is written in the run's process. "
@@ -225,6 +257,8 @@ def main() -> None:
         f"({a_us / m_us:.2f}× MuJoCo) | ≤ 2× MuJoCo |",
         f"| MuJoCo reference (`mj_fullM` + Schur complement, numpy) | {m_us:.2f} µs | |",
         f"| video render + encode, 640×480 | {res['video_fps']:.0f} frames/s | ≥ 100 |",
+        f"| spatial 5.1 run (`spatial_nominal` on Pinocchio, no MCAP) against its own model's raw physics "
+        f"({sp['raw_physics_s']:.3f} s) | {sp['run_s']:.3f} s ({sp['over_raw']:.1f}× raw) | ≤ 6× raw |",
         "",
         "| controller | run, no MCAP [s] | run, with MCAP [s] | ×raw with MCAP | CPU with MCAP [s] |",
         "|---|---|---|---|---|",
