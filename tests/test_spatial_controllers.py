@@ -159,3 +159,20 @@ def test_the_compiled_reduction_is_its_numpy_reference():
         reduce_kernel(Mu, c, M, Mt, ct)
         for x, y in zip((M, Mt, ct), reduce_reference(Mu, c)):
             assert np.abs(x - y).max() <= KERNEL_ROUND_OFF * np.abs(y).max()
+
+
+@pytest.mark.slow
+def test_the_compiled_law_runs_its_numpy_paths_trajectory():
+    """The whole spatial 5.1 (free space, the mode switches, the insertion in contact with friction) with the
+    compiled law and with its numpy path: the same trajectory to round-off, the same events and verdicts."""
+    from spacerobot_mj.core.spatial_run import run_spatial
+
+    sc = load_scenario("spatial_insertion_constant_friction")
+    fast, ref = (run_spatial(sc, SpatialImpedance(compiled=c)) for c in (True, False))
+    assert fast.status == ref.status == "ok" and fast.events == ref.events
+    assert fast.metrics["success"] and ref.metrics["success"]
+    a, b = fast.arrays, ref.arrays
+    assert a["qpos"].shape == b["qpos"].shape
+    assert np.abs(a["qpos"] - b["qpos"]).max() <= 1e-12  # [m, rad]; measured 1.7e-15
+    assert np.abs(a["tau"] - b["tau"]).max() <= 1e-9 * np.abs(b["tau"]).max()  # measured 6e-13 relative
+    assert np.abs(a["s"] - b["s"]).max() <= 1e-12  # [m]; measured 2.5e-17
