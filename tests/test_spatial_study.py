@@ -5,7 +5,7 @@ import pytest
 from spacerobot_mj.core.scenario import load_scenario
 from spacerobot_mj.core.tomlw import dumps
 from spacerobot_mj.study.spec import load_study
-from spacerobot_mj.study.task import run_one
+from spacerobot_mj.study.task import rerun_to_dir, run_one
 
 
 def test_the_bundled_spatial_study_names_the_spatial_default():
@@ -24,6 +24,21 @@ def test_a_spatial_run_is_a_row_of_its_metrics():
     assert {"spec.max_abs.position_m.2", "linear_momentum_drift_in_contact", "trajectory.final_p.z_m"} <= set(row)
     bad = run_one(dumps(raw), "spatial.toml", {}, "nominal_rbf", 0)
     assert bad["status"] == "error" and "unknown spatial controller" in bad["message"]
+
+
+@pytest.mark.slow
+def test_a_spatial_rerun_writes_what_run_writes(tmp_path):
+    raw = dict(load_scenario("spatial_insertion_constant_friction").raw)
+    raw["duration_s"] = 0.05
+    raw["stages"] = [{**raw["stages"][0], "t_end": 0.05, "settle_s": 0.0}]
+    out = tmp_path / "rerun"
+    row = rerun_to_dir(dumps(raw), "spatial.toml", {}, "spatial_nominal", 3, out, mcap=True, video=False)
+    assert row["status"] == "ok", row["message"]
+    names = {p.name for p in out.iterdir()} | {p.name for p in (out / "plots").iterdir()}
+    assert {"metrics.json", "trajectory.npz", "run.mcap", "errors.png", "force.png", "torques.png"} <= names
+    assert "video.mp4" not in names
+    rerun_to_dir(dumps(raw), "spatial.toml", {}, "spatial_nominal", 3, tmp_path / "bare", mcap=False, video=False)
+    assert not (tmp_path / "bare" / "run.mcap").exists()
 
 
 @pytest.mark.parametrize("bad", ["spatial_nominl"])

@@ -148,11 +148,11 @@ def rerun_to_dir(
     path.write_text(scenario_text_with(scenario_text, overrides), encoding="utf-8")
     scenario = load_scenario(path)
     options = split_overrides(overrides)[1] or None
-    if scenario.spatial:  # metrics.json and trajectory.npz (the spatial run writes no MCAP or video yet)
+    if scenario.spatial:  # the same files as `run` on a spatial scenario (written after the run from its rows)
         from ..core.spatial_run import save_spatial
 
         result, summary = _run(scenario, controller, seed, options)
-        save_spatial(result, out)
+        save_spatial(result, out, mcap=mcap, video=video, plots=True)
     else:
         result = run_to_dir(scenario, controller, seed, out, mcap=mcap, video=video, progress=False, options=options)
         summary = _trajectory_summary(result)
