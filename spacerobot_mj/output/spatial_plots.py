@@ -53,8 +53,8 @@ def _errors(A, out_dir: Path, title: str, ctx, times, names) -> Path:
         tol = SPEC_TOL[tol_key]
         for c, axis in enumerate("xyz"):
             ax = axes[r, c]
-            for t0, t1 in ctx.settle:
-                ax.axvspan(t0, t1, color="0.92", zorder=0)
+            for i, (t0, t1) in enumerate(ctx.settle):
+                ax.axvspan(t0, t1, color="0.92", zorder=0, label="settle window (not in the spec)" if i == 0 else None)
             if key == "e_position":
                 _line(ax, t, np.maximum(np.abs(A["e_position_d"][:, c]), FLOOR), color="0.35", lw=0.8,
                       label="|X − X_d|")  # fmt: skip
@@ -69,7 +69,7 @@ def _errors(A, out_dir: Path, title: str, ctx, times, names) -> Path:
             _title(ax, f"{label}, {axis}")
             if c == 0:
                 ax.set_ylabel(label)
-                ax.legend(fontsize=7, loc="lower right")
+                ax.legend(fontsize=7, loc="best")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     return _save(fig, out_dir / "errors.png", f"{title}: errors per carrier axis (spec in the settled rows)")
