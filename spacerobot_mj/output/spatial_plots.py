@@ -25,6 +25,7 @@ from .plots import FLOOR, RunFigures, _figure, _line, _log_axis, _save, _stage_l
 __all__ = ["SPATIAL_FIGURES", "plot_spatial_run"]
 
 SPATIAL_FIGURES = ("errors", "force", "torques")
+TORQUE_SPAN_NM = 1e-2  # [N·m] the least half-range of a torque panel: the out-of-plane channels are round-off on 5.1
 _ROWS = (("e_position", "position − X_c [m]", "position_m"), ("e_orientation", "orientation log(R R_dᵀ) [rad]",
          "orientation_rad"), ("e_attitude", "carrier attitude [rad]", "attitude_rad"))  # fmt: skip
 _TORQUES = ("τ0 x (carrier)", "τ0 y (carrier)", "τ0 z (carrier)", "shoulder yaw", "shoulder pitch", "elbow pitch",
@@ -79,6 +80,8 @@ def _torques(A, out_dir: Path, title: str, times, names) -> Path:
     fig, axes = _figure(3, 3, 760)
     for i, ax in enumerate(axes.flat):
         _line(ax, A["t"], A["tau"][:, i], color="tab:purple", lw=0.9)
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(min(lo, -TORQUE_SPAN_NM), max(hi, TORQUE_SPAN_NM))  # round-off (1e-15 N·m) stays a flat line
         _stage_lines(ax, times, names, label=i < 3)
         _title(ax, f"applied {_TORQUES[i]}")
         if i % 3 == 0:
