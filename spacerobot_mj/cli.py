@@ -562,7 +562,11 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--out", help="output directory (default runs/<scenario>-<controller>)")
     p.add_argument("--seed", type=_SEED, help="override the scenario's seed (sensor noise)")
-    p.add_argument("--video", action="store_true", help="render video.mp4 and a camera topic (MUJOCO_GL=egl)")
+    p.add_argument(
+        "--video",
+        action="store_true",
+        help="render video.mp4 and, planar robot, the MCAP's /camera topic (MUJOCO_GL=egl)",
+    )
     p.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
     p.add_argument("--camera", help="MJCF camera for --video (default tracking, or hole_closeup); needs --video")
     p.add_argument("--no-output", action="store_true", help="write nothing, print the summary only")
