@@ -43,7 +43,22 @@ CASES = {
         "jammed",
         True,
     ),  # fmt: skip
-    "two-point, not stuck, short": (row(two=0.1), "two-point", True),
+    "in the hole over the force limit, a step in state 3, tilt above c/mu": (
+        row(two=0.1, jammed=0.003, criteria_failed="force_limit", **{"hole.tilt_rad": WEDGE_TILT}),
+        "inserted",
+        True,
+    ),  # fmt: skip
+    "in at the depth but beside the hole on the way": (
+        row(two=0.1, jammed=0.003, criteria_failed="force_limit, in_hole", **{"hole.tilt_rad": WEDGE_TILT}),
+        "wedged",
+        True,
+    ),  # fmt: skip
+    "stopped at the force limit is never inserted": (
+        row(status="force_limit", one=0.02, criteria_failed="status, target, force_limit"),
+        "jammed",
+        False,
+    ),  # fmt: skip
+    "two-point, not stuck, short": (row(two=0.1, criteria_failed="target"), "two-point", True),
     "stalled on the chamfer below the limit": (row(one=0.4), "missed", False),
 }
 

@@ -8,6 +8,9 @@ moving; sim/recorder.py), with the plug's tilt in the gripper and the hole's cle
 - ``success``: metrics.json ``success`` (the target depth, the force limit, the scenario's criteria);
 - ``error``: no physical outcome (a status other than ``ok`` and ``force_limit``: diverged, a controller error,
   an invalid parameter set, a worker that died);
+- ``inserted``: the run ended with the tip in the hole at the target depth (``criteria_failed`` names neither
+  ``target`` nor ``in_hole``) but missed another criterion, e.g. a contact-force peak over the force limit on
+  the way in: the plug went in, too hard. Not stuck, whatever its contact states touched;
 - ``wedged``: stuck (status ``force_limit``, or any step in contact state 3) after two-point contact with
   |tilt| > c/μ: Whitney's wedge, λ < 1, the contact forces can hold the plug without load (Whitney 1982, wedging;
   docs/jamming.md §1). The tilt is the grasp's, not the measured tilt at contact (the arm's θt error adds to it);
@@ -32,6 +35,8 @@ __all__ = ["CLASSES", "classify", "two_point_reached", "outcomes", "grid_map", "
 CLASSES = {
     "success": "the run succeeded (metrics.json `success`)",
     "error": "no physical outcome: diverged, a controller error, an invalid parameter set, a worker that died",
+    "inserted": "in the hole at the target depth, another criterion missed (e.g. a contact-force peak over the force "
+    "limit on the way in)",
     "wedged": "stuck (status `force_limit`, or a step in contact state 3) after two-point contact, with the grasp "
     "tilt above c/μ (λ < 1: held without load)",
     "jammed": "stuck otherwise: over the force limit (one-point on the chamfer, or two-point with λ ≥ 1), or "
@@ -40,9 +45,17 @@ CLASSES = {
     "missed": "the target missed with neither two-point contact nor a jam (stalled below the force limit, beside "
     "the hole, short)",
 }
-SHORT = {"success": "ok", "error": "err", "wedged": "wedge", "jammed": "jam", "two-point": "2-pt", "missed": "miss"}
-COLORS = {"success": "#4daf4a", "error": "#999999", "wedged": "#984ea3", "jammed": "#e41a1c", "two-point": "#ff7f00",
-          "missed": "#377eb8"}  # fmt: skip
+SHORT = {
+    "success": "ok",
+    "error": "err",
+    "inserted": "in+",
+    "wedged": "wedge",
+    "jammed": "jam",
+    "two-point": "2-pt",
+    "missed": "miss",
+}
+COLORS = {"success": "#4daf4a", "error": "#999999", "inserted": "#a6d96a", "wedged": "#984ea3", "jammed": "#e41a1c",
+          "two-point": "#ff7f00", "missed": "#377eb8"}  # fmt: skip
 STATE = "contact_states."  # the columns of metrics.json contact_states
 PHYSICAL = ("ok", "force_limit")  # statuses with a physical outcome
 
@@ -57,6 +70,16 @@ def two_point_reached(row: dict) -> bool:
     return _share(row, "two-point") + _share(row, "jammed") > 0.0
 
 
+def inserted(row: dict) -> bool:
+    """The row's run ended in the hole at the target depth: it failed criteria, none of them ``target`` or
+    ``in_hole`` (a row without ``criteria_failed`` says nothing: False)."""
+    failed = row.get("criteria_failed")
+    if not isinstance(failed, str) or not failed.strip():
+        return False
+    names = {c.strip() for c in failed.split(",")}
+    return not names & {"status", "target", "in_hole"}
+
+
 def classify(row: dict, hole: dict) -> str:
     """The class of one row (module docstring); ``hole``: the scenario's [hole] (clearance, mu, tilt_rad)."""
     if row.get("success") is True:
@@ -64,6 +87,8 @@ def classify(row: dict, hole: dict) -> str:
     status = row.get("status")
     if status not in PHYSICAL:
         return "error"
+    if status == "ok" and inserted(row):
+        return "inserted"
     stuck = status == "force_limit" or _share(row, "jammed") > 0.0
     two = two_point_reached(row)
     c = float(row.get("hole.clearance", hole["clearance"]))
