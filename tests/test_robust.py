@@ -218,3 +218,28 @@ def test_engaged_low_passes_reach_the_compiled_law():
     inner.options_changed()
     for key, f in zip(("ff_alpha", "ff_alpha_lat"), ENGAGED_WRIST_LOWPASS_HZ):
         assert inner._law[key][0] == pytest.approx(DT / (DT + 1.0 / (2.0 * math.pi * f)), rel=1e-15)
+
+
+def test_the_tip_compliance_is_at_rest_once_another_point_is_tracked():
+    """A lateral contact force in a tip impedance stage switches the compliance on (s_tip moves); one step tracking
+    the gripper turns it off and at rest, so a later tip stage starts from X_c = X_d (docs/controllers.md)."""
+    from spacerobot_mj.controllers.interface import Reference
+    from spacerobot_mj.model.kinematics import plug_pose
+
+    ctrl = load_controller("nominal_rbf").controller
+    ctrl.reset(TABLE1, DT)
+    q = np.array([0.0, 0.8, 1.0, 1.2])
+    X = plug_pose(TABLE1, q)
+
+    def ref(tracked):
+        n = np.array([0.0, 0.0, -1.0, 0.0])
+        return Reference(X_d=X, X_d_dot=np.zeros(4), X_d_ddot=np.zeros(4), F_yd=5.0, axis=n, impedance="measured",
+                         holding=True, stage_index=1, tracked=tracked)  # fmt: skip
+
+    for k in range(200):  # 8 N across the axis for 0.2 s: far above the 3 N switch through its 10 Hz low-pass
+        ctrl.compute(_obs(k * DT, q, np.zeros(4), f=(8.0, -5.0)), ref("plug_tip"))
+    on = ctrl.state()
+    assert on["compliant"] == 1.0 and abs(on["s_tip"][0]) > 1e-5
+    ctrl.compute(_obs(0.2, q, np.zeros(4), f=(8.0, -5.0)), ref("gripper"))
+    off = ctrl.state()
+    assert off["compliant"] == 0.0 and np.all(off["s_tip"] == 0.0)

@@ -100,6 +100,7 @@ class ModelBasedController(ImpedanceController):
         self._tau = self._law["tau"][0]  # the kernel's output torque (a view: field access is costly per step)
         self._comp = self.compliance.rec if self.compliance is not None else NO_COMPLIANCE.copy()
         self._s_tip = self._comp["x"][0][0]  # [s_x, s_phi]: a view, the same object every step (state())
+        self._comp_used = False  # the compliance ran since its last reset (the tip was tracked)
         self._pack_gains()
 
     def options_changed(self) -> None:
@@ -127,6 +128,7 @@ class ModelBasedController(ImpedanceController):
         self._law["W_started"] = False
         if self.compliance is not None:
             self.compliance.reset()
+        self._comp_used = False
         if self.network is not None:
             self.network.reset()
 
@@ -142,8 +144,15 @@ class ModelBasedController(ImpedanceController):
                 self._W_extra_set = False
             self._prev = None
         net = self.network.rec if self.network is not None else NO_NETWORK
-        # The compliance is about the plug's tip: only while X is the tip (docs/controllers.md).
-        comp = self._comp if ref.tracked == "plug_tip" else NO_COMPLIANCE
+        # The compliance is about the plug's tip: only while X is the tip (docs/controllers.md). Tracking another
+        # point it is off and at rest (s = 0, compliant 0), so a later tip stage starts from X_c = X_d.
+        if ref.tracked == "plug_tip":
+            comp, self._comp_used = self._comp, True
+        else:
+            comp = NO_COMPLIANCE
+            if self._comp_used and self.compliance is not None:
+                self.compliance.reset()
+                self._comp_used = False
         contact_wrench_kernel(self._law, comp, self.admittance.rec, kin.buf, obs.wrist_force, obs.wrist_torque,
                               kin.params.tool_length, ref.holding)  # fmt: skip
         self.V = model_based_torque_kernel(self._law, net, kin.buf, self.admittance.rec)
