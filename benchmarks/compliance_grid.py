@@ -1,7 +1,7 @@
 """The clearance hole's capture range: a grid of grasp misalignments, one run each, classified (docs/jamming.md §7).
 
-    python benchmarks/compliance_grid.py [--controller NAME] [--offsets MM,..] [--tilts MRAD,..] [--signs]
-                                         [--random N [--seed S]] [--out FILE.json] [--map FILE.png] [--table]
+    python benchmarks/compliance_grid.py [--controller NAME] [--set KEY=VALUE ...] [--offsets MM,..] [--tilts MRAD,..]
+                                         [--signs] [--random N [--seed S]] [--out FILE.json] [--map FILE.png] [--table]
 
 Each case is ``scenarios/insertion_clearance.toml`` (c = 0.01, mu = 0.3, 1 mm chamfer, capsule plug, F_yd = 10 N)
 with ``[hole] lateral_offset_m`` and ``tilt_rad`` set: the plug held off its nominal grasp, which the controller
@@ -13,8 +13,8 @@ does not know. One run per case, sequentially (one simulation process at a time)
 - ``peak``: the same but the peak contact force above 3 F_yd (perhaps above the force limit, briefly: the
   scenario's ``force_limit`` criterion then fails while the status stays ``ok``);
 - ``beside``: at depth, but not between the walls;
-- ``jammed`` / ``wedged``: the run ended as ``jammed`` (the contact force above the force limit for 50 ms) or stuck
-  short of the depth; ``wedged`` when it was held in two-point contact at a tilt above c/mu (wedging possible,
+- ``jammed`` / ``wedged``: the run stopped as ``force_limit`` (the contact force above the force limit for 50 ms) or
+  stuck short of the depth; ``wedged`` when it was held in two-point contact at a tilt above c/mu (wedging possible,
   Whitney 1982: the line through the contacts inside both friction cones), ``jammed`` otherwise (one-point contact,
   or two-point below c/mu); the contact state at the stall is kept;
 - ``stalled``: short of the depth without a jam, inside the mouth; ``missed``: never entered (tip depth under
@@ -24,8 +24,12 @@ does not know. One run per case, sequentially (one simulation process at a time)
 -20..20 mrad; ``random.Random(seed)``, offset then tilt per case, rounded to 1 µm and 0.01 mrad): cases chosen
 independently of the grid.
 
-Writes ``--out`` (JSON: every case's metrics) and prints the markdown table of docs/jamming.md §7; ``--map`` draws the
-jam map (matplotlib). ``--table FILE.json`` prints the table of an earlier run without running anything.
+``--set KEY=VALUE`` passes a controller option as ``spacerobot-mj run --set`` does (VALUE in TOML), e.g. the
+default's stiff law: ``--set 'compliance={enabled=false}'``.
+
+Writes ``--out`` (default runs/compliance_grid.json; JSON: the command line, the package's revision, every case's
+metrics, rewritten atomically after each case) and prints the markdown table of docs/jamming.md §7; ``--map`` draws
+the jam map (matplotlib). ``--table FILE.json`` prints the table of an earlier run without running anything.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ import argparse
 import json
 import math
 import random
+import sys
 import time
 import tomllib
 from pathlib import Path
@@ -89,12 +94,13 @@ def classify(m: dict, T, hole: dict) -> dict:
         "two_point_reached": two_point,
         "contact_sequence": m.get("contact_sequence"),
     }
-    if m["status"] == "jammed" or not reached:
-        k = len(cs) - 1 if m["status"] == "jammed" else int(np.flatnonzero(cs > 0)[-1]) if np.any(cs > 0) else -1
+    stopped = m["status"] == "force_limit"  # held above the force limit for 50 ms: the run stopped
+    if stopped or not reached:
+        k = len(cs) - 1 if stopped else int(np.flatnonzero(cs > 0)[-1]) if np.any(cs > 0) else -1
         state = int(cs[k]) if k >= 0 else 0
         tilt = abs(float(X[k, 3] - math.pi))
         wedge = state >= 2 and tilt > hole["clearance"] / hole["mu"]
-        if m["status"] == "jammed" or state == 3:
+        if stopped or state == 3:
             out["class"] = "wedged" if wedge else "jammed"
         else:
             out["class"] = "missed" if out["final_depth_mm"] < MISSED_DEPTH_MM else "stalled"
@@ -111,14 +117,16 @@ def classify(m: dict, T, hole: dict) -> dict:
     return out
 
 
-def run_case(offset_mm: float, tilt_mrad: float, controller: str | None) -> dict:
-    """One case, run and classified: offset [mm], tilt [mrad]; ``controller`` None for the scenario's."""
+def run_case(offset_mm: float, tilt_mrad: float, controller: str | None, options: dict | None = None) -> dict:
+    """One case, run and classified: offset [mm], tilt [mrad]; ``controller`` None for the scenario's, with
+    ``options`` (as ``--set`` gives them)."""
     import spacerobot_mj as sr
 
     sc, hole = scenario(offset_mm * 1e-3, tilt_mrad * 1e-3)
     t0 = time.perf_counter()
-    r = sr.run(sc, controller=controller)
-    row = {"offset_mm": offset_mm, "tilt_mrad": tilt_mrad, "controller": r.controller}
+    r = sr.run(sc, controller=controller, options=options or None)
+    row = {"offset_mm": offset_mm, "tilt_mrad": tilt_mrad, "controller": r.controller, "options": options or {},
+           "seed": r.metrics["seed"]}  # fmt: skip
     row |= classify(r.metrics, r.trajectory, hole)
     row["wall_s"] = time.perf_counter() - t0
     return row
@@ -186,12 +194,13 @@ def main(argv: list[str] | None = None) -> None:
     """The command line (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--controller", default=None, help="a controller name or file.py:Name (default: the scenario's)")
+    ap.add_argument("--set", action="append", metavar="KEY=VALUE", help="a controller option (repeatable; TOML)")
     ap.add_argument("--offsets", default=",".join(f"{o:g}" for o in OFFSETS_MM), help="lateral offsets [mm]")
     ap.add_argument("--tilts", default=",".join(f"{t:g}" for t in TILTS_MRAD), help="tilts [mrad]")
     ap.add_argument("--signs", action="store_true", help="also every sign combination (-offset, -tilt)")
     ap.add_argument("--random", type=int, default=0, help="N random cases inside the range instead of the grid")
     ap.add_argument("--seed", type=int, default=0, help="the seed of --random")
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/compliance_grid.json"))
+    ap.add_argument("--out", type=Path, default=Path("runs/compliance_grid.json"), help="the cases' JSON")
     ap.add_argument("--map", type=Path, default=None, help="draw the jam map to this PNG")
     ap.add_argument("--table", type=Path, default=None, help="print the table of an earlier --out and stop")
     a = ap.parse_args(argv)
@@ -212,14 +221,22 @@ def main(argv: list[str] | None = None) -> None:
         cases += [(so * o, st * t) for o in offs for t in tilts for so, st in ((-1, 1), (1, -1), (-1, -1))
                   if (so * o, st * t) not in cases]  # fmt: skip
         cases = list(dict.fromkeys((o + 0.0, t + 0.0) for o, t in cases))
+    from spacerobot_mj.cli import parse_sets
+    from spacerobot_mj.core.provenance import provenance
+    from spacerobot_mj.output.files import write_json_atomic
+
+    options = parse_sets(a.set)
+    head = {"argv": ["python", "benchmarks/compliance_grid.py", *(argv if argv is not None else sys.argv[1:])],
+            "git_sha": provenance(scenario(0.0, 0.0)[0])["git_sha"], "cases": len(cases)}  # fmt: skip
+    a.out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
     for i, (o, t) in enumerate(cases):
-        row = run_case(o, t, a.controller)
+        row = run_case(o, t, a.controller, options)
         rows.append(row)
         print(f"[{i + 1}/{len(cases)}] {o:+.2f} mm {t:+.1f} mrad: {row['class']}, "
               f"peak {row['peak_contact_force_n']:.1f} N, depth {row['final_depth_mm']:.1f} mm, "
               f"nose {row['nose_centre_from_axis_mm']:+.3f} mm, {row['wall_s']:.0f} s", flush=True)  # fmt: skip
-        a.out.write_text(json.dumps({"cases": len(cases), "rows": rows}, indent=1))
+        write_json_atomic(a.out, {**head, "rows": rows})  # a crash keeps every finished case
     print(table(rows))
     if a.map is not None:
         jam_map(rows, a.map, f"{rows[0]['controller']}: clearance hole c = 0.01, mu = 0.3, 1 mm chamfer")
