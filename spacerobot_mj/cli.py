@@ -19,6 +19,8 @@ import numpy as np
 
 from .controllers.base import IMPEDANCE_MODES
 
+#: the controllers `compare` runs on a planar scenario when --controllers is not given
+COMPARE_DEFAULT = "nominal_rbf,rbf,pd,ppc,computed_torque"
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
@@ -307,6 +309,16 @@ def _check_camera(name: str, variant: str, spatial: bool = False) -> None:
         raise _BadInput(f"unknown camera {name!r}; the scene has: {', '.join(names)}")
 
 
+def compare_controllers(scenario, given: str | None) -> list[str]:
+    """The names ``compare --controllers`` gives (comma-separated), or without it the robot's own bundled set:
+    :data:`COMPARE_DEFAULT` for the planar robot, every bundled spatial controller for a spatial scenario."""
+    if given is None:
+        from .controllers.spatial_loading import SPATIAL_CONTROLLERS
+
+        given = ",".join(SPATIAL_CONTROLLERS) if scenario.spatial else COMPARE_DEFAULT
+    return [c.strip() for c in given.split(",")]
+
+
 def _cmd_compare(args) -> int:
     from .core.episode import STOPPED
     from .core.loop import build_controller
@@ -315,7 +327,7 @@ def _cmd_compare(args) -> int:
     from .rigs.compare import compare
 
     scenario = load_scenario(args.scenario)
-    names = [c.strip() for c in args.controllers.split(",")]
+    names = compare_controllers(scenario, args.controllers)
     if not any(names):
         raise _BadInput("--controllers: give at least one controller")
     if not all(names):
@@ -601,8 +613,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="run several controllers; writes comparison.md/json like Tables 3-5")
     p.add_argument("scenario")
     p.add_argument(
-        "--controllers", default="nominal_rbf,rbf,pd,ppc,computed_torque",
-        help="comma-separated names; NAME@virtual runs NAME with the paper's virtual impedance",
+        "--controllers", default=None,
+        help=f"comma-separated names (default {COMPARE_DEFAULT}; a spatial scenario: its bundled controllers); "
+        "NAME@virtual runs NAME with the paper's virtual impedance",
     )  # fmt: skip
     p.add_argument("--out", help="output directory (default runs/compare-<scenario>)")
     p.add_argument("--seed", type=_SEED, help="override the scenarios' seed (sensor noise)")

@@ -57,6 +57,18 @@ def test_the_spatial_comparison_row_and_table():
     assert "| **a** | 1.0e-04 / 2.0e-04 / 0.0e+00 |" in md and "0.860" in md and "no (target)" in md
 
 
+def test_compare_without_controllers_runs_the_robots_own_set():
+    """`compare` without --controllers: the planar set on a planar scenario, every bundled spatial controller on a
+    spatial one (the planar default names controllers a spatial scenario cannot load)."""
+    from spacerobot_mj.cli import COMPARE_DEFAULT, compare_controllers
+    from spacerobot_mj.controllers.spatial_loading import SPATIAL_CONTROLLERS, load_spatial_controller
+
+    spatial = compare_controllers(load_scenario("spatial_extraction"), None)
+    assert spatial == list(SPATIAL_CONTROLLERS) and all(load_spatial_controller(n) for n in spatial)
+    assert compare_controllers(load_scenario("extraction"), None) == COMPARE_DEFAULT.split(",")
+    assert compare_controllers(load_scenario("extraction"), "pd, rbf") == ["pd", "rbf"]
+
+
 @pytest.mark.slow
 def test_compare_runs_each_spatial_controller(tmp_path, capsys):
     sc = short("spatial_insertion_constant_friction")

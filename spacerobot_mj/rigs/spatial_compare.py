@@ -10,6 +10,7 @@ linear momentum drift in contact; spec met and success. The paper has no spatial
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from ..core.scenario import Scenario
@@ -66,7 +67,7 @@ def spatial_compare(scenario: Scenario, controllers: list[str], out: Path, seed:
     for i, name in enumerate(controllers, 1):
         sub = Path(out) / name
         sub.mkdir(parents=True, exist_ok=True)
-        print(f"run {i}/{len(controllers)}: {scenario.name} with {name}", flush=True)
+        print(f"run {i}/{len(controllers)}: {scenario.name} with {name}", file=sys.stderr, flush=True)
         result = run_spatial(scenario, name, seed)
         save_spatial(result, sub, mcap=mcap, plots=True)
         m = result.metrics
