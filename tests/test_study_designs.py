@@ -204,3 +204,32 @@ def test_the_resolved_study_of_every_sampling_loads_to_the_same_runs(tmp_path):
             shutil.copyfile(f, d / label.rpartition(":")[0])
         again = load_study(d / "resolved.toml", allow_code=True)
         assert design(again) == design(st) and again.analysis == st.analysis and not math.isnan(again.runs)
+
+
+@pytest.mark.slow
+def test_a_run_interrupted_on_its_worker_is_not_a_row_and_the_study_says_so(tmp_path, monkeypatch, capsys):
+    """A worker interrupted mid-run returns status interrupted: not stored, and the study names how many and the
+    --resume command instead of finishing silently short."""
+    from spacerobot_mj.study import run_study, task
+    from spacerobot_mj.study.design import sample_seed
+
+    path = write(tmp_path, {"controllers": ["pd"], "sampling": "random", "runs": 3, "seed": 3,
+                            "dispersions": {"force_limit_n": {"uniform": [40.0, 60.0]}}})  # fmt: skip
+    real, lost = task.run_one, sample_seed(3, 1)
+
+    def run_one(text, src, overrides, controller, seed):
+        return {"status": task.STATUS_INTERRUPTED, "success": False} if seed == lost else real(
+            text, src, overrides, controller, seed)  # fmt: skip
+
+    monkeypatch.setattr(task, "run_one", run_one)
+    from distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
+                     silence_logs=logging.ERROR) as cluster,
+        Client(cluster) as client,
+    ):  # fmt: skip
+        res = run_study(path, tmp_path / "out", progress=False, client=client)
+    assert res.rows == 2
+    err = capsys.readouterr().err
+    assert "1 run(s) were interrupted on their workers and not kept" in err and "--resume" in err

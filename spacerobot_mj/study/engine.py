@@ -108,13 +108,13 @@ def execute(
     key_prefix: str,
     on_row: Callable[[RunSpec, dict], None],
     local: bool = False,
-) -> None:
+) -> int:
     """Run every RunSpec on the client's cluster; ``on_row(spec, row)`` for each finished run as it arrives.
     ``controllers``: each run's controller name -> what the run API loads for it (:meth:`Study.spec`).
 
     ``local``: the cluster is the embedded one (its workers ignore SIGINT, see :func:`_ignore_sigint`).
     Rows with status ``interrupted`` (the worker was interrupted mid-run) are not handed on: the run did not
-    finish, a resumed study reruns it.
+    finish, a resumed study reruns it. Returns how many runs came back so.
     """
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
@@ -142,6 +142,7 @@ def execute(
     futures: dict = {}
     window = max(MIN_IN_FLIGHT, IN_FLIGHT_PER_THREAD * _threads(client))
     done = as_completed([submit(s) for s in itertools.islice(specs, window)])
+    interrupted = 0
     try:
         for f in done:
             _, spec = futures.pop(f.key)
@@ -153,11 +154,13 @@ def execute(
             for nxt in itertools.islice(specs, 1):
                 done.add(submit(nxt))
             if row.get("status") == STATUS_INTERRUPTED:
+                interrupted += 1
                 continue
             on_row(spec, row)
     finally:
         if futures:
             client.cancel([f for f, _ in futures.values()], force=True)
+    return interrupted
 
 
 def _threads(client) -> int:

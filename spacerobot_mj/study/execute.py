@@ -117,6 +117,19 @@ def finish(study: Study, out: Path) -> dict:
     return summary
 
 
+def _again(path, out: Path, allow_code: bool) -> list[str]:
+    """The command that continues the study in ``out``."""
+    return [
+        "spacerobot-mj",
+        "study",
+        str(path),
+        "--out",
+        str(out),
+        "--resume",
+        *(["--allow-code"] if allow_code else []),
+    ]
+
+
 def run_study(
     path: str | Path,
     out: str | Path | None = None,
@@ -170,17 +183,18 @@ def run_study(
 
             prefix = f"spacerobot-mj-{study.name}-{uuid.uuid4().hex[:8]}"
             specs = {c: study.spec(c, out) for c in study.controllers}  # a controller file: the folder's copy
-            execute(
+            lost = execute(
                 client, iter_design(study, done), study.scenario_text, src, specs, prefix, on_row, cluster is not None
             )
+            if lost:  # runs a worker was interrupted in: not rows, the study is not complete
+                print(f"{lost} run(s) were interrupted on their workers and not kept; to run them: "
+                      f"{shlex.join(_again(path, out, allow_code))}", file=sys.stderr)  # fmt: skip
         except ClusterError as exc:
             raise StudyError(str(exc)) from None
         except (KeyboardInterrupt, Terminated):  # Ctrl-C or SIGTERM: the finished rows are in the store
             bar.close()
-            again = ["spacerobot-mj", "study", str(path), "--out", str(out), "--resume"]
-            again += ["--allow-code"] if allow_code else []
             print(f"stopping: {len(store.done())} of {study.n_total} rows kept in {out}; to continue: "
-                  f"{shlex.join(again)}", file=sys.stderr)  # fmt: skip
+                  f"{shlex.join(_again(path, out, allow_code))}", file=sys.stderr)  # fmt: skip
             raise
         finally:
             bar.close()
