@@ -243,3 +243,14 @@ def test_the_tip_compliance_is_at_rest_once_another_point_is_tracked():
     ctrl.compute(_obs(0.2, q, np.zeros(4), f=(8.0, -5.0)), ref("gripper"))
     off = ctrl.state()
     assert off["compliant"] == 0.0 and np.all(off["s_tip"] == 0.0)
+
+
+@pytest.mark.parametrize("base", ["insertion_constant_friction", "insertion_friction_jump", "extraction"])
+def test_each_realistic_scenario_is_its_base_with_realistic_sensors(base):
+    """scenarios/*_realistic.toml are 5.1-5.3 with [sensors] preset = "realistic" and a 2 ms delay, and nothing else:
+    every other key equal to the base file's (a change to 5.2 that misses its realistic copy fails here)."""
+    raw, real = (tomllib.loads(resolve_path(n).read_text()) for n in (base, f"{base}_realistic"))
+    assert real.pop("sensors") == {"preset": "realistic", "delay_s": 0.002} and "sensors" not in raw
+    assert real.pop("name") == f"{base}_realistic" and real.pop("description").startswith(raw.pop("description"))
+    raw.pop("name")
+    assert real == raw
