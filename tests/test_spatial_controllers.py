@@ -161,6 +161,25 @@ def test_the_compiled_reduction_is_its_numpy_reference():
             assert np.abs(x - y).max() <= KERNEL_ROUND_OFF * np.abs(y).max()
 
 
+def test_the_compiled_sensed_state_is_its_numpy_reference():
+    """MuJoCo's (w, x, y, z) sensed quaternion, unnormalised, into Pinocchio's (x, y, z, w) q with the base at the
+    origin, and v = (0, body rate, arm rates): the kernel against its numpy reference, and against Pinocchio's
+    own normalisation of the quaternion."""
+    import pinocchio as pin
+
+    from spacerobot_mj.model.spatial import NQ, NV, _sensed_state, sensed_state_reference
+
+    rng = np.random.default_rng(12)
+    for _ in range(10):
+        quat, w, qa, qda = 1.7 * rng.normal(size=4), rng.normal(size=3), rng.normal(size=6), rng.normal(size=6)
+        x, v = np.full(NQ, np.nan), np.full(NV, np.nan)
+        _sensed_state(quat, w, qa, qda, x, v)
+        q_ref, v_ref = sensed_state_reference(quat, w, qa, qda)
+        assert np.abs(x - q_ref).max() <= KERNEL_ROUND_OFF and np.array_equal(v, v_ref)
+        unit = pin.Quaternion(quat[0], *quat[1:]).normalized()
+        assert np.abs(x[3:7] - unit.coeffs()).max() <= KERNEL_ROUND_OFF  # coeffs(): (x, y, z, w)
+
+
 @pytest.mark.slow
 def test_the_compiled_law_runs_its_numpy_paths_trajectory():
     """The whole spatial 5.1 (free space, the mode switches, the insertion in contact with friction) with the

@@ -142,8 +142,18 @@ def _sensed_state(quat_wxyz, omega_body, q_arm, qd_arm, x, v) -> None:  # pragma
         x[7 + i] = q_arm[i]
         v[6 + i] = qd_arm[i]
     for i in range(3):
+        x[i] = 0.0
         v[i] = 0.0
         v[3 + i] = omega_body[i]
+
+
+def sensed_state_reference(quat_wxyz, omega_body, q_arm, qd_arm) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_sensed_state` in numpy: Pinocchio's (q, v) of a sensed state (base position and velocity 0)."""
+    quat = np.asarray(quat_wxyz, dtype=float)
+    quat = quat / np.linalg.norm(quat)
+    q = np.concatenate([np.zeros(3), quat[[1, 2, 3, 0]], q_arm])
+    v = np.concatenate([np.zeros(3), omega_body, qd_arm])
+    return q, v
 
 
 def skew(w: np.ndarray) -> np.ndarray:
