@@ -76,3 +76,30 @@ def test_the_criteria_documented_are_those_a_run_can_miss():
     import re
 
     assert set(re.findall(r"`([a-z_]+)`", para)) >= set(CRITERIA)
+
+
+def test_the_compliance_gains_documented_are_the_defaults():
+    """docs/controllers.md's table of TipCompliance's gains and the engaged feedforward low-passes say what the code
+    has (a default changed in controllers/compliance.py and not in the docs fails here)."""
+    import re
+
+    from spacerobot_mj.controllers import ENGAGED_WRIST_LOWPASS_HZ
+    from spacerobot_mj.controllers.compliance import TipCompliance
+
+    text = (ROOT / "docs" / "controllers.md").read_text(encoding="utf-8")
+    table = {m[0]: m[1] for m in re.findall(r"^\| ((?:`\w+`(?:, )?)+) \| ([^|]+) \|", text, re.M)}
+    default = TipCompliance()
+    seen = set()
+    for names, value in table.items():
+        fields = re.findall(r"`(\w+)`", names)
+        if not all(hasattr(default, f) for f in fields):
+            continue
+        words = re.findall(r"-?\d+(?:\.\d+)?|true|false", value)
+        for f, word in zip(fields, words):
+            want = getattr(default, f)
+            got = (word == "true") if isinstance(want, bool) else float(word)
+            assert got == want, f"docs/controllers.md: {f} = {word}, the code {want}"
+            seen.add(f)
+    assert seen >= {"B_x", "K_x", "B_theta", "K_theta", "M_x", "M_theta", "centre_m", "F_on", "M_on", "detect_hz"}
+    along, across = ENGAGED_WRIST_LOWPASS_HZ
+    assert f"`wrist_lowpass_hz` = {along:g} Hz" in text and f"`wrist_lowpass_lateral_hz` = {across:g} Hz" in text
