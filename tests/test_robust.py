@@ -254,3 +254,16 @@ def test_each_realistic_scenario_is_its_base_with_realistic_sensors(base):
     assert real.pop("name") == f"{base}_realistic" and real.pop("description").startswith(raw.pop("description"))
     raw.pop("name")
     assert real == raw
+
+
+@pytest.mark.slow
+def test_the_pad_hole_never_switches_the_compliance_on_with_ideal_sensors():
+    """5.2 (the pads clamp the plug from both sides; its floor contact at the end): the tip compliance never switches
+    on, so the default's trajectory is bit for bit the stiff law's (docs/controllers.md)."""
+    sc = sr.load_scenario("insertion_friction_jump")
+    a = sr.run(sc)
+    b = sr.run(sc, options={"compliance": {"enabled": False}})
+    assert a.metrics["success"] and np.max(a.trajectory["controller.compliant"]) == 0.0
+    assert np.array_equal(a.trajectory["X"], b.trajectory["X"]) and np.array_equal(
+        a.trajectory["tau"], b.trajectory["tau"]
+    )
