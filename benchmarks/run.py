@@ -197,6 +197,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="only the default controller, fewer repeats")
     args = ap.parse_args()
     repeat = 3 if args.quick else 5
+    load0 = os.getloadavg()[0]  # the machine's load: figures under load are slower and noisier
     sc = load_scenario(SCENARIO)
     steps = round(sc.duration_s / sc.physics_dt_s)
     run(sc)  # warm-up: loads the compiled kernels (compiles them on a fresh checkout)
@@ -231,13 +232,17 @@ def main() -> None:
         "per_controller": per,
         "cpu": os.cpu_count(),
         "mujoco": mujoco.__version__,
+        "load_avg_1min": [load0, os.getloadavg()[0]],  # at the start and at the end
+        "quick": args.quick,
     }
     (HERE / "results.json").write_text(json.dumps(res, indent=2) + "\n")
     nd = per[DEFAULT_CONTROLLER]["no_mcap_s"]
     sp = res["spatial"]
     lines = [
         f"Measured by `python benchmarks/run.py` ({SCENARIO}, {steps} steps of 1 ms, RK4, control at 1 kHz; "
-        f"{os.cpu_count()} cores). Best of {repeat} runs; the MCAP is written in the run's process. "
+        f"{os.cpu_count()} cores; 1-minute load average {load0:.1f} at the start, {res['load_avg_1min'][1]:.1f} at "
+        f"the end{'; --quick' if args.quick else ''}). Best of {repeat} runs; the MCAP is written in the run's "
+        "process. "
         "A ratio × raw is the median over the runs of each run's time over a raw-physics pass timed just before "
         "it: this VM's speed drifts by ±25 % over minutes.",
         "",
