@@ -145,3 +145,12 @@ def test_a_missed_criterion_fails_the_run_and_is_named():
     m = sr.run(parse_scenario(r, "strict.toml")).metrics
     assert m["success"] is False and m["criteria_failed"] == ["stick_slip"]
     assert "<= 0 stick-slip events" in m["success_criterion"]
+
+
+def test_a_plug_sliding_slower_than_told_but_above_1_mm_s_is_not_stuck():
+    """Stuck means slower than 1 mm/s (docs/metrics.md): a plug that lags at 1.5 mm/s for 0.1 s while X_d moves at
+    20 mm/s slides; it neither sticks nor breaks away."""
+    v = np.full(3000, V)
+    v[1000:1100] = 1.5e-3
+    ev = stick_slip(*synthetic(v))
+    assert ev["stick_slip_events"] == 0 and ev["breakaway_events"] == 0
