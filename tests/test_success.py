@@ -154,3 +154,15 @@ def test_a_plug_sliding_slower_than_told_but_above_1_mm_s_is_not_stuck():
     v[1000:1100] = 1.5e-3
     ev = stick_slip(*synthetic(v))
     assert ev["stick_slip_events"] == 0 and ev["breakaway_events"] == 0
+
+
+def test_a_stop_while_x_d_holds_is_a_breakaway_but_no_stick_slip_event():
+    """A stick-slip event is a stick that begins while X_d moves along n: a plug that stops with X_d (a hold) and
+    goes on with it has stuck once and broken away once, and no event."""
+    v = np.full(3000, V)
+    v[1000:1100] = 0.0
+    T, sc = synthetic(v)
+    T["X_d_dot"][1000:1100] = 0.0
+    ev = stick_slip(T, sc)
+    assert ev["stick_slip_events"] == 0 and ev["stick_slip_t_s"] == []
+    assert ev["breakaway_events"] == 1 and ev["breakaways"][0]["t"] == pytest.approx(11.1)
