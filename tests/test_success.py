@@ -166,3 +166,15 @@ def test_a_stop_while_x_d_holds_is_a_breakaway_but_no_stick_slip_event():
     ev = stick_slip(T, sc)
     assert ev["stick_slip_events"] == 0 and ev["stick_slip_t_s"] == []
     assert ev["breakaway_events"] == 1 and ev["breakaways"][0]["t"] == pytest.approx(11.1)
+
+
+def test_only_a_stick_past_the_friction_jump_breaks_a_static_hold():
+    """5.2: up to 41 mm the friction is kinetic (9.5 N), a stick there has no static limit; past the jump the hold
+    is 19.5 N (the scenario's jump_n)."""
+    v = np.full(3000, V)
+    v[500:600] = 0.0  # stuck at 30 mm: before the jump
+    v[1600:1700] = 0.0  # stuck at 50 mm: past it
+    T, sc = synthetic(v, None, "insertion_friction_jump")
+    assert T["plug_depth"][[550, 1650]] == pytest.approx([0.03, 0.05], abs=1e-4)
+    b = stick_slip(T, sc)["breakaways"]
+    assert [x["static_limit_n"] for x in b] == [None, 19.5]
