@@ -178,3 +178,16 @@ def test_only_a_stick_past_the_friction_jump_breaks_a_static_hold():
     assert T["plug_depth"][[550, 1650]] == pytest.approx([0.03, 0.05], abs=1e-4)
     b = stick_slip(T, sc)["breakaways"]
     assert [x["static_limit_n"] for x in b] == [None, 19.5]
+
+
+def test_only_the_first_breakaway_of_an_extraction_is_from_its_static_hold():
+    """5.3: the plug rests in the hole held by the 18.5 N static friction; once broken away the friction is
+    kinetic, 9.5 + 100 s N, and a later stick has no static limit."""
+    v = np.full(3000, -V)  # out of the hole
+    v[:200] = 0.0  # at rest in the hole until the pull breaks the hold
+    v[1000:1100] = 0.0  # a stick on the way out (still 50 - 16 mm deep)
+    T, sc = synthetic(v, None, "extraction")
+    T["plug_depth"] = T["plug_depth"] + 0.03  # the tip 50 mm deep at the start (5.3)
+    assert T["plug_depth"][1050] > 0.016
+    b = stick_slip(T, sc)["breakaways"]
+    assert [x["static_limit_n"] for x in b] == [18.5, None]
