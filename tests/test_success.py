@@ -191,3 +191,21 @@ def test_only_the_first_breakaway_of_an_extraction_is_from_its_static_hold():
     assert T["plug_depth"][1050] > 0.016
     b = stick_slip(T, sc)["breakaways"]
     assert [x["static_limit_n"] for x in b] == [18.5, None]
+
+
+def test_the_force_at_rest_is_read_where_the_plug_rests_not_where_it_creeps():
+    """The bracket's lower bound is F_meas at rest (<= 0.1 mm/s: no inertia, the force the hold bears): while the
+    plug still creeps into the stick at 0.5 mm/s (decelerating, the push 22 N) the force is not the hold's."""
+    n = 1000
+    v = np.zeros(n)
+    v[:100] = V
+    v[100:200] = 0.5e-3  # creeping into the stick
+    v[700:] = V
+    F = np.full(n, 19.5)
+    F[100:200] = 22.0
+    F[200:700] = np.linspace(15.0, 19.5, 500)  # at rest, the push ramping to the hold's 19.5 N
+    F[700:] = 19.8
+    T, sc = synthetic(v, F, "insertion_friction_jump")
+    T["plug_depth"] = T["plug_depth"] + 0.03  # past the jump
+    b = stick_slip(T, sc)["breakaways"]
+    assert len(b) == 1 and b[0]["force_at_rest_n"] == pytest.approx(19.5) and b[0]["force_moving_n"] == 19.8
