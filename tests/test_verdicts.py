@@ -240,6 +240,21 @@ def test_the_sliding_force_must_sit_on_its_floor_from_above_and_from_below(exces
     assert (m["criteria_failed"] == []) is ok and (m["criteria_failed"] == ["force_excess"]) is (not ok)
 
 
+def test_only_steady_sliding_is_held_to_the_floor():
+    """The floor F_yd - F_friction is what the gripper transmits while the plug slides at constant speed: rows more
+    than 25 % off the commanded 10 mm/s (here lagging at 7 mm/s, the push 2 N short) are no sliding samples; rows
+    within 25 % (8 mm/s) are."""
+    T, sc = built()
+    rows = np.flatnonzero(_sliding(T))
+    T.buffer("plug_speed")[rows[:1000]] = 0.007
+    T.buffer("F_meas")[rows[:1000]] += 2.0
+    T.buffer("plug_speed")[rows[1000:1500]] = 0.008
+    m = verdict(T, sc)
+    sl = m["errors"]["force_n"]["sliding"]
+    assert sl["samples"] == rows.size - 1000 and sl["excess_over_floor_n"] == pytest.approx(0.0, abs=1e-12)
+    assert m["success"]
+
+
 def test_the_spec_is_the_max_over_the_rows_outside_the_settle_windows():
     T, sc = built()
     close = sc.stages[1]
