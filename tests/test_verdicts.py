@@ -255,6 +255,20 @@ def test_only_steady_sliding_is_held_to_the_floor():
     assert m["success"]
 
 
+def test_the_floor_is_judged_only_where_the_pads_bear_on_the_cylinder():
+    """Below 16 mm tip depth the nose ramps into the pads and the friction is not yet the profile's: the rows of a
+    plug sliding there (the push 2 N short of the floor) are no sliding samples."""
+    T, sc = built()
+    rows = np.flatnonzero(_sliding(T))
+    nose = rows[:1000]
+    T.buffer("plug_depth")[nose] = np.linspace(0.0125, 0.0159, nose.size)
+    T.buffer("F_meas")[nose] += 2.0
+    m = verdict(T, sc)
+    sl = m["errors"]["force_n"]["sliding"]
+    assert sl["samples"] == rows.size - 1000 and sl["excess_over_floor_n"] == pytest.approx(0.0, abs=1e-12)
+    assert m["success"]
+
+
 def test_the_spec_is_the_max_over_the_rows_outside_the_settle_windows():
     T, sc = built()
     close = sc.stages[1]
