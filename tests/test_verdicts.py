@@ -269,6 +269,18 @@ def test_the_floor_is_judged_only_where_the_pads_bear_on_the_cylinder():
     assert m["success"]
 
 
+def test_the_excess_over_the_floor_is_the_mean_over_the_sliding_rows():
+    """e_F rippling +-0.3 N about its floor sits on the floor on average (docs/metrics.md: mean(e_F - floor)): within
+    0.1 N, although its largest sample is 0.3 N off."""
+    T, sc = built()
+    rows = np.flatnonzero(_sliding(T))
+    T.buffer("F_meas")[rows] += 0.3 * (-1.0) ** np.arange(rows.size)
+    m = verdict(T, sc)
+    sl = m["errors"]["force_n"]["sliding"]
+    assert sl["max"] == pytest.approx(0.8) and sl["excess_over_floor_n"] == pytest.approx(0.0, abs=1e-3)
+    assert m["success"]
+
+
 def test_the_spec_is_the_max_over_the_rows_outside_the_settle_windows():
     T, sc = built()
     close = sc.stages[1]
