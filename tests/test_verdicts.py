@@ -281,6 +281,20 @@ def test_the_excess_over_the_floor_is_the_mean_over_the_sliding_rows():
     assert m["success"]
 
 
+@pytest.mark.parametrize(("e_static", "ok"), [(0.05, True), (-0.05, True), (0.5, False), (-0.5, False)])
+def test_a_plug_held_by_static_friction_must_feel_the_setpoint(e_static, ok):
+    """Held (slower than 1 mm/s, pushed), the plug is a wall: the wrist bears F_yd exactly when the force loop
+    works, so the static e_F must average within 0.1 N of 0 for ``force_within_0p1_of_floor``."""
+    T, sc = built()
+    held = np.flatnonzero(_sliding(T))[-500:]
+    T.buffer("plug_speed")[held] = 0.0
+    T.buffer("F_meas")[held] = T.buffer("F_yd")[held] - e_static
+    m = verdict(T, sc)
+    st = m["errors"]["force_n"]["static"]
+    assert st["samples"] == 500 and st["mean"] == pytest.approx(e_static)
+    assert m["spec"]["force_within_0p1_of_floor"] is ok
+
+
 def test_the_spec_is_the_max_over_the_rows_outside_the_settle_windows():
     T, sc = built()
     close = sc.stages[1]
