@@ -295,6 +295,46 @@ def test_a_plug_held_by_static_friction_must_feel_the_setpoint(e_static, ok):
     assert m["spec"]["force_within_0p1_of_floor"] is ok
 
 
+def _jump_run(rest_n: float = 19.5, second_stick: bool = False):
+    """A perfect 5.2 run (insertion_friction_jump): the tip on X_d from the mouth (10 s) on, sliding on its floor
+    (e_F = 0.5 N: 9.5 N friction before the 41 mm jump, 19.5 N after); held at 41 mm while F_yd ramps 10 -> 20 N,
+    the wrist bearing F_yd up to ``rest_n``, the hold letting go at ``rest_n`` when the push moves on (13.05 s).
+    ``second_stick``: the plug sticks once more for 30 ms at 14.5 s while X_d moves (0.6 mm behind after it)."""
+    T, sc = built("insertion_friction_jump")
+    t, n = T.buffer("t"), -T.buffer("X_d")[:, 2]
+    depth = n.copy()
+    if second_stick:
+        k0, k1 = round(14.5 / DT), round(14.53 / DT)
+        depth[k0:k1] = depth[k0 - 1]
+        depth[k1:] -= depth[k1] - depth[k1 - 1] - 0.02 * DT  # the same speed on, 0.6 mm behind
+    speed = np.r_[0.0, np.diff(depth)] / DT  # the tip's speed into the hole
+    contact = t >= 10.0
+    T.buffer("plug_depth")[:] = np.where(contact, depth, T.buffer("plug_depth"))
+    T.buffer("in_hole")[:] = T.buffer("plug_depth") > 0
+    T.buffer("engaged")[:] = contact & (T.buffer("plug_depth") >= 0.0122)
+    T.buffer("plug_speed")[:] = np.where(contact, speed, 0.0)
+    past = T.buffer("plug_depth") >= 0.041
+    T.buffer("F_friction_target")[:] = np.where(T.buffer("engaged") > 0, np.where(past, 19.5, 9.5), 0.0)
+    F_yd = T.buffer("F_yd")
+    F = np.where(T.buffer("engaged") > 0, F_yd - 0.5, 0.0)
+    held = contact & (np.abs(speed) < 1e-9)
+    F[held] = np.minimum(F_yd[held], rest_n)
+    F[round(13.051 / DT)] = rest_n  # the first step of the slip
+    T.buffer("F_meas")[:] = F
+    return T, sc
+
+
+@pytest.mark.parametrize(("rest_n", "ok"), [(19.5, True), (19.85, True), (20.0, False), (19.15, True), (16.0, False)])
+def test_a_static_breakaway_must_let_go_at_its_limit_within_the_tolerance(rest_n, ok):
+    """5.2's 19.5 N hold within 2 % (19.11..19.89 N): broken at the limit it passes; held to 20 N (2.6 % beyond) or
+    let go at 16 N (18 % short) it fails breakaway_force, and only that."""
+    m = verdict(*_jump_run(rest_n))
+    (b,) = m["breakaways"]
+    assert b["static_limit_n"] == 19.5 and b["force_at_rest_n"] == pytest.approx(rest_n)
+    assert b["force_moving_n"] == pytest.approx(rest_n)
+    assert m["criteria_failed"] == ([] if ok else ["breakaway_force"]), m["criteria_failed"]
+
+
 def test_the_spec_is_the_max_over_the_rows_outside_the_settle_windows():
     T, sc = built()
     close = sc.stages[1]
