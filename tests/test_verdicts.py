@@ -335,6 +335,14 @@ def test_a_static_breakaway_must_let_go_at_its_limit_within_the_tolerance(rest_n
     assert m["criteria_failed"] == ([] if ok else ["breakaway_force"]), m["criteria_failed"]
 
 
+def test_a_second_static_breakaway_fails_the_count():
+    """5.2 asks for one breakaway from the 19.5 N hold: a plug that sticks again past the jump (while X_d moves: a
+    stick-slip event too) breaks a second static hold, and the count is missed."""
+    m = verdict(*_jump_run(second_stick=True))
+    assert [b["static_limit_n"] for b in m["breakaways"]] == [19.5, 19.5] and m["stick_slip_events"] == 1
+    assert m["criteria_failed"] == ["stick_slip", "static_breakaways"], m["criteria_failed"]
+
+
 def test_the_spec_is_the_max_over_the_rows_outside_the_settle_windows():
     T, sc = built()
     close = sc.stages[1]
