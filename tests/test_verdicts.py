@@ -367,6 +367,21 @@ def test_the_spec_is_judged_on_the_testbeds_x_c_not_the_controllers():
     assert not m["spec"]["met"] and m["spec"]["controller_X_c"]["agrees"] is False
 
 
+@pytest.mark.parametrize("coord", ["theta0_rad", "x_m", "y_m", "theta_t_rad"])
+def test_the_spec_holds_on_every_coordinate(coord):
+    """Liu & Chen 2023, sec. 1: 1e-3 rad on theta0 and theta_t, 1e-3 m on x and y; one settled row 1.1e-3 off on
+    any one coordinate misses the spec, 0.9e-3 does not."""
+    i = ["theta0_rad", "x_m", "y_m", "theta_t_rad"].index(coord)
+    T, sc = built()
+    k = round(12.0 / DT)  # in the insert stage, after its settle window
+    T.buffer("X")[k, i] += 0.9e-3
+    m = verdict(T, sc)
+    assert m["spec"]["met"] is True and m["spec"]["max_abs"][coord] == pytest.approx(0.9e-3)
+    T.buffer("X")[k, i] += 0.2e-3
+    m = verdict(T, sc)
+    assert m["spec"]["met"] is False and m["spec"]["max_abs"][coord] == pytest.approx(1.1e-3)
+
+
 def test_an_extraction_is_out_through_the_mouth_and_never_beside_the_hole():
     T, sc = built("extraction", plug_depth=np.linspace(0.05, -0.02, 16001))
     T.buffer("in_hole")[:] = T.buffer("plug_depth") > 0
