@@ -382,6 +382,17 @@ def test_the_spec_holds_on_every_coordinate(coord):
     assert m["spec"]["met"] is False and m["spec"]["max_abs"][coord] == pytest.approx(1.1e-3)
 
 
+@pytest.mark.parametrize(("offset", "agrees"), [(0.5e-6, True), (2e-6, False)])
+def test_the_controllers_own_x_c_agrees_within_a_micrometre(offset, agrees):
+    """docs/metrics.md: the controller's X_c agrees with the testbed's within 1e-6 per coordinate."""
+    T, sc = built()
+    own = T.add_channel("controller.X_c", (4,))
+    own[:] = T.buffer("X_c")
+    own[9000:, 2] += offset
+    c = verdict(T, sc)["spec"]["controller_X_c"]
+    assert c["agrees"] is agrees and c["max_abs_difference"]["y_m"] == pytest.approx(offset)
+
+
 def test_an_extraction_is_out_through_the_mouth_and_never_beside_the_hole():
     T, sc = built("extraction", plug_depth=np.linspace(0.05, -0.02, 16001))
     T.buffer("in_hole")[:] = T.buffer("plug_depth") > 0
