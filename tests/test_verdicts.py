@@ -393,6 +393,31 @@ def test_the_controllers_own_x_c_agrees_within_a_micrometre(offset, agrees):
     assert c["agrees"] is agrees and c["max_abs_difference"]["y_m"] == pytest.approx(offset)
 
 
+def test_without_a_contact_stage_the_target_is_the_spec_on_the_testbeds_x_c():
+    """A compliant controller in free space is on its reference when it follows the testbed's X_c (here 5 mm off X_d
+    along n, as a virtual force through K_Bt would move it): the target is met. Following X_d instead of that X_c
+    misses it."""
+    from spacerobot_mj.core.reference import ReferenceGenerator
+
+    sc = load_scenario("free_space_tracking")
+    n = round(sc.duration_s / DT) + 1
+    t = np.arange(n) * DT
+    ref = ReferenceGenerator(sc, np.array(sc.stages[0].X_d.to)).table(t)
+    T = Trajectory(n, {"status": "ok", "controller": "built", "seed": 0})
+    for k in T:
+        T.buffer(k)[:] = 0.0
+    for k in ("t", "stage", "X_d", "X_d_dot", "X_d_ddot", "F_yd"):
+        T.buffer(k)[:] = getattr(ref, k)
+    T.buffer("X_c")[:] = ref.X_d + 0.005 * np.array([0.0, 0.0, -1.0, 0.0])
+    T.buffer("X")[:] = T.buffer("X_c")
+    T.length = n
+    m = verdict(T, sc)
+    assert m["placement"] is None and m["criteria_failed"] == [] and m["spec"]["met"] is True
+    T.buffer("X")[:] = ref.X_d
+    m = verdict(T, sc)
+    assert m["criteria_failed"] == ["target"] and m["spec"]["met"] is False
+
+
 def test_an_extraction_is_out_through_the_mouth_and_never_beside_the_hole():
     T, sc = built("extraction", plug_depth=np.linspace(0.05, -0.02, 16001))
     T.buffer("in_hole")[:] = T.buffer("plug_depth") > 0
