@@ -470,6 +470,17 @@ def test_a_round_nose_is_in_the_hole_while_only_its_tip_is_below_the_mouth():
     assert round_.gap(np.array([0.005]))[0] == pytest.approx(0.0101 - math.sqrt(0.01**2 - 0.006**2), abs=1e-12)
 
 
+def test_a_tilted_plug_whose_nose_only_is_below_the_mouth_is_in_the_hole():
+    """The tilt bound arccos(d/D) is for a cylinder between the walls (Whitney 1982): while only the round nose is
+    below the mouth (tip depth up to chamfer + d/2) the plug may be tilted beyond it, as the tilted grasp enters;
+    deeper, the same tilt is not in the hole."""
+    h = HoleOpening(half_width_m=0.0101, chamfer_m=0.001, depth_m=0.1, plug_radius_m=0.01, nose_radius_m=0.01)
+    tilt = 0.3  # twice the 0.14 rad limit
+    assert tilt > 2 * h.tilt_limit_rad
+    depth = np.array([0.0005, 0.005, 0.0105, 0.02])
+    assert h.inside(depth, np.zeros(4), np.full(4, tilt)).tolist() == [True, True, True, False]
+
+
 # -- each recorded channel where it belongs ------------------------------------------------------------------
 
 
