@@ -481,6 +481,14 @@ def test_a_tilted_plug_whose_nose_only_is_below_the_mouth_is_in_the_hole():
     assert h.inside(depth, np.zeros(4), np.full(4, tilt)).tolist() == [True, True, True, False]
 
 
+def test_a_tip_above_the_mouth_plane_is_not_in_the_hole_however_close():
+    """In the hole means below the mouth: a tip 0.1 mm or 0.5 mm above it, on the axis and aligned, is outside
+    (the lateral slack of 1 mm is for contact penetration, not for the depth)."""
+    h = HoleOpening(half_width_m=0.0101, chamfer_m=0.001, depth_m=0.1, plug_radius_m=0.01, nose_radius_m=0.01)
+    depth = np.array([-0.0005, -0.0001, 0.0001])
+    assert h.inside(depth, np.zeros(3), np.zeros(3)).tolist() == [False, False, True]
+
+
 # -- each recorded channel where it belongs ------------------------------------------------------------------
 
 
