@@ -534,6 +534,13 @@ def test_the_applied_torque_is_the_command_clipped_and_the_sensed_is_the_true_wh
 # -- what the verdicts rest on: scenario defaults and bounds, the friction profile -------------------------------
 
 
+@pytest.mark.parametrize("value", [0.0, -10.0])
+def test_a_force_limit_must_be_positive(value):
+    """A force limit of 0 N would fail every run that touches the hole: the loader refuses it."""
+    with pytest.raises(ScenarioError, match=r"force_limit_n: must be > 0"):
+        parse_scenario({**hold_scenario("pd", 2.5), "force_limit_n": value}, "h.toml")
+
+
 def test_a_settle_window_longer_than_its_stage_is_refused():
     import tomllib
 
