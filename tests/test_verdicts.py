@@ -541,6 +541,16 @@ def test_a_force_limit_must_be_positive(value):
         parse_scenario({**hold_scenario("pd", 2.5), "force_limit_n": value}, "h.toml")
 
 
+def test_a_negative_force_excess_bar_is_refused():
+    """``force_excess_n`` bounds |mean e_F - floor|: a negative bar could never be met."""
+    import tomllib
+
+    raw = tomllib.loads(resolve_path("insertion_constant_friction").read_text())
+    raw["success"]["force_excess_n"] = -0.1
+    with pytest.raises(ScenarioError, match=r"success\.force_excess_n: must be >= 0"):
+        parse_scenario(raw, "s.toml")
+
+
 def test_a_settle_window_longer_than_its_stage_is_refused():
     import tomllib
 
