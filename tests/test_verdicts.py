@@ -531,6 +531,23 @@ def test_the_applied_torque_is_the_command_clipped_and_the_sensed_is_the_true_wh
     assert np.abs(T["momentum"]).max() < 1e-9
 
 
+def test_a_saturating_command_is_recorded_as_the_clipped_torque_that_reached_the_joints():
+    """The actuators cannot give more than their ctrlrange (+-100 N m, the wrist +-50 N m): ``tau`` and the torque
+    metrics are what was applied, ``tau_cmd`` what was asked."""
+
+    class Slam:
+        def compute(self, obs, ref):
+            return np.array([500.0, -500.0, 500.0, -500.0])
+
+    raw = hold_scenario("pd", 0.005)
+    raw["stages"] = [{"name": "move", "t_start": 0.0, "t_end": 0.005, "X_d": {"quintic_to": [0.0, 1.6, 0.45, 2.7]}}]
+    r = sr.run(parse_scenario(raw, "slam.toml"), controller=Slam())
+    T = r.trajectory
+    np.testing.assert_array_equal(T["tau_cmd"], np.tile([500.0, -500.0, 500.0, -500.0], (T.length, 1)))
+    np.testing.assert_array_equal(T["tau"], np.tile([100.0, -100.0, 100.0, -50.0], (T.length, 1)))
+    assert r.metrics["max_abs_torque_nm"] == 100.0 and r.metrics["max_abs_torque_per_joint_nm"] == [100.0] * 3 + [50.0]
+
+
 # -- what the verdicts rest on: scenario defaults and bounds, the friction profile -------------------------------
 
 
