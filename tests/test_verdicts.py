@@ -153,6 +153,62 @@ def test_the_compiled_law_over_rows_is_its_numpy_reference():
     assert s[-1] == pytest.approx(10.0 / 12000.0, rel=1e-9)
 
 
+GAINS = {"M_Bt": 5.0, "B_Bt": 300.0, "K_Bt": 12000.0}  # the bundled controllers' defaults (Liu & Chen 2023, Table 2)
+POSE = [0.0, 1.6, 0.45, 2.7]  # a reachable plug-tip pose [rad, m, m, rad]
+
+
+def _press(*stages: tuple[str, float]):
+    """A scenario holding POSE with F_yd = 12 N along n = -y, one stage per (impedance, t_end)."""
+    raw, t0, out = hold_scenario("pd", stages[-1][1]), 0.0, []
+    for i, (mode, t1) in enumerate(stages):
+        out.append({"name": f"s{i}", "t_start": t0, "t_end": t1, "impedance": mode, "F_yd": 12.0,
+                    "X_d": {"points": [[t0, *POSE], [t1, *POSE]]}})  # fmt: skip
+        t0 = t1
+    return parse_scenario({**raw, "stages": out}, "press.toml")
+
+
+def _testbed_s(sc, wrist_force, qd_true, qd_sensed, gains=GAINS) -> np.ndarray:
+    """The testbed's admittance offset s = (X_c - X_d) . n per row (core/compliance.py) of a robot held at the
+    scenario's initial joint angles, sensing ``wrist_force`` (fx, fy) [N] in the plug's frame, its joints moving at
+    ``qd_true`` while it senses ``qd_sensed`` [rad/s]."""
+    from spacerobot_mj.core.compliance import CompliantReference
+
+    n = round(sc.duration_s / DT) + 1
+    T = Trajectory(n, {})
+    t = np.arange(n) * DT
+    T.buffer("t")[:] = t
+    T.buffer("stage")[:] = [sum(t_ >= s.t_end for s in sc.stages[:-1]) for t_ in t]
+    T.buffer("X_d")[:] = POSE
+    T.buffer("F_yd")[:] = 12.0
+    T.buffer("sensed.q_theta")[:] = T.buffer("true.q_theta")[:] = sc.initial_q_theta
+    T.buffer("true.q_theta_dot")[:] = qd_true
+    T.buffer("sensed.q_theta_dot")[:] = qd_sensed
+    T.buffer("sensed.wrist_force")[:] = wrist_force
+    ref = CompliantReference(T, sc, sc.belief, DT)
+    ref.declare(gains)
+    ref.flush(0, n)
+    T.length = n
+    return (T["X_c"] - T["X_d"]) @ np.array(sc.stages[0].axis)
+
+
+#: the wrist force (0, 5 N) of the plug's frame along n = -y at theta_t = theta1 + theta2 + theta3 = 5 pi / 6
+#: (Liu & Chen 2023, eq. 4: the frame rotated clockwise by theta_t)
+F_ALONG_N = -5.0 * math.cos(5 * math.pi / 6)
+
+
+def test_the_integrals_stuck_test_reads_the_true_speed_not_the_sensed_rates():
+    """Whether the plug is stuck is a fact of the run (docs/metrics.md): a robot whose joints move (its tip sliding
+    along n) while a quantised encoder reads zero rates gets the X_c of the moving robot, not that of a stuck one,
+    whose force integral winds s on."""
+    sc = _press(("measured", 1.0))
+    gains = {**GAINS, "force_integral": 200.0}
+    moving, still = [0.0, 0.01, 0.0, 0.0], np.zeros(4)
+    s_true = _testbed_s(sc, [0.0, 5.0], moving, moving, gains)
+    np.testing.assert_array_equal(_testbed_s(sc, [0.0, 5.0], moving, still, gains), s_true)
+    assert s_true[-1] == pytest.approx((12.0 - F_ALONG_N) / 12000.0, rel=1e-6)  # eq. 6 at rest: K_Bt s = e_F
+    assert _testbed_s(sc, [0.0, 5.0], still, moving, gains)[-1] > 10 * s_true[-1]  # stuck: the integral acts
+
+
 # -- each criterion on a hand-built trajectory ---------------------------------------------------------------
 
 
