@@ -209,6 +209,16 @@ def test_the_integrals_stuck_test_reads_the_true_speed_not_the_sensed_rates():
     assert _testbed_s(sc, [0.0, 5.0], still, moving, gains)[-1] > 10 * s_true[-1]  # stuck: the integral acts
 
 
+def test_a_virtual_stage_ignores_the_sensed_force_and_a_measured_one_yields_to_it():
+    """Liu & Chen 2023, eq. 6-7: ``virtual`` takes F_ref = 0, so the held robot's offset settles at s = F_yd / K_Bt
+    whatever the wrist senses; ``measured`` at (F_yd - F) / K_Bt, F the sensed force along n."""
+    still = np.zeros(4)
+    virtual = _testbed_s(_press(("virtual", 1.0)), [0.0, 5.0], still, still)
+    measured = _testbed_s(_press(("measured", 1.0)), [0.0, 5.0], still, still)
+    assert virtual[-1] == pytest.approx(12.0 / 12000.0, rel=1e-6)
+    assert measured[-1] == pytest.approx((12.0 - F_ALONG_N) / 12000.0, rel=1e-6)
+
+
 # -- each criterion on a hand-built trajectory ---------------------------------------------------------------
 
 
