@@ -219,6 +219,17 @@ def test_a_virtual_stage_ignores_the_sensed_force_and_a_measured_one_yields_to_i
     assert measured[-1] == pytest.approx((12.0 - F_ALONG_N) / 12000.0, rel=1e-6)
 
 
+def test_the_reference_restarts_where_the_impedance_mode_changes():
+    """The law's state restarts at a mode change, as the bundled controllers' does (docs/metrics.md): a virtual stage
+    after a measured one has the rows of a virtual stage from rest, not the measured stage's offset carried on."""
+    still = np.zeros(4)
+    after = _testbed_s(_press(("measured", 0.5), ("virtual", 1.0)), [0.0, 5.0], still, still)
+    fresh = _testbed_s(_press(("virtual", 0.5)), [0.0, 5.0], still, still)
+    k = round(0.5 / DT)
+    assert after[k - 1] == pytest.approx((12.0 - F_ALONG_N) / 12000.0, rel=1e-6)  # the measured stage settled
+    np.testing.assert_array_equal(after[k:], fresh)
+
+
 # -- each criterion on a hand-built trajectory ---------------------------------------------------------------
 
 
