@@ -694,5 +694,25 @@ def test_the_gym_force_term_is_the_error_beyond_the_floor(monkeypatch):
     ep.close()
 
 
+def _probe():
+    from spacerobot_mj.core.episode import Episode
+    from spacerobot_mj.gym.reward import TruthProbe
+
+    ep = Episode(parse_scenario(hold_scenario("pd", 2.1), "h.toml"))
+    return ep, TruthProbe(ep.plant)
+
+
+@pytest.mark.parametrize(("offset", "want"), [([1e-3, 0, 0, 0], 1.0), ([0, 2e-3, 0, 0], 2.0), ([0, 0, -3e-3, 0], 3.0),
+                                              ([0, 0, 0, 4e-3], 4.0), ([3e-3, 0, 0, 4e-3], 5.0)])  # fmt: skip
+def test_the_gym_tracking_term_counts_spec_tolerances_on_every_coordinate(offset, want):
+    """|(X_c - X) / spec| with the spec of Liu & Chen 2023, sec. 1 (1e-3 rad, 1e-3 m): X_c 4 mrad off in theta_t
+    is 4; 3 mrad in theta0 and 4 in theta_t is 5 (the Euclidean norm)."""
+    ep, probe = _probe()
+    X = np.array(probe.X("plug_tip"))
+    track, _, _ = probe.terms(X + np.array(offset), "plug_tip", np.array([0.0, 0.0, -1.0, 0.0]), 0.0, None, DT)
+    assert track == pytest.approx(want, rel=1e-9)
+    ep.close()
+
+
 def test_every_channel_has_a_unit_and_a_width():
     assert all(isinstance(u, str) and w >= 1 for w, u, _ in CHANNELS.values())
