@@ -714,5 +714,16 @@ def test_the_gym_tracking_term_counts_spec_tolerances_on_every_coordinate(offset
     ep.close()
 
 
+def test_the_gym_torque_term_is_of_the_clipped_torque():
+    """The torque term is of the torque the actuators can apply: a command 5x beyond every ctrlrange counts as the
+    limit itself, 1 per joint."""
+    ep, probe = _probe()
+    tau = 5.0 * np.asarray(ep.plant.ctrl_hi)
+    _, _, torque = probe.terms(np.array(probe.X("plug_tip")), "plug_tip", np.array([0.0, 0.0, -1.0, 0.0]), 0.0, tau,
+                               DT)  # fmt: skip
+    assert torque == pytest.approx(4.0)
+    ep.close()
+
+
 def test_every_channel_has_a_unit_and_a_width():
     assert all(isinstance(u, str) and w >= 1 for w, u, _ in CHANNELS.values())
