@@ -725,5 +725,22 @@ def test_the_gym_torque_term_is_of_the_clipped_torque():
     ep.close()
 
 
+def test_the_gym_force_term_reads_the_speed_of_this_step(monkeypatch):
+    """The floor comes off only while the plug slides: the speed is this step's depth change. A plug that slid in
+    the previous step and is held in this one gets no floor."""
+    from spacerobot_mj.sim.friction import FrictionState
+
+    ep, probe = _probe()
+    axis = np.array([0.0, 0.0, -1.0, 0.0])
+    monkeypatch.setattr(probe, "wrist_force_along", lambda a, theta=None: 9.0)
+    probe._depth = 0.02
+    forces = []
+    for depth in (0.02 + 0.01 * DT, 0.02 + 0.01 * DT):  # sliding at 10 mm/s, then held where it got
+        ep.plant.fixture_state = FrictionState(9.5, depth, True, False, 0.0, [], True)
+        forces.append(probe.terms(np.zeros(4), "plug_tip", axis, 10.0, None, DT)[1])
+    assert forces == [pytest.approx(0.5), pytest.approx(1.0)]
+    ep.close()
+
+
 def test_every_channel_has_a_unit_and_a_width():
     assert all(isinstance(u, str) and w >= 1 for w, u, _ in CHANNELS.values())
