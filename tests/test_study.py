@@ -4,6 +4,7 @@ nothing listens beyond 127.0.0.1; Ctrl-C keeps the finished rows."""
 
 import hashlib
 import json
+import math
 import os
 import signal
 import subprocess
@@ -356,6 +357,41 @@ def test_summary_figures():
     assert any(t.startswith("high p") for t in s["in_common"])  # the failures all have high p
     s = summarize([{**r, "success": True} for r in rows], S)["controllers"]["c"]
     assert abs(s["failure_rate_upper95"] - (1 - 0.05 ** (1 / 20))) < 1e-12
+
+
+class _Four:
+    """A study of 4 runs of one controller (what summarize reads of it)."""
+
+    name, runs, seed, sampling, controllers, dispersions = "s", 4, 0, "random", ("c",), ()
+    keys, grid, analysis = ("p",), (), None
+    scenario_text = 'name = "x"'
+    scenario_path = Path("x.toml")
+    n_total = 4
+
+
+def _row(i: int, success: bool, spec_met: bool, max_abs: tuple, criteria_failed: str = "") -> dict:
+    names = ("theta0_rad", "x_m", "y_m", "theta_t_rad")
+    return {"run_id": i, "controller": "c", "status": "ok", "success": success, "spec.met": spec_met, "p": float(i),
+            "criteria_failed": criteria_failed, **{f"spec.max_abs.{k}": v for k, v in zip(names, max_abs)}}  # fmt: skip
+
+
+def _wilson95(k: int, n: int) -> tuple[float, float]:
+    """Wilson's score interval in closed form (z = 1.959964, the two-sided 95 % normal quantile)."""
+    z, p = 1.959964, k / n
+    mid, half = p + z * z / (2 * n), z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return (mid - half) / (1 + z * z / n), (mid + half) / (1 + z * z / n)
+
+
+def test_the_spec_rate_counts_the_runs_that_met_the_spec_not_those_that_succeeded():
+    """Success and spec are different verdicts: 1 of 4 runs succeeded, 3 of 4 met the spec, each a proportion with
+    its own Wilson interval."""
+    rows = [_row(0, True, False, (2e-3, 0, 0, 0))]
+    rows += [_row(i, False, True, (1e-4, 0, 0, 0), "target") for i in (1, 2, 3)]
+    s = summarize(rows, _Four)["controllers"]["c"]
+    assert s["success"] == 1 and s["success_rate"] == 0.25
+    assert s["success_ci95"] == pytest.approx(_wilson95(1, 4), abs=1e-5)
+    assert s["spec_met"]["count"] == 3 and s["spec_met"]["rate"] == 0.75
+    assert s["spec_met"]["ci95"] == pytest.approx(_wilson95(3, 4), abs=1e-5)
 
 
 @pytest.mark.slow
