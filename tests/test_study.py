@@ -394,6 +394,15 @@ def test_the_spec_rate_counts_the_runs_that_met_the_spec_not_those_that_succeede
     assert s["spec_met"]["ci95"] == pytest.approx(_wilson95(3, 4), abs=1e-5)
 
 
+def test_the_spec_margin_is_the_worst_coordinate_over_its_tolerance():
+    """max over theta0, x, y, theta_t of spec.max_abs / tolerance (1e-3 rad, 1e-3 m, Liu & Chen 2023, sec. 1): 2 mrad
+    in theta0 with 0.5 mm in x is a margin of 2 (the spec missed twice over); 0.9 mm in y alone is 0.9."""
+    from spacerobot_mj.study.summary import spec_margin
+
+    assert spec_margin(_row(0, True, False, (2e-3, 0.5e-3, 0.0, 0.0))) == pytest.approx(2.0)
+    assert spec_margin(_row(1, True, True, (0.0, 0.0, 0.9e-3, 0.0))) == pytest.approx(0.9)
+
+
 @pytest.mark.slow
 def test_the_embedded_cluster_takes_no_fixed_port_and_warns_of_none():
     """With 127.0.0.1:8787 (distributed's default HTTP port) taken, the study's own cluster starts without the
