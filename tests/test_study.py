@@ -403,6 +403,17 @@ def test_the_spec_margin_is_the_worst_coordinate_over_its_tolerance():
     assert spec_margin(_row(1, True, True, (0.0, 0.0, 0.9e-3, 0.0))) == pytest.approx(0.9)
 
 
+def test_the_worst_runs_are_the_failures_first_each_with_what_it_missed():
+    """A run that failed (its target missed, the spec met) is worse than a success that missed the spec by far: the
+    failures come first whatever their margin, then the rest by margin, each with the criteria it missed."""
+    rows = [_row(0, True, False, (5e-3, 0, 0, 0)), _row(1, False, True, (1e-4, 0, 0, 0), "target, in_hole"),
+            _row(2, True, True, (5e-4, 0, 0, 0)), _row(3, True, True, (2e-4, 0, 0, 0))]  # fmt: skip
+    w = summarize(rows, _Four)["controllers"]["c"]["worst"]
+    assert [x["run_id"] for x in w] == [1, 0, 2, 3]
+    assert w[0]["criteria_failed"] == "target, in_hole" and w[0]["spec_margin"] == pytest.approx(0.1)
+    assert w[1]["spec_margin"] == pytest.approx(5.0) and w[1]["spec_met"] is False
+
+
 @pytest.mark.slow
 def test_the_embedded_cluster_takes_no_fixed_port_and_warns_of_none():
     """With 127.0.0.1:8787 (distributed's default HTTP port) taken, the study's own cluster starts without the
