@@ -1,0 +1,90 @@
+"""The spatial robot's verdicts (core/spatial_metrics.py, docs/metrics.md "The spatial robot"), each on hand-built
+channels with a known answer: a perfect run of the scenario (the tip on X_d, sliding on its floor, no error, no drift)
+and one fault at a time."""
+
+import numpy as np
+import pytest
+
+from spacerobot_mj.core.reference import ReferenceGenerator
+from spacerobot_mj.core.scenario import load_scenario
+from spacerobot_mj.core.spatial_metrics import compute_spatial_metrics
+
+DT = 1e-3  # [s] the hand-built runs' control period
+FLOOR_N = 0.5  # [N] F_yd - F_friction of the perfect runs: e_F on its floor
+META = {"scenario": "built", "model": "spatial_robot", "controller": "built", "seed": 0, "status": "ok", "message": ""}
+
+
+def _base(sc):
+    n = round(sc.duration_s / DT) + 1
+    t = np.arange(n) * DT
+    s0 = sc.stages[0]
+    ref = ReferenceGenerator(sc, np.array(s0.X_d.to if s0.X_d.kind == "quintic" else s0.X_d.points[0][1:])).table(t)
+    A = {"t": t, "stage": ref.stage.astype(float), "X_d": ref.X_d.copy(), "F_yd": ref.F_yd.copy()}
+    for k in ("e_position", "e_orientation", "e_attitude", "e_position_d", "momentum", "p_c", "p_d"):
+        A[k] = np.zeros((n, 3))
+    A["tau"] = np.zeros((n, 9))
+    A["contact_norm"] = np.zeros(n)
+    contact = np.isin(ref.stage.astype(int), [i for i, s in enumerate(sc.stages) if s.contact])
+    return A, ref, contact
+
+
+def _fill(A, contact, depth):
+    """The fixture channels of a tip at ``depth``: engaged below the nose's 12.2 mm, its speed the depth's rate,
+    the friction target F_yd - 0.5 N in the contact stages and the wrist bearing it (e_F on the floor)."""
+    A["plug_depth"] = depth
+    A["plug_speed"] = np.r_[0.0, np.diff(depth)] / DT
+    A["engaged"] = (depth >= 0.0122).astype(float)
+    A["F_friction_target"] = np.where(contact & (A["engaged"] > 0), A["F_yd"] - FLOOR_N, 0.0)
+    A["F_meas"] = A["F_friction_target"].copy()
+
+
+def insertion(speed=None):
+    """A perfect 5.1 run of the spatial robot; ``speed(v)`` may change the tip's speed into the hole per row (the
+    depth integrates it)."""
+    sc = load_scenario("spatial_insertion_constant_friction")
+    A, ref, contact = _base(sc)
+    v = np.r_[0.0, np.diff(-ref.X_d[:, 2])] / DT
+    if speed is not None:
+        v = speed(v.copy())
+    _fill(A, contact, -ref.X_d[0, 2] + np.cumsum(v) * DT)
+    return A, sc, []
+
+
+def extraction(rest_n=18.5, moving_n=18.5):
+    """A perfect 5.3 run: the plug rests 50 mm deep until the pull moves off at 11 s (the wrist bearing F_yd up to
+    ``rest_n``, ``moving_n`` on the first step of the slip), then follows X_d out; the fixture's events."""
+    sc = load_scenario("spatial_extraction")
+    A, ref, contact = _base(sc)
+    y = ref.X_d[:, 2]
+    depth = np.where(A["t"] < 11.0, 0.05, 0.05 - (y - 0.05))
+    _fill(A, contact, depth)
+    held = (A["t"] < 11.0) & contact
+    A["F_meas"][held] = np.minimum(A["F_yd"][held], rest_n)
+    k = int(np.argmax(np.abs(A["plug_speed"]) > 1e-3))
+    A["F_meas"][k] = moving_n
+    t_out = float(A["t"][int(np.argmax(depth < 0.0))])
+    events = [(float(A["t"][k]), "INFO", "breakaway"), (t_out, "INFO", "plug out")]
+    return A, sc, events
+
+
+def verdict(A, sc, events, **meta):
+    return compute_spatial_metrics(A, sc, events, {**META, **meta})
+
+
+def test_a_perfect_run_succeeds_and_meets_the_spec():
+    m = verdict(*insertion())
+    assert m["success"] and m["criteria_failed"] == [] and m["spec"]["met"] is True
+    assert m["force_excess_over_floor_n"] == pytest.approx(0.0, abs=1e-12) and m["stick_slip_events"] == 0
+    m = verdict(*extraction())
+    assert m["success"] and m["criteria_failed"] == [] and m["static_breakaways"] == 1
+
+
+@pytest.mark.parametrize(("drift", "ok"), [(0.5e-9, True), (2e-9, False)])
+def test_the_momentum_bar_is_1e_9_in_contact(drift, ok):
+    """The free-floating system has no external force: a drift of its linear momentum in contact beyond 1e-9 kg m/s
+    is the simulation's error, and the run fails ``momentum``."""
+    A, sc, ev = insertion()
+    A["momentum"][12000:12100, 1] = drift  # in the insert stage
+    m = verdict(A, sc, ev)
+    assert m["linear_momentum_drift_in_contact"] == pytest.approx(drift)
+    assert m["criteria_failed"] == ([] if ok else ["momentum"])
