@@ -88,3 +88,31 @@ def test_the_momentum_bar_is_1e_9_in_contact(drift, ok):
     m = verdict(A, sc, ev)
     assert m["linear_momentum_drift_in_contact"] == pytest.approx(drift)
     assert m["criteria_failed"] == ([] if ok else ["momentum"])
+
+
+@pytest.mark.parametrize("key", ["e_position", "e_orientation", "e_attitude"])
+def test_the_spec_holds_on_every_error_and_axis(key):
+    """Liu & Chen 2023, sec. 1 on every axis: 1e-3 m of position, 1e-3 rad of orientation and of the carrier's
+    attitude; one settled row 1.1e-3 off on one axis misses the spec, 0.9e-3 does not."""
+    for axis in range(3):
+        A, sc, ev = insertion()
+        A[key][12000, axis] = 0.9e-3
+        assert verdict(A, sc, ev)["spec"]["met"] is True
+        A[key][12000, axis] = 1.1e-3
+        m = verdict(A, sc, ev)
+        name = {"e_position": "position_m", "e_orientation": "orientation_rad", "e_attitude": "attitude_rad"}[key]
+        assert m["spec"]["met"] is False and m["spec"]["max_abs"][name][axis] == 1.1e-3
+        assert m["success"]  # the spec is reported apart from success
+
+
+def test_the_spec_leaves_out_the_settle_windows_and_nothing_else():
+    """The insert stage settles for 1 s from 10 s: 5 mm off in its last settling row is not judged, 1.1 mm off on the
+    first row after it is."""
+    A, sc, ev = insertion()
+    insert = sc.stages[2]
+    k = round((insert.t_start + insert.settle_s) / DT)
+    A["e_position"][k - 1, 2] = 5e-3
+    assert verdict(A, sc, ev)["spec"]["met"] is True
+    A["e_position"][k, 2] = 1.1e-3
+    m = verdict(A, sc, ev)
+    assert m["spec"]["met"] is False and m["spec"]["max_abs"]["position_m"][2] == pytest.approx(1.1e-3)
