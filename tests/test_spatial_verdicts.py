@@ -116,3 +116,10 @@ def test_the_spec_leaves_out_the_settle_windows_and_nothing_else():
     A["e_position"][k, 2] = 1.1e-3
     m = verdict(A, sc, ev)
     assert m["spec"]["met"] is False and m["spec"]["max_abs"]["position_m"][2] == pytest.approx(1.1e-3)
+
+
+@pytest.mark.parametrize(("short_m", "ok"), [(0.9e-3, True), (1.1e-3, False)])
+def test_an_insertion_reaches_its_depth_within_a_millimetre(short_m, ok):
+    A, sc, ev = insertion()
+    A["plug_depth"][-1] = 0.05 - short_m
+    assert ("target" not in verdict(A, sc, ev)["criteria_failed"]) is ok
