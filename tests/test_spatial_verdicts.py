@@ -123,3 +123,11 @@ def test_an_insertion_reaches_its_depth_within_a_millimetre(short_m, ok):
     A, sc, ev = insertion()
     A["plug_depth"][-1] = 0.05 - short_m
     assert ("target" not in verdict(A, sc, ev)["criteria_failed"]) is ok
+
+
+@pytest.mark.parametrize(("peak", "ok"), [(50.0, True), (50.001, False)])
+def test_the_force_limit_is_the_peak_contact_force_at_most(peak, ok):
+    A, sc, ev = insertion()
+    A["contact_norm"][12000] = peak
+    m = verdict(A, sc, ev)
+    assert m["peak_contact_force_n"] == peak and m["criteria_failed"] == ([] if ok else ["force_limit"])
