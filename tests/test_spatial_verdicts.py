@@ -131,3 +131,14 @@ def test_the_force_limit_is_the_peak_contact_force_at_most(peak, ok):
     A["contact_norm"][12000] = peak
     m = verdict(A, sc, ev)
     assert m["peak_contact_force_n"] == peak and m["criteria_failed"] == ([] if ok else ["force_limit"])
+
+
+@pytest.mark.parametrize("excess", [0.05, -0.05, 0.2])
+def test_the_excess_over_the_floor_is_signed_and_bounded_both_ways(excess):
+    """mean(e_F - floor) over the steady sliding rows, with its sign: 0.05 N above or below the floor passes the
+    0.1 N bar, 0.2 N does not."""
+    A, sc, ev = insertion()
+    A["F_meas"] = np.where(A["F_friction_target"] > 0, A["F_meas"] - excess, A["F_meas"])
+    m = verdict(A, sc, ev)
+    assert m["force_excess_over_floor_n"] == pytest.approx(excess, abs=1e-12)
+    assert m["criteria_failed"] == ([] if abs(excess) <= 0.1 else ["force_excess"])
