@@ -142,3 +142,12 @@ def test_the_excess_over_the_floor_is_signed_and_bounded_both_ways(excess):
     m = verdict(A, sc, ev)
     assert m["force_excess_over_floor_n"] == pytest.approx(excess, abs=1e-12)
     assert m["criteria_failed"] == ([] if abs(excess) <= 0.1 else ["force_excess"])
+
+
+def test_a_run_that_never_slid_cannot_claim_the_floor():
+    """No steady sliding row (the plug held fast where it entered): there is no excess to judge, and force_excess is
+    missed."""
+    A, sc, ev = insertion()
+    A["plug_speed"][:] = 0.0
+    m = verdict(A, sc, ev)
+    assert m["force_excess_over_floor_n"] is None and "force_excess" in m["criteria_failed"]
