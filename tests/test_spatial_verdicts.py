@@ -151,3 +151,19 @@ def test_a_run_that_never_slid_cannot_claim_the_floor():
     A["plug_speed"][:] = 0.0
     m = verdict(A, sc, ev)
     assert m["force_excess_over_floor_n"] is None and "force_excess" in m["criteria_failed"]
+
+
+def _stop(rows, speed_in_stick):
+    def f(v):
+        v[rows] = speed_in_stick
+        return v
+
+    return f
+
+
+def test_a_crawl_while_x_d_moves_is_one_stick_slip_event():
+    """0.5 and 1.5 mm/s alternating for 60 ms while X_d moves at 10 mm/s, never above 2 mm/s: one stick, not 30."""
+    rows = slice(12000, 12060)
+    A, sc, ev = insertion(_stop(rows, np.tile([0.5e-3, 1.5e-3], 30)))
+    m = verdict(A, sc, ev)
+    assert m["stick_slip_events"] == 1 and m["criteria_failed"] == ["stick_slip"]
