@@ -167,3 +167,13 @@ def test_a_crawl_while_x_d_moves_is_one_stick_slip_event():
     A, sc, ev = insertion(_stop(rows, np.tile([0.5e-3, 1.5e-3], 30)))
     m = verdict(A, sc, ev)
     assert m["stick_slip_events"] == 1 and m["criteria_failed"] == ["stick_slip"]
+
+
+def test_a_stop_while_x_d_holds_is_no_stick_slip_event():
+    """The plug that stops because X_d stops (50 ms, then both go on 0.5 mm later) did what it was told."""
+    rows = slice(12000, 12050)
+    A, sc, ev = insertion(_stop(rows, 0.0))
+    y = A["X_d"][:, 2]
+    A["X_d"][12000:, 2] = np.r_[np.full(50, y[11999]), y[12000:-50]]
+    m = verdict(A, sc, ev)
+    assert m["stick_slip_events"] == 0 and m["criteria_failed"] == []
