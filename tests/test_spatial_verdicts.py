@@ -177,3 +177,14 @@ def test_a_stop_while_x_d_holds_is_no_stick_slip_event():
     A["X_d"][12000:, 2] = np.r_[np.full(50, y[11999]), y[12000:-50]]
     m = verdict(A, sc, ev)
     assert m["stick_slip_events"] == 0 and m["criteria_failed"] == []
+
+
+@pytest.mark.parametrize(("rest_n", "moving_n", "ok"), [(18.5, 18.5, True), (18.8, 18.8, True), (19.0, 19.0, False),
+                                                        (16.0, 16.0, False)])  # fmt: skip
+def test_the_static_breakaway_lets_go_at_its_limit_within_the_tolerance(rest_n, moving_n, ok):
+    """5.3's 18.5 N hold within 2 % (18.13..18.87 N): held to 19 N, or let go at 16 N, it fails breakaway_force."""
+    m = verdict(*extraction(rest_n, moving_n))
+    (b,) = m["breakaways"]
+    assert b["static_limit_n"] == 18.5 and b["force_at_rest_n"] == pytest.approx(rest_n)
+    assert b["force_moving_n"] == pytest.approx(moving_n)
+    assert m["criteria_failed"] == ([] if ok else ["breakaway_force"])
