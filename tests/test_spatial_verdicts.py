@@ -188,3 +188,15 @@ def test_the_static_breakaway_lets_go_at_its_limit_within_the_tolerance(rest_n, 
     assert b["static_limit_n"] == 18.5 and b["force_at_rest_n"] == pytest.approx(rest_n)
     assert b["force_moving_n"] == pytest.approx(moving_n)
     assert m["criteria_failed"] == ([] if ok else ["breakaway_force"])
+
+
+def test_only_the_first_breakaway_of_an_extraction_is_from_its_static_hold():
+    """Once broken away the friction is kinetic: a second breakaway on the way out has no static limit and does not
+    count against ``static_breakaways = 1``."""
+    A, sc, ev = extraction()
+    k = round(12.5 / DT)
+    A["plug_speed"][k - 20 : k] = 0.0  # stuck for 20 ms on the way out, then slipping on
+    ev = sorted([*ev, (float(A["t"][k]), "INFO", "breakaway")])
+    m = verdict(A, sc, ev)
+    assert [b["static_limit_n"] for b in m["breakaways"]] == [18.5, None] and m["static_breakaways"] == 1
+    assert "static_breakaways" not in m["criteria_failed"]
