@@ -200,3 +200,17 @@ def test_only_the_first_breakaway_of_an_extraction_is_from_its_static_hold():
     m = verdict(A, sc, ev)
     assert [b["static_limit_n"] for b in m["breakaways"]] == [18.5, None] and m["static_breakaways"] == 1
     assert "static_breakaways" not in m["criteria_failed"]
+
+
+@pytest.mark.xfail(strict=True, reason="bug: spatial_metrics._sticks drops a stick still open when the run ends")
+def test_a_plug_that_sticks_until_the_end_while_x_d_moves_is_a_stick_slip_event():
+    """Counted as planar (docs/metrics.md): a plug that jams at 40 mm at 14 s while X_d moves on, and stays stuck to
+    the end of the run, stuck once while told to move: one stick-slip event (core.metrics.stick_slip counts it)."""
+
+    def jam(v):
+        v[round(14.0 / DT) :] = 0.0
+        return v
+
+    m = verdict(*insertion(jam))
+    assert "target" in m["criteria_failed"]
+    assert m["stick_slip_events"] == 1 and "stick_slip" in m["criteria_failed"]
