@@ -253,7 +253,7 @@ def _say_if_compiling() -> None:
 
     if not any(CACHE_DIR.rglob("*.nbi")):
         prune_caches()
-        print("compiling the controller's kernels once (first run of these sources, about 10 s) ...",
+        print("compiling the controller's kernels once (first run of these sources, about 15 s) ...",
               file=sys.stderr, flush=True)  # fmt: skip
 
 
