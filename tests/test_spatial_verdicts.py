@@ -202,7 +202,6 @@ def test_only_the_first_breakaway_of_an_extraction_is_from_its_static_hold():
     assert "static_breakaways" not in m["criteria_failed"]
 
 
-@pytest.mark.xfail(strict=True, reason="bug: spatial_metrics._sticks drops a stick still open when the run ends")
 def test_a_plug_that_sticks_until_the_end_while_x_d_moves_is_a_stick_slip_event():
     """Counted as planar (docs/metrics.md): a plug that jams at 40 mm at 14 s while X_d moves on, and stays stuck to
     the end of the run, stuck once while told to move: one stick-slip event (core.metrics.stick_slip counts it)."""

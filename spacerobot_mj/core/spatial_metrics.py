@@ -53,7 +53,8 @@ def _errors(A: dict, rows: np.ndarray) -> dict:
 
 
 def _sticks(A: dict, sc: Any) -> list[tuple[int, int]]:
-    """(first, last) rows of each stick of the fully engaged plug: slower than 1 mm/s until faster than 2 mm/s."""
+    """(first, end) rows of each stick of the fully engaged plug: slower than 1 mm/s until faster than 2 mm/s (end
+    exclusive); a stick still open when the run ends ends there, as the planar metrics count it."""
     speed, deep = np.abs(A["plug_speed"]), (A["plug_depth"] >= FULL_ENGAGEMENT_M) & (A["engaged"] > 0)
     out, start = [], None
     for r in range(len(speed)):
@@ -62,6 +63,8 @@ def _sticks(A: dict, sc: Any) -> list[tuple[int, int]]:
         elif start is not None and (speed[r] > SLIP_M_S or not deep[r]):
             out.append((start, r))
             start = None
+    if start is not None:
+        out.append((start, len(speed)))
     return out
 
 
@@ -143,7 +146,10 @@ def compute_spatial_metrics(A: dict[str, np.ndarray], sc: Any, events: list, met
         axes = np.array([[s.axis[1], s.axis[2]] for s in sc.stages])[A["stage"].astype(int)]
         X_d_dot = np.gradient(A["X_d"][:, 1:3], A["t"], axis=0) if n > 1 else np.zeros((n, 2))
         v_d_n = np.abs(np.sum(axes * X_d_dot, axis=1))
-    sticks = [(a, b) for a, b in _sticks(A, sc) if v_d_n[a] > 1e-3]
+    # A stick counts while X_d moves the plug on, short of an insertion's target: the tip stopping at the target (5.2
+    # drives it onto the bore's floor there) is the task's end, not friction.
+    reached = math.inf if sc.variant == "extraction" else final_depth - 1e-3
+    sticks = [(a, b) for a, b in _sticks(A, sc) if v_d_n[a] > 1e-3 and A["plug_depth"][a] < reached]
     sliding = (contact & settled & (A["plug_depth"] >= FULL_ENGAGEMENT_M) & (np.abs(A["plug_speed"]) > STUCK_M_S)
                & (np.abs(np.abs(A["plug_speed"]) - v_d_n) <= 0.25 * np.maximum(v_d_n, 1e-12)))  # fmt: skip
     e_F = A["F_yd"] - A["F_meas"]
