@@ -28,24 +28,10 @@ from gymnasium import spaces
 from ..core.loop import Episode, build_controller
 from ..core.scenario import Scenario, load_scenario, with_overrides
 from .reward import RewardConfig, TruthProbe
+from .seeding import episode_seed
 from .spaces import ACTION_MODES, observation_bounds
 
 __all__ = ["SpaceRobotEnv", "make_env", "with_sensors"]
-
-_SEED_MAX = 2**31 - 1  # seeds drawn for unseeded resets lie in [0, this)
-
-
-def episode_seed(env: Any, seed: int | None) -> int:
-    """The run seed of a reset of ``env`` (this module's or the spatial environment): ``seed`` if given; else the
-    scenario's own on the first reset (the CLI run), and a draw from the environment's ``np_random`` after it."""
-    if seed is not None:
-        run_seed = int(seed)
-    elif env._first_reset:
-        run_seed = env.scenario.seed
-    else:
-        run_seed = int(env.np_random.integers(_SEED_MAX))
-    env._first_reset = False
-    return run_seed
 
 
 def _live_view() -> Any:

@@ -28,7 +28,7 @@ from gymnasium import spaces
 from ..core.scenario import Scenario, load_scenario
 from ..core.spatial_run import SpatialEpisode
 from ..sim.spatial_recorder import rotation_log
-from .env import episode_seed
+from .seeding import episode_seed
 
 __all__ = ["SPATIAL_ACTION_MODES", "SpatialRobotEnv"]
 
