@@ -87,3 +87,20 @@ def to_toml(raw) -> str:
         else:
             lines.append(f"{k} = {val(v)}")
     return "\n".join(lines) + "\n\n" + "\n\n".join(tables) + "\n"
+
+
+def short_raw(name: str, seconds: float) -> dict:
+    """A bundled scenario's file (as a dict) cut to its first ``seconds`` [s]: one stage, no settle window."""
+    from spacerobot_mj.core.scenario import load_scenario
+
+    raw = dict(load_scenario(name).raw)
+    raw["duration_s"] = seconds
+    raw["stages"] = [{**raw["stages"][0], "t_end": seconds, "settle_s": 0.0}]
+    return raw
+
+
+def short(name: str, seconds: float):
+    """:func:`short_raw` loaded (its source the bundled file's)."""
+    from spacerobot_mj.core.scenario import load_scenario, parse_scenario
+
+    return parse_scenario(short_raw(name, seconds), load_scenario(name).source)

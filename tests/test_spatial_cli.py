@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from spacerobot_mj.core.scenario import load_scenario
 from spacerobot_mj.core.tomlw import dumps
+from tests.helpers import short_raw
 
 SPATIAL = ("spatial_insertion_constant_friction", "spatial_insertion_friction_jump", "spatial_extraction")
 FRICTION_BAR = 0.02  # the bar: every kinetic and static figure within 2 % of its target
@@ -21,9 +21,7 @@ def cli(*args: str, timeout: float = 300):
 
 @pytest.mark.slow
 def test_run_writes_a_spatial_run(tmp_path):
-    raw = dict(load_scenario("spatial_insertion_constant_friction").raw)
-    raw["duration_s"] = 0.3
-    raw["stages"] = [{**raw["stages"][0], "t_end": 0.3, "settle_s": 0.0}]
+    raw = short_raw("spatial_insertion_constant_friction", 0.3)
     path = tmp_path / "short.toml"
     path.write_text(dumps(raw))
     r = cli("run", str(path), "--out", str(tmp_path / "run"))

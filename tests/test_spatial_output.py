@@ -7,21 +7,18 @@ import numpy as np
 import pytest
 
 from spacerobot_mj.cli import main
-from spacerobot_mj.core.scenario import load_scenario, parse_scenario
+from spacerobot_mj.core.scenario import load_scenario
 from spacerobot_mj.core.spatial_run import run_spatial, save_spatial
 from spacerobot_mj.core.tomlw import dumps
 from spacerobot_mj.rigs.spatial_compare import markdown, spatial_row
+from tests import helpers
 
 VIDEO_FPS = 30  # [1/s] the recorder's default rate (one frame every 1/30 s of the run, the last row included)
 
 
 def short(name: str, seconds: float = 0.3):
     """The scenario cut to its first ``seconds`` [s] (one stage)."""
-    sc = load_scenario(name)
-    raw = dict(sc.raw)
-    raw["duration_s"] = seconds
-    raw["stages"] = [{**raw["stages"][0], "t_end": seconds, "settle_s": 0.0}]
-    return parse_scenario(raw, sc.source)
+    return helpers.short(name, seconds)
 
 
 @pytest.mark.slow

@@ -11,6 +11,7 @@ from spacerobot_mj.core.scenario import load_scenario, parse_scenario
 from spacerobot_mj.core.spatial_run import planar_pose, run_spatial
 from spacerobot_mj.sim.spatial_plant import SpatialPlant
 from spacerobot_mj.sim.spatial_recorder import rotation_log
+from tests import helpers
 
 ROUND_OFF = 1e-12  # [m, rad] geometry that must agree to round-off
 PLANAR_START = (1.7, 0.5196152422706632)  # B_t at t = 0 of the planar 5.1 (its scenario file's comment) [m]
@@ -18,11 +19,7 @@ PLANAR_START = (1.7, 0.5196152422706632)  # B_t at t = 0 of the planar 5.1 (its 
 
 def short(name: str, seconds: float = 0.2):
     """The scenario cut to its first ``seconds`` [s] (one stage)."""
-    sc = load_scenario(name)
-    raw = dict(sc.raw)
-    raw["duration_s"] = seconds
-    raw["stages"] = [{**raw["stages"][0], "t_end": seconds, "settle_s": 0.0}]
-    return parse_scenario(raw, sc.source)
+    return helpers.short(name, seconds)
 
 
 def test_the_lift_of_a_planar_row_and_back():

@@ -6,6 +6,7 @@ from spacerobot_mj.core.scenario import load_scenario
 from spacerobot_mj.core.tomlw import dumps
 from spacerobot_mj.study.spec import load_study
 from spacerobot_mj.study.task import rerun_to_dir, run_one
+from tests.helpers import short_raw
 
 
 def test_the_bundled_spatial_study_names_the_spatial_default():
@@ -15,9 +16,7 @@ def test_the_bundled_spatial_study_names_the_spatial_default():
 
 @pytest.mark.slow
 def test_a_spatial_run_is_a_row_of_its_metrics():
-    raw = dict(load_scenario("spatial_insertion_constant_friction").raw)
-    raw["duration_s"] = 0.05
-    raw["stages"] = [{**raw["stages"][0], "t_end": 0.05, "settle_s": 0.0}]
+    raw = short_raw("spatial_insertion_constant_friction", 0.05)
     row = run_one(dumps(raw), "spatial.toml", {"uncertainty.payload_mass_scale": 1.5}, "spatial_nominal", 3)
     assert row["status"] == "ok", row["message"]
     assert row["trajectory.steps"] == 51 and row["success"] in (True, False)
