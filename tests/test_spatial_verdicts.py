@@ -32,6 +32,7 @@ def _fill(A, contact, depth):
     """The fixture channels of a tip at ``depth``: engaged below the nose's 12.2 mm, its speed the depth's rate,
     the friction target F_yd - 0.5 N in the contact stages and the wrist bearing it (e_F on the floor)."""
     A["plug_depth"] = depth
+    A["tip_radial"] = np.zeros_like(depth)  # the tip on the hole's axis
     A["plug_speed"] = np.r_[0.0, np.diff(depth)] / DT
     A["engaged"] = (depth >= 0.0122).astype(float)
     A["F_friction_target"] = np.where(contact & (A["engaged"] > 0), A["F_yd"] - FLOOR_N, 0.0)
@@ -213,3 +214,21 @@ def test_a_plug_that_sticks_until_the_end_while_x_d_moves_is_a_stick_slip_event(
     m = verdict(*insertion(jam))
     assert "target" in m["criteria_failed"]
     assert m["stick_slip_events"] == 1 and "stick_slip" in m["criteria_failed"]
+
+
+def test_a_tip_driven_down_beside_the_hole_is_not_in_it():
+    """The spatial Drifter: the tip reaches the target depth along the hole's axis, but 5 cm off it (outside the
+    16 mm bore) for a second while below the mouth's plane: target depth met, in_hole failed, not a success. The
+    same run 5 mm off the axis (inside the bore) is in the hole."""
+    from spacerobot_mj.core.spatial_metrics import BORE_RADIUS_M
+
+    A, sc, ev = insertion()
+    below = A["plug_depth"] > 0.0
+    k = int(np.argmax(below))
+    A["tip_radial"][k : k + round(1.0 / DT)] = 0.05
+    m = verdict(A, sc, ev)
+    assert "target" not in m["criteria_failed"] and "in_hole" in m["criteria_failed"] and not m["success"]
+    assert m["placement"]["beside_hole_s"] == pytest.approx(1.0, abs=2 * DT)
+    A["tip_radial"][below] = 0.005
+    m = verdict(A, sc, ev)
+    assert m["success"] and m["placement"]["in_hole"] and m["placement"]["tip_from_axis_max_m"] < BORE_RADIUS_M

@@ -8,7 +8,9 @@ A pure function of the recorded channels (:mod:`spacerobot_mj.core.spatial_run`)
 - Linear momentum: max |P(t) - P(0)| [kg·m/s] over the run and over the contact stages (bar 1e-9 in contact:
   the free-floating system has no external force, so any drift is the simulation's error).
 - Success: the run ended ``ok``, its target (insertion: the tip at the final X_d depth - 1 mm; extraction: the
-  plug out), the force limit, the momentum bar in contact, and the scenario's ``[success]`` keys
+  plug out), in the hole (``in_hole``: the tip never below the mouth's plane outside the bore, its distance from
+  the hole's axis at most the bore's radius: a plug driven down beside the hole is not inserted), the force limit,
+  the momentum bar in contact, and the scenario's ``[success]`` keys
   (``force_excess_n``, ``max_stick_slip_events``, ``static_breakaways``, ``breakaway_tolerance``) counted as the
   planar metrics count them.
 """
@@ -20,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from ..model.spatial_params import SPATIAL_TABLE1
+
 __all__ = ["MOMENTUM_BAR", "SPEC_TOL", "compute_spatial_metrics"]
 
 #: the paper's accuracy on every axis (Liu & Chen 2023, sec. 1): position [m], orientation and attitude [rad]
@@ -28,6 +32,8 @@ MOMENTUM_BAR = 1e-9  # [kg·m/s] the in-contact linear momentum drift the testbe
 FULL_ENGAGEMENT_M = 0.016  # [m] the tip depth of full engagement of the pads (sim/hole.py)
 STUCK_M_S, SLIP_M_S = 1e-3, 2e-3  # [m/s] a stick begins below, ends above (docs/metrics.md)
 AT_REST_M_S = 1e-4  # [m/s] the plug at rest in a stick (the breakaway's force at rest)
+#: the bore's radius [m]: a tip below the mouth's plane farther than this from the hole's axis is beside the hole
+BORE_RADIUS_M = SPATIAL_TABLE1.hole.bore_radius
 SPEC_KEYS = {"position_m": "e_position", "orientation_rad": "e_orientation", "attitude_rad": "e_attitude"}
 
 
@@ -107,6 +113,17 @@ def _static(breaks: list[dict], events: list, friction: dict) -> list[dict]:
     return static
 
 
+def _placement(A: dict[str, np.ndarray]) -> dict:
+    """Where the tip was below the mouth's plane: ``in_hole`` (never outside the bore there), the seconds beside the
+    hole and the tip's largest distance from the hole's axis while below the mouth."""
+    below = A["plug_depth"] > 0.0
+    beside = below & (A["tip_radial"] > BORE_RADIUS_M)
+    dt = float(A["t"][1] - A["t"][0]) if len(A["t"]) > 1 else 0.0
+    far = float(A["tip_radial"][below].max()) if below.any() else None
+    return {"in_hole": not bool(beside.any()), "beside_hole_s": float(beside.sum()) * dt, "tip_from_axis_max_m": far,
+            "bore_radius_m": BORE_RADIUS_M}  # fmt: skip
+
+
 def compute_spatial_metrics(A: dict[str, np.ndarray], sc: Any, events: list, meta: dict) -> dict:
     """metrics.json of a spatial run (module docstring): ``A`` the recorded channels, ``sc`` the scenario."""
     n = len(A["t"])
@@ -134,6 +151,9 @@ def compute_spatial_metrics(A: dict[str, np.ndarray], sc: Any, events: list, met
         failed.append("status")
     if not target_ok:
         failed.append("target")
+    placement = _placement(A)
+    if not placement["in_hole"]:
+        failed.append("in_hole")
     if peak > sc.force_limit_n:
         failed.append("force_limit")
     if drift_contact > MOMENTUM_BAR:
@@ -172,8 +192,8 @@ def compute_spatial_metrics(A: dict[str, np.ndarray], sc: Any, events: list, met
         **{k: meta[k] for k in ("scenario", "model", "controller", "seed", "status", "message")},
         "complete": meta["status"] == "ok",
         "success": not failed,
-        "success_criterion": f"the run completes; {target}; the peak contact force <= {sc.force_limit_n} N; the "
-        f"linear momentum drift in contact <= {MOMENTUM_BAR:g} kg m/s; the [success] table",
+        "success_criterion": f"the run completes; {target}; the tip never beside the hole; the peak contact force <= "
+        f"{sc.force_limit_n} N; the linear momentum drift in contact <= {MOMENTUM_BAR:g} kg m/s; the [success] table",
         "criteria_failed": failed,
         "spec": {
             "max_abs": spec_max,
@@ -189,6 +209,7 @@ def compute_spatial_metrics(A: dict[str, np.ndarray], sc: Any, events: list, met
         "linear_momentum_drift_in_contact": drift_contact,
         "linear_momentum_bar": MOMENTUM_BAR,
         "final_depth_m": depth,
+        "placement": placement,
         "peak_contact_force_n": peak,
         "max_abs_torque_per_joint_nm": np.abs(A["tau"]).max(axis=0).tolist() if n else None,
         "force_excess_over_floor_n": excess,

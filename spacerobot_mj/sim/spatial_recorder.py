@@ -132,6 +132,7 @@ class SpatialRecorder:
             "e_orientation": rotation_log(np.einsum("nij,nkj->nik", R, lifted["R_d"][r])),
             "F_yd": table.F_yd[r], "F_meas": F_meas, "F_meas_sensed": F_meas.copy(),
             "plug_depth": self.fix[r, 0], "engaged": self.fix[r, 1], "plug_speed": self.fix[r, 2],
+            "tip_radial": np.hypot(S[:, ix.sensor_tip_in_mouth], S[:, ix.sensor_tip_in_mouth + 2]),
             "F_friction_target": self.fix[r, 3], "contact_norm": np.linalg.norm(S[:, c + 1 : c + 4], axis=1),
             "tau": self.tau[r], "tau_cmd": self.tau_cmd[r], "momentum": P - self.plant.P0,
             "carrier_rate": self._gyro(S), "wrist_force": wf,
