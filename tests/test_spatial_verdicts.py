@@ -232,3 +232,15 @@ def test_a_tip_driven_down_beside_the_hole_is_not_in_it():
     A["tip_radial"][below] = 0.005
     m = verdict(A, sc, ev)
     assert m["success"] and m["placement"]["in_hole"] and m["placement"]["tip_from_axis_max_m"] < BORE_RADIUS_M
+
+
+def test_the_sliding_floor_is_judged_only_while_the_pads_are_engaged():
+    """As planar: rows deep enough but with the pads not engaged (the fixture says so) are not sliding rows, so 4.5 N
+    of force error there does not count against the floor."""
+    A, sc, ev = insertion()
+    deep = np.flatnonzero(A["plug_depth"] >= 0.016)
+    off = deep[len(deep) // 2 :]
+    A["engaged"][off] = 0.0
+    A["F_meas"][off] = A["F_yd"][off] - 5.0
+    m = verdict(A, sc, ev)
+    assert "force_excess" not in m["criteria_failed"] and abs(m["force_excess_over_floor_n"]) < 1e-9

@@ -170,7 +170,8 @@ def compute_spatial_metrics(A: dict[str, np.ndarray], sc: Any, events: list, met
     # drives it onto the bore's floor there) is the task's end, not friction.
     reached = math.inf if sc.variant == "extraction" else final_depth - 1e-3
     sticks = [(a, b) for a, b in _sticks(A, sc) if v_d_n[a] > 1e-3 and A["plug_depth"][a] < reached]
-    sliding = (contact & settled & (A["plug_depth"] >= FULL_ENGAGEMENT_M) & (np.abs(A["plug_speed"]) > STUCK_M_S)
+    sliding = (contact & settled & (A["plug_depth"] >= FULL_ENGAGEMENT_M) & (A["engaged"] > 0)
+               & (np.abs(A["plug_speed"]) > STUCK_M_S)
                & (np.abs(np.abs(A["plug_speed"]) - v_d_n) <= 0.25 * np.maximum(v_d_n, 1e-12)))  # fmt: skip
     e_F = A["F_yd"] - A["F_meas"]
     floor = A["F_yd"] - A["F_friction_target"]
