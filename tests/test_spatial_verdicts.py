@@ -244,3 +244,20 @@ def test_the_sliding_floor_is_judged_only_while_the_pads_are_engaged():
     A["F_meas"][off] = A["F_yd"][off] - 5.0
     m = verdict(A, sc, ev)
     assert "force_excess" not in m["criteria_failed"] and abs(m["force_excess_over_floor_n"]) < 1e-9
+
+
+@pytest.mark.parametrize(("short_mm", "events"), [(0.5, 0), (2.0, 1)])
+def test_a_stop_at_the_target_depth_is_the_task_s_end_not_a_stick(short_mm, events):
+    """The tip stops while X_d moves on: within 1 mm of an insertion's target depth (spatial 5.2 meets the bore's
+    floor there) that is no stick-slip event; 2 mm short of it, it is one (and the target is missed)."""
+
+    def stop(v):
+        depth = np.cumsum(v) * DT
+        k = int(np.argmax(depth >= depth[-1] - short_mm * 1e-3))
+        v[k:] = 0.0
+        return v
+
+    A, sc, ev = insertion(stop)
+    m = verdict(A, sc, ev)
+    assert m["stick_slip_events"] == events
+    assert ("stick_slip" in m["criteria_failed"]) == bool(events) and ("target" in m["criteria_failed"]) == bool(events)
