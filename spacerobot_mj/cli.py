@@ -467,7 +467,9 @@ def _cmd_study(args) -> int:
     for c, s in res.summary["controllers"].items():
         lo, hi = s["success_ci95"]
         print(f"{c}: success {100 * s['success_rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] of {s['runs']} runs")
-    print(f"{res.ran} runs in {res.wall_s:.1f} s; wrote {res.out}/results.parquet, summary.json, summary.md, plots/")
+    short = f" ({res.lost} interrupted on their workers, not kept)" if res.lost else ""
+    print(f"{res.ran} runs{short} in {res.wall_s:.1f} s; wrote {res.out}/results.parquet, summary.json, summary.md, "
+          "plots/")  # fmt: skip
     return 0
 
 

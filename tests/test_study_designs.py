@@ -230,6 +230,6 @@ def test_a_run_interrupted_on_its_worker_is_not_a_row_and_the_study_says_so(tmp_
         Client(cluster) as client,
     ):  # fmt: skip
         res = run_study(path, tmp_path / "out", progress=False, client=client)
-    assert res.rows == 2
+    assert res.rows == 2 and res.ran == 2 and res.lost == 1
     err = capsys.readouterr().err
     assert "1 run(s) were interrupted on their workers and not kept" in err and "--resume" in err

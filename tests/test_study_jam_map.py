@@ -53,6 +53,11 @@ CASES = {
         "wedged",
         True,
     ),  # fmt: skip
+    "stopped at the force limit, only the force limit failed: not inserted": (
+        row(status="force_limit", one=0.02, criteria_failed="force_limit"),
+        "jammed",
+        False,
+    ),  # fmt: skip
     "stopped at the force limit is never inserted": (
         row(status="force_limit", one=0.02, criteria_failed="status, target, force_limit"),
         "jammed",

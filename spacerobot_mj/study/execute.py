@@ -47,9 +47,10 @@ STUDY_ARTIFACTS = (
 class StudyOutcome:
     out: Path
     rows: int
-    ran: int  # runs executed by this call (the rest were stored before: --resume)
+    ran: int  # runs executed and stored by this call (the rest were stored before: --resume)
     wall_s: float
     summary: dict
+    lost: int = 0  # runs interrupted on their workers: not stored, the study is short of them (--resume runs them)
 
 
 def _prepare(study: Study, out: Path, resume: bool, force: bool) -> None:
@@ -159,6 +160,7 @@ def run_study(
     store.clean_partial()
     done = store.done()
     n_pending = study.n_total - len(done)
+    lost = 0
     before = store.rows() if done else []
     failed_before = sum(1 for r in before if r["success"] is not True)
     missed_before = sum(1 for r in before if r.get("spec.met") is not True)
@@ -206,7 +208,7 @@ def run_study(
                 if cluster is not None:
                     cluster.close()
     summary = finish(study, out)
-    return StudyOutcome(out, summary["rows"], n_pending, time.perf_counter() - t0, summary)
+    return StudyOutcome(out, summary["rows"], n_pending - lost, time.perf_counter() - t0, summary, lost)
 
 
 def rerun(study_dir: str | Path, run_id: int, out: str | Path | None = None, mcap: bool = True,
