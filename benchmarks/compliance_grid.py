@@ -139,9 +139,18 @@ def cell(r: dict) -> str:
     return f"**{r['class']}** {r['peak_contact_force_n']:.0f}"
 
 
+def label(r: dict) -> str:
+    """A case's controller with the options it ran with (``--set``)."""
+    opts = r.get("options") or {}
+    return r["controller"] + "".join(f" --set {k}={json.dumps(v)}" for k, v in opts.items())
+
+
 def table(rows: list[dict]) -> str:
     """Rows: tilt; columns: lateral offset; cell: the peak contact force [N] of an ``ok`` case (² if two-point contact
-    was reached), else the class and the peak."""
+    was reached), else the class and the peak. One table per controller (and options) of ``rows``."""
+    labels = list(dict.fromkeys(label(r) for r in rows))
+    if len(labels) > 1:
+        return "\n\n".join(f"**{k}**\n\n" + table([r for r in rows if label(r) == k]) for k in labels)
     offs = sorted({r["offset_mm"] for r in rows})
     tilts = sorted({r["tilt_mrad"] for r in rows})
     by = {(r["offset_mm"], r["tilt_mrad"]): r for r in rows}
