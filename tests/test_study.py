@@ -337,17 +337,24 @@ def test_a_failing_run_is_a_row():
     assert raising["status"] == "error" and "bogus" in raising["message"]
 
 
+def _study_of(n: int):
+    """A study of ``n`` runs of one controller, random sampling over one key p (what summarize reads of it)."""
+
+    class S:
+        name, runs, seed, sampling, controllers, dispersions = "s", n, 0, "random", ("c",), ()
+        keys, grid, analysis = ("p",), (), None
+        scenario_text = 'name = "x"'
+        scenario_path = Path("x.toml")
+        n_total = n
+
+    return S
+
+
 def test_summary_figures():
     lo, hi = wilson(8, 10)
     assert abs(lo - 0.490) < WILSON_TOL and abs(hi - 0.943) < WILSON_TOL  # Wilson 95 % for 8/10
 
-    class S:
-        name, runs, seed, sampling, controllers, dispersions = "s", 20, 0, "random", ("c",), ()
-        keys, grid, analysis = ("p",), (), None
-        scenario_text = 'name = "x"'
-        scenario_path = Path("x.toml")
-        n_total = 20
-
+    S = _study_of(20)
     rows = [{"run_id": i, "controller": "c", "status": "ok", "success": i < 16, "p": float(i), "spec.met": True,
              **{f"spec.max_abs.{k}": 1e-5 * (i + 1) for k in ("theta0_rad", "x_m", "y_m", "theta_t_rad")}}
             for i in range(20)]  # fmt: skip
@@ -359,14 +366,7 @@ def test_summary_figures():
     assert abs(s["failure_rate_upper95"] - (1 - 0.05 ** (1 / 20))) < 1e-12
 
 
-class _Four:
-    """A study of 4 runs of one controller (what summarize reads of it)."""
-
-    name, runs, seed, sampling, controllers, dispersions = "s", 4, 0, "random", ("c",), ()
-    keys, grid, analysis = ("p",), (), None
-    scenario_text = 'name = "x"'
-    scenario_path = Path("x.toml")
-    n_total = 4
+_Four = _study_of(4)  # a study of 4 runs of one controller
 
 
 def _row(i: int, success: bool, spec_met: bool, max_abs: tuple, criteria_failed: str = "") -> dict:
