@@ -13,25 +13,16 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import time
 from pathlib import Path
 
 import mujoco
+from run import best  # benchmarks/run.py, beside this file (its folder is sys.path[0])
 
 from spacerobot_mj.core.scenario import load_scenario
 from spacerobot_mj.core.spatial_run import run_spatial
 from spacerobot_mj.sim.spatial_plant import SpatialPlant
 
 SCENARIO = "spatial_insertion_constant_friction"
-
-
-def best(fn, repeats: int) -> float:
-    out = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return min(out)
 
 
 def main() -> None:
