@@ -249,6 +249,8 @@ def _compose(transforms) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return world
 
 
+# Replaces test_tf_is_the_body_poses (d6f697f): /tf went from world-parented poses to the body tree, so the check
+# is now that the transforms compose from the root to MuJoCo's world poses.
 def test_tf_follows_the_body_tree_and_composes_to_the_body_poses(run):
     _, written, read, _ = run
     assert set(written["frames"]) == set(BODY_TREE)
@@ -436,6 +438,8 @@ def test_scene_entities_follow_the_mjcf():
     assert link1.cylinders[1].size.z == pytest.approx(1.0) and link1.cylinders[1].size.x == pytest.approx(0.05)
 
 
+# Replaces test_body_transforms_match_mujoco (d6f697f): each transform is now a body's pose in its parent's frame,
+# checked against MuJoCo's mju_negPose/mju_mulPose of the two world poses.
 def test_body_transforms_are_mujocos_parent_to_child_poses():
     """Each transform is the body's pose in its parent's frame: MuJoCo's own algebra (mju_negPose, mju_mulPose) on
     the world poses gives the same, at a random configuration."""

@@ -484,6 +484,7 @@ def test_mcap_in_log_time_order_with_a_100hz_state_companion(tmp_path):
     assert counts["/state_100hz"] == -(-counts["/state"] // 10)
 
 
+# Renamed from ..._the_10ms_topic (eb71a5d): the plots read /state_50hz (20 ms) since the viewers warn above 60 Hz.
 def test_layout_titles_for_lichtblick_error_plots_preloading_and_the_20ms_topic():
     import json
 
