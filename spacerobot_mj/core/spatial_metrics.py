@@ -30,6 +30,7 @@ __all__ = ["MOMENTUM_BAR", "SPEC_TOL", "compute_spatial_metrics"]
 SPEC_TOL = {"position_m": 1e-3, "orientation_rad": 1e-3, "attitude_rad": 1e-3}
 MOMENTUM_BAR = 1e-9  # [kg·m/s] the in-contact linear momentum drift the testbed promises ([spatial], item 1)
 FULL_ENGAGEMENT_M = 0.016  # [m] the tip depth of full engagement of the pads (sim/hole.py)
+TARGET_TOL_M = 1e-3  # [m] an insertion reaches its target within this of the final X_d depth
 STUCK_M_S, SLIP_M_S = 1e-3, 2e-3  # [m/s] a stick begins below, ends above (docs/metrics.md)
 AT_REST_M_S = 1e-4  # [m/s] the plug at rest in a stick (the breakaway's force at rest)
 #: the bore's radius [m]: a tip below the mouth's plane farther than this from the hole's axis is beside the hole
@@ -141,10 +142,12 @@ def compute_spatial_metrics(A: dict[str, np.ndarray], sc: Any, events: list, met
     texts = [e[2] for e in events]
     if sc.variant == "extraction":
         target_ok, target = "plug out" in texts, "the plug out through the mouth"
+        target_depth = math.inf  # no depth target: every stick counts (below)
     else:
         final_depth = -float(last.X_d.points[-1][3] if last.X_d.kind == "points" else last.X_d.to[2])  # -y_d
-        target_ok = depth >= final_depth - 1e-3
-        target = f"the tip at {final_depth - 1e-3:.3f} m deep"
+        target_depth = final_depth - TARGET_TOL_M
+        target_ok = depth >= target_depth
+        target = f"the tip at {target_depth:.3f} m deep"
     peak = float(A["contact_norm"].max()) if n else 0.0
     failed = []
     if meta["status"] != "ok":
@@ -168,8 +171,7 @@ def compute_spatial_metrics(A: dict[str, np.ndarray], sc: Any, events: list, met
         v_d_n = np.abs(np.sum(axes * X_d_dot, axis=1))
     # A stick counts while X_d moves the plug on, short of an insertion's target: the tip stopping at the target (5.2
     # drives it onto the bore's floor there) is the task's end, not friction.
-    reached = math.inf if sc.variant == "extraction" else final_depth - 1e-3
-    sticks = [(a, b) for a, b in _sticks(A, sc) if v_d_n[a] > 1e-3 and A["plug_depth"][a] < reached]
+    sticks = [(a, b) for a, b in _sticks(A, sc) if v_d_n[a] > 1e-3 and A["plug_depth"][a] < target_depth]
     sliding = (contact & settled & (A["plug_depth"] >= FULL_ENGAGEMENT_M) & (A["engaged"] > 0)
                & (np.abs(A["plug_speed"]) > STUCK_M_S)
                & (np.abs(np.abs(A["plug_speed"]) - v_d_n) <= 0.25 * np.maximum(v_d_n, 1e-12)))  # fmt: skip
